@@ -1,0 +1,25 @@
+"""Shared test set-up: loopback-only ROS 2 discovery and a test-private DDS domain."""
+
+import os
+import pathlib
+
+import pytest
+
+# Set before any test imports rclpy: loopback discovery, a domain no other run uses.
+os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+os.environ.setdefault('ROS_DOMAIN_ID', str(10 + os.getpid() % 90))
+os.environ.setdefault('RMW_IMPLEMENTATION', 'rmw_fastrtps_cpp')
+
+DATA_DIR = pathlib.Path(__file__).parent / 'data'
+
+
+@pytest.fixture(scope='session')
+def data_dir():
+    """Folder of the small real recordings shipped with the tests."""
+    return DATA_DIR
+
+
+@pytest.fixture(scope='session')
+def evt3_trigger_bag():
+    """The real 1280x720 EVT 3.0 recording with external triggers (rosbag2, sqlite3)."""
+    return DATA_DIR / 'test_data_evt3_trigger'

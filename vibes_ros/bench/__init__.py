@@ -1,0 +1,1 @@
+"""Benchmarks behind ``vibes bench``; each prints its figure and a peer ratio."""

@@ -1,0 +1,1 @@
+"""The ``vibes`` command line: one subcommand per module in this package."""

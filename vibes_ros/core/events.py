@@ -1,0 +1,75 @@
+"""The canonical event model of vibes_ros, defined once for the whole package.
+
+Every array of change-detection (CD) events inside the package has dtype :data:`EVENT_DTYPE`:
+
+=====  ======  ======  ===========================================================
+field  type    offset  meaning
+=====  ======  ======  ===========================================================
+x      uint16  0       column, 0 <= x < width
+y      uint16  2       row, 0 <= y < height
+p      int8    4       polarity: 1 = ON (brighter), 0 = OFF (darker)
+t      int64   8       time in **nanoseconds** (sensor clock; ROS time where known)
+=====  ======  ======  ===========================================================
+
+The first five bytes follow the Metavision / event_camera_py ``EventCD`` layout; time is a 64-bit
+nanosecond count so 24-bit sensor wraps, microsecond sensors (EVT 3.0), nanosecond sensors (mono)
+and multi-day runs all stay exact. Arrays are in time order unless a function says otherwise.
+
+External trigger events have dtype :data:`TRIGGER_DTYPE` (``t`` ns, ``id`` channel, ``p`` edge).
+"""
+
+import numpy as np
+
+#: Canonical CD event: x, y, polarity, time in ns (itemsize 16, aligned).
+EVENT_DTYPE = np.dtype(
+    {'names': ['x', 'y', 'p', 't'],
+     'formats': ['<u2', '<u2', 'i1', '<i8'],
+     'offsets': [0, 2, 4, 8],
+     'itemsize': 16})
+
+#: External trigger event: time in ns, trigger channel id, edge (1 rising, 0 falling).
+TRIGGER_DTYPE = np.dtype(
+    {'names': ['t', 'id', 'p'],
+     'formats': ['<i8', 'u1', 'i1'],
+     'offsets': [0, 8, 9],
+     'itemsize': 16})
+
+#: Nanoseconds per microsecond: the EVT 3.0 time unit.
+NS_PER_US = 1000
+
+
+def empty_events(count=0):
+    """Return a zeroed event array of ``count`` events."""
+    return np.zeros(count, dtype=EVENT_DTYPE)
+
+
+def empty_triggers(count=0):
+    """Return a zeroed trigger array of ``count`` triggers."""
+    return np.zeros(count, dtype=TRIGGER_DTYPE)
+
+
+def make_events(x, y, p, t):
+    """Build an event array from field arrays (broadcast, cast to the canonical types)."""
+    x, y, p, t = np.broadcast_arrays(np.asarray(x), np.asarray(y), np.asarray(p), np.asarray(t))
+    events = empty_events(x.size)
+    events['x'] = x.ravel()
+    events['y'] = y.ravel()
+    events['p'] = p.ravel()
+    events['t'] = t.ravel()
+    return events
+
+
+def as_events(array):
+    """Return ``array`` as an :data:`EVENT_DTYPE` array, converting field by field if needed.
+
+    Accepts any structured array with fields x, y, p and t (for example Metavision's EventCD with
+    32-bit microsecond time, which must be converted by the caller to ns first).
+    """
+    array = np.asarray(array)
+    if array.dtype == EVENT_DTYPE:
+        return array
+    names = array.dtype.names or ()
+    missing = [name for name in EVENT_DTYPE.names if name not in names]
+    if missing:
+        raise ValueError(f'event array lacks fields {missing}; it has {list(names)}')
+    return make_events(array['x'], array['y'], array['p'], array['t'])

@@ -1,0 +1,1 @@
+"""rclpy nodes of vibes_ros: thin glue between topics and the ROS-free core."""
