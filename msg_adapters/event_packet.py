@@ -1,0 +1,146 @@
+"""``event_camera_msgs/EventPacket`` (evt3, mono) <-> events, for rclpy messages and bag records.
+
+Real drivers (metavision_driver, libcaer_driver) publish EventPacket. Decoding is stateful across
+the packets of one stream (EVT 3.0 carries time and row state between packets), so a stream is
+decoded with one :class:`PacketStream`. rclpy messages need the ``event_camera_msgs`` package;
+rosbags records need nothing beyond this package.
+"""
+
+import array
+
+from msg_adapters.typestore import EVENT_PACKET, make_header, message_types
+
+#: Largest time_base that fits the core's signed 64-bit nanosecond time.
+_MAX_TIME_BASE = 2**63 - 1
+
+
+class PacketError(ValueError):
+    """An event message cannot be decoded: bad size, encoding, byte order or time base."""
+
+
+def check_packet(packet):
+    """Raise :class:`PacketError` unless ``packet``'s header fields allow decoding."""
+    problems = []
+    if not packet.encoding:
+        problems.append('empty encoding')
+    if packet.width == 0 or packet.height == 0:
+        problems.append(f'sensor size {packet.width}x{packet.height} (must be non-zero)')
+    if packet.is_bigendian:
+        problems.append('big-endian payload (only little-endian is defined)')
+    if packet.time_base > _MAX_TIME_BASE:
+        problems.append(f'time_base {packet.time_base} ns beyond the 64-bit signed range')
+    if problems:
+        message = f'cannot decode EventPacket seq {packet.seq}: ' + '; '.join(problems)
+        raise PacketError(message)
+
+
+def packet_decoder(packet):
+    """Return a fresh stateful codec decoder for ``packet``'s encoding and sensor size."""
+    from vibes_ros.core.codecs import get_decoder
+    check_packet(packet)
+    return get_decoder(packet.encoding, packet.width, packet.height)
+
+
+def packet_to_events(packet, decoder):
+    """Decode ``packet`` (rclpy message or rosbags record) with ``decoder``: a DecodeResult.
+
+    ``decoder`` comes from :func:`packet_decoder` and is reused for the following packets of the
+    same stream; event times are ``time_base`` + decoded time, in nanoseconds.
+    """
+    check_packet(packet)
+    return decoder.decode(packet.events, time_base_ns=int(packet.time_base))
+
+
+class PacketStream:
+    """Decode the EventPacket messages of one stream in order with one stateful decoder.
+
+    The first packet fixes encoding and sensor size; a later packet that changes them raises
+    :class:`PacketError`. ``stats`` holds the decoder's drop counters.
+    """
+
+    def __init__(self):
+        """Start a stream that has seen no packet."""
+        self.decoder = None
+        self.encoding = None
+        self.width = None
+        self.height = None
+        self.messages = 0
+
+    @property
+    def stats(self):
+        """Return the decoder's counters (None before the first packet)."""
+        return None if self.decoder is None else self.decoder.stats
+
+    def decode(self, packet):
+        """Decode the next ``packet`` of the stream into a DecodeResult."""
+        check_packet(packet)
+        layout = (packet.encoding, packet.width, packet.height)
+        if self.decoder is None:
+            self.decoder = packet_decoder(packet)
+            self.encoding, self.width, self.height = layout
+        elif layout != (self.encoding, self.width, self.height):
+            message = (f'EventPacket seq {packet.seq} changes the stream from '
+                       f'{self.encoding} {self.width}x{self.height} to '
+                       f'{packet.encoding} {packet.width}x{packet.height}')
+            raise PacketError(message)
+        self.messages += 1
+        return packet_to_events(packet, self.decoder)
+
+
+def events_to_packet(payload, *, encoding, width, height, stamp_ns, seq=0, time_base_ns=0,
+                     frame_id='', record=False):
+    """Wrap an encoded ``payload`` (uint8 array) in an EventPacket.
+
+    Returns an rclpy ``event_camera_msgs.msg.EventPacket`` (needs that package), or a rosbags
+    record with ``record=True``.
+    """
+    types = message_types([EVENT_PACKET], record)
+    if record:
+        events = payload
+    else:
+        # rclpy copies an array.array in one step; a numpy array is copied element by element.
+        events = array.array('B')
+        events.frombytes(payload)
+    return types['EventPacket'](
+        header=make_header(stamp_ns, frame_id, record), height=int(height), width=int(width),
+        seq=int(seq), time_base=int(time_base_ns), encoding=encoding, is_bigendian=False,
+        events=events)
+
+
+class PacketWriter:
+    """Encode consecutive event chunks of one stream into EventPacket messages.
+
+    The encoder is stateful (EVT 3.0 emits time and row words only when they change) and the
+    sequence number counts up from 0, as a driver's does. ``time_base_ns`` is the ROS time of
+    sensor time 0: events are encoded relative to it and every packet carries it, so epoch-based
+    times stay exact in EVT 3.0's microsecond clock (mono packets add their own per-packet base).
+    """
+
+    def __init__(self, width, height, encoding='evt3', frame_id='', time_base_ns=0):
+        """Start a stream of ``encoding`` packets for a ``width`` x ``height`` sensor."""
+        from vibes_ros.core.codecs import get_encoder
+        if width <= 0 or height <= 0:
+            raise PacketError(f'sensor size {width}x{height} must be non-zero')
+        self.encoder = get_encoder(encoding, width, height)
+        self.encoding = encoding
+        self.width = width
+        self.height = height
+        self.frame_id = frame_id
+        self.time_base_ns = int(time_base_ns)
+        self.seq = 0
+
+    def pack(self, events, stamp_ns, *, record=False):
+        """Encode ``events`` (time-ordered EVENT_DTYPE) into the stream's next EventPacket."""
+        if self.time_base_ns:
+            events = events.copy()
+            events['t'] -= self.time_base_ns
+        payload = self.encoder.encode(events)
+        time_base_ns = self.time_base_ns
+        if self.encoding == 'mono':
+            time_base_ns += self.encoder.time_base_ns
+        packet = events_to_packet(
+            payload, encoding=self.encoding, width=self.width, height=self.height,
+            stamp_ns=stamp_ns, seq=self.seq, time_base_ns=time_base_ns, frame_id=self.frame_id,
+            record=record)
+        self.seq += 1
+        return packet
