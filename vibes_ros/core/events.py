@@ -20,19 +20,13 @@ External trigger events have dtype :data:`TRIGGER_DTYPE` (``t`` ns, ``id`` chann
 
 import numpy as np
 
-#: Canonical CD event: x, y, polarity, time in ns (itemsize 16, aligned).
-EVENT_DTYPE = np.dtype(
-    {'names': ['x', 'y', 'p', 't'],
-     'formats': ['<u2', '<u2', 'i1', '<i8'],
-     'offsets': [0, 2, 4, 8],
-     'itemsize': 16})
+# Aligned structs keep their padding through numpy's dtype promotion (np.concatenate etc.).
+
+#: Canonical CD event: x, y, polarity, time in ns (offsets 0, 2, 4, 8; itemsize 16).
+EVENT_DTYPE = np.dtype([('x', '<u2'), ('y', '<u2'), ('p', 'i1'), ('t', '<i8')], align=True)
 
 #: External trigger event: time in ns, trigger channel id, edge (1 rising, 0 falling).
-TRIGGER_DTYPE = np.dtype(
-    {'names': ['t', 'id', 'p'],
-     'formats': ['<i8', 'u1', 'i1'],
-     'offsets': [0, 8, 9],
-     'itemsize': 16})
+TRIGGER_DTYPE = np.dtype([('t', '<i8'), ('id', 'u1'), ('p', 'i1')], align=True)
 
 #: Nanoseconds per microsecond: the EVT 3.0 time unit.
 NS_PER_US = 1000

@@ -1,0 +1,29 @@
+"""The codec registry keyed by event_camera_msgs' ``encoding`` string."""
+
+import numpy as np
+import pytest
+
+from vibes_ros.core.codecs import (
+    SUPPORTED_ENCODINGS, UnknownEncodingError, get_decoder, get_encoder)
+from vibes_ros.core.events import make_events
+
+
+@pytest.mark.parametrize('encoding', SUPPORTED_ENCODINGS)
+def test_every_supported_encoding_round_trips(encoding):
+    events = make_events([1, 5, 9], [2, 2, 7], [1, 0, 1], [1000, 2000, 9000])
+    encoder = get_encoder(encoding, 16, 8)
+    payload = encoder.encode(events)
+    time_base = getattr(encoder, 'time_base_ns', 0)
+    decoded = get_decoder(encoding, 16, 8).decode(payload, time_base).events
+    np.testing.assert_array_equal(decoded, events)
+
+
+@pytest.mark.parametrize('encoding', ['', None, 'EVT3', 'evt2', 'libcaer_cmp'])
+def test_unknown_or_empty_encoding_names_the_supported_ones(encoding):
+    for factory in (get_decoder, get_encoder):
+        with pytest.raises(UnknownEncodingError, match='supported encodings: evt3, mono'):
+            factory(encoding, 1280, 720)
+
+
+def test_unknown_encoding_is_a_value_error():
+    assert issubclass(UnknownEncodingError, ValueError)

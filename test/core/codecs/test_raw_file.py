@@ -1,0 +1,83 @@
+"""Prophesee .raw files written with our encoder and read back in chunks."""
+
+import numpy as np
+import pytest
+
+from vibes_ros.core.codecs.evt3 import Evt3Encoder
+from vibes_ros.core.codecs.raw_file import RawFile, RawFileError, write_raw_file
+from vibes_ros.core.events import make_events
+
+
+def random_events(seed, count=3000, width=1280, height=720):
+    """Return time-ordered random events over two seconds."""
+    rng = np.random.default_rng(seed)
+    t = np.sort(rng.integers(0, 2_000_000, count)) * 1000
+    return make_events(rng.integers(0, width, count), rng.integers(0, height, count),
+                       rng.integers(0, 2, count), t)
+
+
+@pytest.mark.parametrize('chunk_bytes', [1, 7, 1000, 1 << 20])
+def test_written_file_reads_back_in_chunks(tmp_path, chunk_bytes):
+    events = random_events(1)
+    path = tmp_path / 'recording.raw'
+    write_raw_file(path, Evt3Encoder(1280, 720).encode(events), 1280, 720)
+    raw = RawFile(path)
+    assert (raw.width, raw.height, raw.encoding) == (1280, 720, 'evt3')
+    assert raw.header['format'] == 'EVT3;height=720;width=1280'
+    chunks = list(raw.iter_chunks(chunk_bytes if chunk_bytes > 1 else 2))
+    np.testing.assert_array_equal(np.concatenate([c.events for c in chunks]), events)
+    assert raw.stats.events == events.size
+
+
+def test_header_of_a_camera_recording_is_parsed(tmp_path):
+    events = random_events(2, width=640, height=480)
+    header = ('% camera_integrator_name Prophesee\n% date 2023-03-29 16:37:46\n% evt 3.0\n'
+              '% format EVT3;height=480;width=640\n% geometry 640x480\n'
+              '% plugin_name hal_plugin_imx636_evk4\n% end\n')
+    path = tmp_path / 'camera.raw'
+    path.write_bytes(header.encode() + Evt3Encoder(640, 480).encode(events).tobytes())
+    raw = RawFile(path)
+    assert (raw.width, raw.height) == (640, 480)
+    assert raw.header['date'] == '2023-03-29 16:37:46'
+    np.testing.assert_array_equal(np.concatenate([c.events for c in raw.iter_chunks()]),
+                                  events)
+
+
+def test_geometry_alone_and_no_end_line_are_enough(tmp_path):
+    events = random_events(3, count=50)
+    path = tmp_path / 'old.raw'
+    path.write_bytes(b'% evt 3.0\n% geometry 1280x720\n'
+                     + Evt3Encoder(1280, 720).encode(events).tobytes())
+    raw = RawFile(path)
+    assert (raw.width, raw.height) == (1280, 720)
+    np.testing.assert_array_equal(np.concatenate([c.events for c in raw.iter_chunks()]),
+                                  events)
+
+
+@pytest.mark.parametrize('header, match', [
+    (b'% evt 2.0\n% geometry 640x480\n% end\n', 'not supported'),
+    (b'% format EVT21;height=480;width=640\n% end\n', 'not supported'),
+    (b'% geometry 640x480\n% end\n', 'names no event format'),
+    (b'% evt 3.0\n% end\n', 'no sensor size'),
+    (b'% evt 3.0\n% format EVT3;height=abc;width=640\n% end\n', 'not two integers'),
+    (b'% evt 3.0\n% geometry 0x480\n% end\n', 'sensor width'),
+    (b'% evt 3.0\n% geometry 64\xff0x480\n% end\n', 'not ASCII'),
+])
+def test_malformed_or_unsupported_headers_are_clear_errors(tmp_path, header, match):
+    path = tmp_path / 'bad.raw'
+    path.write_bytes(header + b'\x00\x80')
+    with pytest.raises(RawFileError, match=match):
+        RawFile(path)
+
+
+def test_empty_data_section_yields_nothing(tmp_path):
+    path = tmp_path / 'empty.raw'
+    write_raw_file(path, b'', 1280, 720)
+    assert list(RawFile(path).iter_chunks()) == []
+
+
+def test_bad_chunk_size_is_rejected(tmp_path):
+    path = tmp_path / 'empty.raw'
+    write_raw_file(path, b'', 1280, 720)
+    with pytest.raises(ValueError, match='chunk_bytes'):
+        next(RawFile(path).iter_chunks(0))

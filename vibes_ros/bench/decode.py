@@ -1,0 +1,223 @@
+"""``vibes bench decode``: EVT 3.0 decode rate beside faery (and expelliarmus) on the same bytes.
+
+Two streams are timed. A synthetic 1280x720 stream from our encoder: events come in bursts of
+same-row, same-time, same-polarity runs of nearby columns, as an IMX636 reads rows out, at about
+1 Mev/s (so it crosses a 24-bit clock wrap). And the real recording of the test suite. Each is
+written as a Prophesee ``.raw`` file; our RawFile reader and each peer decode the whole file
+into event arrays, the peers in a throw-away venv. Runs are interleaved and the best of several
+(after a warm-up) counts; rates come from CPU time, as the machine may be shared.
+"""
+
+from functools import partial
+import json
+import pathlib
+import subprocess
+import sys
+import tempfile
+import time
+
+HELP = 'EVT 3.0 decode Mev/s on a 1280x720 stream, beside faery on the same bytes'
+
+WIDTH, HEIGHT = 1280, 720
+PEER_PACKAGES = ('faery==0.7.1', 'expelliarmus==1.1.12')
+GOLDEN_BAG = pathlib.Path(__file__).resolve().parents[2] / 'test/data/test_data_evt3_trigger'
+PEER_VENV = pathlib.Path(tempfile.gettempdir()) / 'vibes-peers'
+FLOOR_RATIO = 2.0
+
+# Run inside the peer venv: decode a .raw file `repeats` times, print events and best seconds.
+_PEER_SCRIPT = """
+import json, sys, time
+library, path, repeats = sys.argv[1], sys.argv[2], int(sys.argv[3])
+if library == 'faery':
+    from faery.extension import evt
+
+    def decode():
+        count = 0
+        with evt.Decoder(path, None, None) as decoder:
+            for packet in decoder:
+                if 'events' in packet:
+                    count += len(packet['events'])
+        return count
+else:
+    import expelliarmus
+    wizard = expelliarmus.Wizard(encoding='evt3')
+
+    def decode():
+        events = wizard.read(path)
+        if events is None:
+            raise RuntimeError('expelliarmus returned no events')
+        return len(events)
+decode()
+wall = cpu = float('inf')
+for _ in range(repeats):
+    start_wall, start_cpu = time.perf_counter(), time.process_time()
+    count = decode()
+    wall = min(wall, time.perf_counter() - start_wall)
+    cpu = min(cpu, time.process_time() - start_cpu)
+print(json.dumps({'events': count, 'wall': wall, 'cpu': cpu}))
+"""
+
+
+def configure(parser):
+    """Add the benchmark's options."""
+    parser.add_argument('--events', type=int, default=20_000_000,
+                        help='CD events in the synthetic stream (default 20,000,000)')
+    parser.add_argument('--peer-venv', type=pathlib.Path, default=PEER_VENV,
+                        help='venv holding the peer decoders; created if missing')
+    parser.add_argument('--repeats', type=int, default=7, help='timed runs per decoder (best)')
+    parser.add_argument('--seed', type=int, default=1, help='seed of the synthetic stream')
+
+
+def burst_events(count, duration_us, rng, mean_run=4.0, fill=0.75):
+    """Return ``count`` time-ordered events in bursts of same-row, same-time column runs."""
+    import numpy as np
+
+    from vibes_ros.core.events import empty_events
+    n_bursts = max(1, int(count / (mean_run * fill)) + 1)
+    t_us = np.sort(rng.integers(0, duration_us, n_bursts))
+    run = np.minimum(rng.geometric(1.0 / mean_run, n_bursts), 24)
+    owner = np.repeat(np.arange(n_bursts), run)
+    offset = np.arange(owner.size) - np.repeat(np.cumsum(run) - run, run)
+    # The first column of a run always fires; the others with probability ``fill``.
+    keep = (offset == 0) | (rng.random(owner.size) < fill)
+    owner, offset = owner[keep][:count], offset[keep][:count]
+    events = empty_events(owner.size)
+    events['x'] = rng.integers(0, WIDTH - 24, n_bursts)[owner] + offset
+    events['y'] = rng.integers(0, HEIGHT, n_bursts)[owner]
+    events['p'] = rng.integers(0, 2, n_bursts)[owner]
+    events['t'] = t_us[owner] * 1000
+    return events
+
+
+def golden_payload():
+    """Return the concatenated EVT 3.0 bytes of the test recording, or None if not shipped."""
+    import numpy as np
+    from rosbags.rosbag2 import Reader
+
+    from msg_adapters.typestore import get_typestore
+    if not GOLDEN_BAG.exists():
+        return None
+    typestore = get_typestore()
+    with Reader(GOLDEN_BAG) as reader:
+        payloads = [np.array(typestore.deserialize_cdr(raw, connection.msgtype).events)
+                    for connection, _, raw in reader.messages()]
+    return np.concatenate(payloads)
+
+
+def time_once(decode):
+    """Return (events, wall seconds, CPU seconds) of one ``decode()`` after a warm-up call.
+
+    The peers do the same in their process, so each timed run starts with warm caches.
+    """
+    decode()
+    start_wall, start_cpu = time.perf_counter(), time.process_time()
+    count = decode()
+    return count, time.perf_counter() - start_wall, time.process_time() - start_cpu
+
+
+def best_of(results):
+    """Return (events, best wall, best CPU seconds) over timed runs, or the first failed run."""
+    for result in results:
+        if result[0] is None:
+            return result
+    return results[0][0], min(r[1] for r in results), min(r[2] for r in results)
+
+
+def decode_raw_file(path):
+    """Read ``path`` with RawFile into event arrays (default chunks); return the event count."""
+    from vibes_ros.core.codecs.raw_file import RawFile
+    return sum(result.events.size for result in RawFile(path).iter_chunks())
+
+
+def decode_one_call(payload):
+    """Decode all of ``payload`` with one Evt3Decoder.decode() call; return the event count."""
+    from vibes_ros.core.codecs.evt3 import Evt3Decoder
+    return Evt3Decoder(WIDTH, HEIGHT).decode(payload).events.size
+
+
+def ensure_peer_venv(venv):
+    """Return the peer venv's python, creating the venv and installing the peers if needed."""
+    python = venv / 'bin' / 'python'
+    probe = [str(python), '-c', 'import faery, expelliarmus']
+    if python.exists() and subprocess.run(probe, capture_output=True).returncode == 0:
+        return python
+    print(f'creating peer venv {venv} ({", ".join(PEER_PACKAGES)})', file=sys.stderr)
+    subprocess.run([sys.executable, '-m', 'venv', str(venv)], check=True)
+    subprocess.run([str(python), '-m', 'pip', 'install', '--quiet', *PEER_PACKAGES], check=True)
+    return python
+
+
+def time_peer(python, library, path):
+    """Time ``library`` decoding ``path`` in the peer venv; give (None, error, None) on failure."""
+    command = [str(python), '-c', _PEER_SCRIPT, library, str(path), '1']
+    completed = subprocess.run(command, capture_output=True, text=True)
+    if completed.returncode != 0:
+        lines = (completed.stderr.strip() or completed.stdout.strip() or 'failed').splitlines()
+        return None, lines[-1], None
+    figures = json.loads(completed.stdout.strip().splitlines()[-1])
+    return figures['events'], figures['wall'], figures['cpu']
+
+
+def run(args):
+    """Build the streams, time ours and the peers, print rates and ratios."""
+    import numpy as np
+    from tqdm import tqdm
+
+    from vibes_ros.cli.main import CommandError
+    from vibes_ros.core.codecs.evt3 import Evt3Encoder
+    from vibes_ros.core.codecs.raw_file import write_raw_file
+    if args.events < 1 or args.repeats < 1:
+        raise CommandError('--events and --repeats must be positive')
+    try:
+        python = ensure_peer_venv(args.peer_venv)
+    except (OSError, subprocess.CalledProcessError) as error:
+        raise CommandError(f'cannot set up the peer venv {args.peer_venv}: {error}') from error
+    rng = np.random.default_rng(args.seed)
+    with tempfile.TemporaryDirectory(prefix='vibes-bench-decode-') as folder:
+        streams = []
+        events = burst_events(args.events, max(1, args.events), rng)
+        payload = Evt3Encoder(WIDTH, HEIGHT).encode(events)
+        streams.append((f'synthetic {events.size:,} events', payload))
+        del events
+        golden = golden_payload()
+        if golden is not None:
+            streams.append(('real IMX636 recording', golden))
+        rows = []
+        for name, payload in tqdm(streams, desc='decoding', unit='stream', file=sys.stderr):
+            path = pathlib.Path(folder) / 'stream.raw'
+            write_raw_file(path, payload, WIDTH, HEIGHT)
+            # Interleave the runs so every decoder meets the same machine load; keep the best.
+            runs = {
+                'vibes_ros RawFile': partial(time_once, partial(decode_raw_file, path)),
+                'vibes_ros decode() once': partial(time_once, partial(decode_one_call, payload)),
+                'faery': partial(time_peer, python, 'faery', path),
+                'expelliarmus': partial(time_peer, python, 'expelliarmus', path)}
+            results = {decoder: [] for decoder in runs}
+            for _ in range(args.repeats):
+                for decoder, timed_run in runs.items():
+                    results[decoder].append(timed_run())
+            timings = {decoder: best_of(found) for decoder, found in results.items()}
+            rows.append((name, payload.size, timings))
+    print(f'EVT 3.0 decode, {WIDTH}x{HEIGHT}, whole .raw file to event arrays, best of '
+          f'{args.repeats} after a warm-up; Mev/s from CPU time (wall clock in brackets)')
+    floor_met = True
+    for name, size, timings in rows:
+        ours_count, ours_wall, ours_cpu = timings['vibes_ros RawFile']
+        print(f'\n{name} ({size / 1e6:.1f} MB, {ours_count:,} CD events)')
+        for decoder, (count, wall, cpu) in timings.items():
+            if count is None:
+                print(f'  {decoder:<24} failed: {wall}')
+                continue
+            line = f'  {decoder:<24} {count / cpu / 1e6:7.1f} Mev/s ({count / wall / 1e6:5.1f})'
+            if not decoder.startswith('vibes_ros'):
+                ratio = (ours_count / ours_cpu) / (count / cpu)
+                wall_ratio = (ours_count / ours_wall) / (count / wall)
+                line += f'   RawFile / {decoder} = {ratio:.2f}x ({wall_ratio:.2f}x)'
+                if count != ours_count:
+                    line += f' (it found {count:,} events)'
+                if decoder == 'faery':
+                    floor_met = floor_met and ratio >= FLOOR_RATIO
+            print(line)
+    verdict = 'met' if floor_met else 'NOT met'
+    print(f'\nfloor (>= {FLOOR_RATIO:g}x faery on every stream): {verdict}')
+    return 0

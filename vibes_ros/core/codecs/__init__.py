@@ -1,0 +1,44 @@
+"""Event codecs behind one registry keyed by the ``encoding`` string of event_camera_msgs.
+
+Every decoder is stateful over one sensor stream and offers ``decode(payload, time_base_ns=0)``
+-> :class:`DecodeResult`, ``decode_until(payload, t_limit_ns, time_base_ns=0)`` ->
+``(DecodeResult, reached, consumed_bytes)``, ``reset()`` and ``stats`` (a
+:class:`DecoderStats`). Every encoder offers ``encode(events) -> uint8 array`` and ``reset()``.
+"""
+
+from vibes_ros.core.codecs.base import DecodeResult, DecoderStats
+from vibes_ros.core.codecs.evt3 import Evt3Decoder, Evt3Encoder
+from vibes_ros.core.codecs.mono import MonoDecoder, MonoEncoder
+
+__all__ = [
+    'SUPPORTED_ENCODINGS', 'DecodeResult', 'DecoderStats', 'Evt3Decoder', 'Evt3Encoder',
+    'MonoDecoder', 'MonoEncoder', 'UnknownEncodingError', 'get_decoder', 'get_encoder']
+
+_DECODERS = {'evt3': Evt3Decoder, 'mono': MonoDecoder}
+_ENCODERS = {'evt3': Evt3Encoder, 'mono': MonoEncoder}
+
+#: Encodings this package reads and writes.
+SUPPORTED_ENCODINGS = tuple(_DECODERS)
+
+
+class UnknownEncodingError(ValueError):
+    """An ``encoding`` string no codec of this package handles."""
+
+
+def _codec_class(registry, encoding):
+    """Return the class registered for ``encoding`` or raise UnknownEncodingError."""
+    if encoding in registry:
+        return registry[encoding]
+    what = 'an empty encoding' if not encoding else f'unknown encoding {encoding!r}'
+    message = f'{what}; supported encodings: {", ".join(SUPPORTED_ENCODINGS)}'
+    raise UnknownEncodingError(message)
+
+
+def get_decoder(encoding, width, height):
+    """Return a new decoder for ``encoding`` and a ``width`` x ``height`` sensor."""
+    return _codec_class(_DECODERS, encoding)(width, height)
+
+
+def get_encoder(encoding, width, height):
+    """Return a new encoder for ``encoding`` and a ``width`` x ``height`` sensor."""
+    return _codec_class(_ENCODERS, encoding)(width, height)

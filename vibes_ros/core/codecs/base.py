@@ -1,0 +1,117 @@
+"""Types and checks shared by every codec: decode results, decoder counters, payload input."""
+
+import dataclasses
+import operator
+import typing
+
+import numpy as np
+
+from vibes_ros.core.events import as_events
+
+
+class DecodeResult(typing.NamedTuple):
+    """Events decoded from one payload: CD events and external triggers, both in time order."""
+
+    events: np.ndarray
+    triggers: np.ndarray
+
+
+@dataclasses.dataclass
+class DecoderStats:
+    """Counters a decoder keeps over its stream; drops are counted here instead of raised."""
+
+    #: CD events delivered.
+    events: int = 0
+    #: Trigger events delivered.
+    triggers: int = 0
+    #: CD events dropped because x >= width or y >= height.
+    out_of_range: int = 0
+    #: Event words dropped because the time (or the row, or the vector base) was not yet known.
+    skipped_before_time: int = 0
+    #: Words with a code the format does not define, skipped.
+    unknown_words: int = 0
+    #: Bytes that ended a payload mid-word (carried to the next payload, or dropped).
+    truncated_bytes: int = 0
+    #: Events whose time stepped back and was held at the last delivered time.
+    backsteps: int = 0
+    #: 24-bit sensor clock wraps seen (EVT 3.0).
+    wraps: int = 0
+
+
+#: Field order of the counter arrays the kernels update in place.
+STAT_FIELDS = tuple(field.name for field in dataclasses.fields(DecoderStats))
+
+
+def new_stat_counters():
+    """Return a zeroed counter array laid out as :data:`STAT_FIELDS`."""
+    return np.zeros(len(STAT_FIELDS), dtype=np.int64)
+
+
+def stats_from_counters(counters):
+    """Return the :class:`DecoderStats` held in a counter array."""
+    return DecoderStats(*(int(value) for value in counters))
+
+
+def stat_index(name):
+    """Return the position of counter ``name`` in the counter arrays."""
+    return STAT_FIELDS.index(name)
+
+
+def as_payload(payload):
+    """Return ``payload`` (bytes, bytearray, memoryview or uint8 array) as a 1-D uint8 array."""
+    if isinstance(payload, np.ndarray):
+        if payload.dtype != np.uint8 or payload.ndim != 1:
+            message = f'payload array must be 1-D uint8, got {payload.ndim}-D {payload.dtype}'
+            raise TypeError(message)
+        return np.ascontiguousarray(payload)
+    try:
+        return np.frombuffer(payload, dtype=np.uint8)
+    except TypeError as error:
+        message = f'payload must be bytes-like or a uint8 array, got {type(payload).__name__}'
+        raise TypeError(message) from error
+
+
+def check_geometry(width, height, width_limit, height_limit):
+    """Return (width, height) as ints; raise ValueError unless both lie in the format's range."""
+    checked = []
+    for name, value, limit in (('width', width, width_limit), ('height', height, height_limit)):
+        try:
+            size = operator.index(value)
+        except TypeError:
+            size = None
+        if size is None or not 1 <= size <= limit:
+            message = f'sensor {name} must be an integer in 1..{limit}, got {value!r}'
+            raise ValueError(message)
+        checked.append(size)
+    return tuple(checked)
+
+
+def check_encodable(events, width, height):
+    """Return ``events`` as EVENT_DTYPE after checking positions, polarities and times."""
+    events = as_events(events)
+    if events.ndim != 1:
+        raise ValueError(f'events must be a 1-D array, got shape {events.shape}')
+    if events.size == 0:
+        return events
+    bad_x = np.flatnonzero(events['x'] >= width)
+    bad_y = np.flatnonzero(events['y'] >= height)
+    if bad_x.size or bad_y.size:
+        first = min(bad_x[:1].tolist() + bad_y[:1].tolist())
+        event = events[first]
+        message = (f'event {first} at x={event["x"]}, y={event["y"]} is outside the '
+                   f'{width}x{height} sensor')
+        raise ValueError(message)
+    bad_p = np.flatnonzero((events['p'] != 0) & (events['p'] != 1))
+    if bad_p.size:
+        message = f'event {bad_p[0]} has polarity {events["p"][bad_p[0]]}; expected 0 or 1'
+        raise ValueError(message)
+    if events['t'][0] < 0:
+        message = f'event time must be >= 0 ns, got {events["t"][0]}'
+        raise ValueError(message)
+    backwards = np.flatnonzero(np.diff(events['t']) < 0)
+    if backwards.size:
+        index = backwards[0] + 1
+        message = (f'events must be in time order: event {index} at t={events["t"][index]} ns '
+                   f'follows t={events["t"][index - 1]} ns')
+        raise ValueError(message)
+    return events
