@@ -10,7 +10,8 @@ setup(
     name=package_name,
     version='0.1.0',
     packages=find_packages(include=['vibes_ros', 'vibes_ros.*', 'msg_adapters', 'msg_adapters.*']),
-    package_data={'msg_adapters': ['msg/*.msg'], 'vibes_ros': ['config/*.yaml']},
+    package_data={'msg_adapters': ['msg/*.msg'],
+                  'vibes_ros': ['config/*.yaml', 'core/metrics/data/*']},
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
@@ -27,6 +28,12 @@ setup(
     entry_points={
         'console_scripts': [
             'vibes = vibes_ros.cli.main:main',
+            'vibes_motor_driver = vibes_ros.nodes.motor_driver:main',
+            'vibes_ingest = vibes_ros.nodes.ingest:main',
+            'vibes_tracker = vibes_ros.nodes.tracker:main',
+            'vibes_compensator = vibes_ros.nodes.compensator:main',
+            'vibes_recorder = vibes_ros.nodes.recorder:main',
+            'vibes_player = vibes_ros.nodes.player:main',
         ],
     },
 )

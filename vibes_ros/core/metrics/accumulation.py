@@ -1,0 +1,123 @@
+"""Per-pixel event-count frames over fixed time windows, in one pass or streamed chunk by chunk.
+
+A count frame holds, per pixel, the number of events of both polarities inside a half-open
+window ``[t_start, t_start + window)``; its binary frame marks pixels with at least one event.
+Windows tile time from a start instant without gaps, so a window without events is an all-zero
+frame (a static camera in a static scene), not a skipped one.
+"""
+
+import numpy as np
+
+from vibes_ros.core.events import as_events
+from vibes_ros.core.numba_config import kernel
+
+
+class EventsOutsideSensorError(ValueError):
+    """Events lie outside the stated sensor size."""
+
+
+@kernel
+def _accumulate_counts_kernel(x, y, counts):
+    height, width = counts.shape
+    outside = 0
+    for i in range(x.size):
+        column, row = x[i], y[i]
+        if column < width and row < height:
+            counts[row, column] += 1
+        else:
+            outside += 1
+    return outside
+
+
+def checked_events(events):
+    """Return ``events`` as an EVENT_DTYPE array (converted if it only has the fields)."""
+    if not isinstance(events, np.ndarray) or events.dtype.names is None:
+        dtype = getattr(events, 'dtype', type(events).__name__)
+        raise TypeError(f'events must be an EVENT_DTYPE array, got {dtype}')
+    return as_events(events)
+
+
+def accumulate_counts(events, width, height, counts=None):
+    """Add one per event to ``counts`` (default: a new ``(height, width)`` int32 frame).
+
+    Return the frame. Raise :class:`EventsOutsideSensorError` if an event lies outside the
+    sensor (the in-range events are counted all the same).
+    """
+    events = checked_events(events)
+    if counts is None:
+        counts = np.zeros((height, width), dtype=np.int32)
+    elif counts.shape != (height, width):
+        raise ValueError(f'counts has shape {counts.shape}, expected {(height, width)}')
+    outside = _accumulate_counts_kernel(events['x'], events['y'], counts)
+    if outside:
+        message = f'{outside} events lie outside the {width}x{height} sensor'
+        raise EventsOutsideSensorError(message)
+    return counts
+
+
+class WindowAccumulator:
+    """Stream time-ordered event chunks into consecutive count frames of ``window_ns``.
+
+    Windows start at ``t_start_ns`` (default: the first event's time; earlier events are
+    ignored). :meth:`add` returns the
+    frames completed by a chunk as ``(t_start_ns, counts)`` pairs, including all-zero frames of
+    event-free windows; the window still open when the stream ends is never returned, so every
+    frame covers a full window.
+    """
+
+    def __init__(self, width, height, window_ns, t_start_ns=None):
+        """Prepare an empty stream of ``window_ns`` windows on a ``width`` x ``height`` sensor."""
+        if window_ns <= 0:
+            raise ValueError(f'window must be positive, got {window_ns} ns')
+        self.width, self.height, self.window_ns = int(width), int(height), int(window_ns)
+        self.window_start_ns = None if t_start_ns is None else int(t_start_ns)
+        self._counts = np.zeros((self.height, self.width), dtype=np.int32)
+        self._started = False
+        #: Events that arrived after their window had closed (counted into the open one).
+        self.late_events = 0
+
+    def add(self, events):
+        """Accumulate a time-ordered chunk; return the list of completed ``(t_ns, counts)``.
+
+        Events older than the open window (a chunk that overlaps the previous one) are counted
+        into the open window and tallied in :attr:`late_events`.
+        """
+        events = checked_events(events)
+        if events.size == 0:
+            return []
+        times = events['t']
+        if self.window_start_ns is None:
+            self.window_start_ns = int(times[0])
+        first = int(np.searchsorted(times, self.window_start_ns, side='left'))
+        if self._started:
+            self.late_events += first
+            first = 0
+        self._started = True
+        completed = []
+        while True:
+            window_end = self.window_start_ns + self.window_ns
+            last = int(np.searchsorted(times, window_end, side='left'))
+            accumulate_counts(events[first:last], self.width, self.height, self._counts)
+            if last == events.size:
+                return completed
+            completed.append((self.window_start_ns, self._counts.copy()))
+            self._counts[:] = 0
+            self.window_start_ns = window_end
+            first = last
+
+    def current(self):
+        """Return ``(t_start_ns, counts)`` of the open, partial window (a copy)."""
+        return self.window_start_ns, self._counts.copy()
+
+
+def count_frames(events, width, height, window_ns, t_start_ns=None):
+    """Return ``(t_starts_ns, frames)`` of every complete window of time-ordered ``events``.
+
+    ``frames`` has shape ``(n, height, width)``; see :class:`WindowAccumulator` for the windows.
+    """
+    accumulator = WindowAccumulator(width, height, window_ns, t_start_ns)
+    completed = accumulator.add(events)
+    frames = np.zeros((len(completed), height, width), dtype=np.int32)
+    for index, (_, counts) in enumerate(completed):
+        frames[index] = counts
+    return np.array([start for start, _ in completed], dtype=np.int64), frames
