@@ -1,11 +1,13 @@
 """``vibes bench decode``: EVT 3.0 decode rate beside faery (and expelliarmus) on the same bytes.
 
-Two streams are timed. A synthetic 1280x720 stream from our encoder: events come in bursts of
-same-row, same-time, same-polarity runs of nearby columns, as an IMX636 reads rows out, at about
-1 Mev/s (so it crosses a 24-bit clock wrap). And the real recording of the test suite. Each is
+Two streams are timed. A synthetic 1280x720 stream from our encoder: a static scene of straight
+edges seen by a shaking camera, about 13 events per busy microsecond along the edges, read out
+row by row (runs along rows become vector words, as an IMX636 writes them; edges across rows
+give ADDR_Y, ADDR_X pairs). And the real, nearly static recording of the test suite. Each is
 written as a Prophesee ``.raw`` file; our RawFile reader and each peer decode the whole file
 into event arrays, the peers in a throw-away venv. Runs are interleaved and the best of several
-(after a warm-up) counts; rates come from CPU time, as the machine may be shared.
+(after a warm-up) counts; rates come from CPU time, as the machine may be shared. The floor
+verdict is printed per stream.
 """
 
 from functools import partial
@@ -68,24 +70,52 @@ def configure(parser):
     parser.add_argument('--seed', type=int, default=1, help='seed of the synthetic stream')
 
 
-def burst_events(count, duration_us, rng, mean_run=4.0, fill=0.75):
-    """Return ``count`` time-ordered events in bursts of same-row, same-time column runs."""
+def vibrating_scene_events(count, rng, rate_ev_per_us=10.0, frequency_hz=50.0,
+                           amplitude_px=4.0, n_edges=300, mean_run=6.0):
+    """Return up to ``count`` time-ordered events of a static scene seen by a vibrating camera.
+
+    The scene is ``n_edges`` straight edges. The camera shakes sinusoidally, so events come at
+    a rate that follows the speed, ``rate_ev_per_us`` on average: runs of about ``mean_run``
+    neighbouring pixels along an edge fire together, with one polarity per edge and direction
+    of motion, and the events of one microsecond are read out row by row, as an IMX636 does.
+    """
     import numpy as np
 
     from vibes_ros.core.events import empty_events
-    n_bursts = max(1, int(count / (mean_run * fill)) + 1)
-    t_us = np.sort(rng.integers(0, duration_us, n_bursts))
-    run = np.minimum(rng.geometric(1.0 / mean_run, n_bursts), 24)
-    owner = np.repeat(np.arange(n_bursts), run)
-    offset = np.arange(owner.size) - np.repeat(np.cumsum(run) - run, run)
-    # The first column of a run always fires; the others with probability ``fill``.
-    keep = (offset == 0) | (rng.random(owner.size) < fill)
-    owner, offset = owner[keep][:count], offset[keep][:count]
-    events = empty_events(owner.size)
-    events['x'] = rng.integers(0, WIDTH - 24, n_bursts)[owner] + offset
-    events['y'] = rng.integers(0, HEIGHT, n_bursts)[owner]
-    events['p'] = rng.integers(0, 2, n_bursts)[owner]
-    events['t'] = t_us[owner] * 1000
+    length = rng.integers(40, 400, n_edges)
+    angle = rng.uniform(0.0, np.pi, n_edges)
+    start_x = rng.uniform(0, WIDTH, n_edges)
+    start_y = rng.uniform(0, HEIGHT, n_edges)
+    contrast = rng.integers(0, 2, n_edges)
+    duration_us = max(1, int(count / rate_ev_per_us))
+    # Draw more runs than needed: pixels off the sensor and repeated pixels are dropped.
+    n_runs = int(1.4 * count / mean_run) + 64
+    # Runs start at times drawn with density |cos|: events come while the camera moves fast.
+    t_us = rng.integers(0, duration_us, 2 * n_runs)
+    phase = 2 * np.pi * frequency_hz * t_us * 1e-6
+    t_us = np.sort(t_us[rng.random(t_us.size) < np.abs(np.cos(phase))][:n_runs])
+    phase = 2 * np.pi * frequency_hz * t_us * 1e-6
+    edge = rng.integers(0, n_edges, t_us.size)
+    run = np.minimum(rng.geometric(1.0 / mean_run, t_us.size), length[edge])
+    first = rng.integers(0, length[edge] - run + 1)
+    owner = np.repeat(np.arange(t_us.size), run)
+    along = np.arange(owner.size) - np.repeat(np.cumsum(run) - run, run) + first[owner]
+    shift_x = amplitude_px * np.sin(phase)
+    shift_y = 0.5 * amplitude_px * np.sin(phase + 1.0)
+    edge = edge[owner]
+    x = np.round(start_x[edge] + along * np.cos(angle[edge]) + shift_x[owner]).astype(np.int64)
+    y = np.round(start_y[edge] + along * np.sin(angle[edge]) + shift_y[owner]).astype(np.int64)
+    polarity = contrast[edge] ^ (np.cos(phase[owner]) > 0)
+    inside = (x >= 0) & (x < WIDTH) & (y >= 0) & (y < HEIGHT)
+    t_us, x, y, polarity = t_us[owner][inside], x[inside], y[inside], polarity[inside]
+    # One event per pixel, polarity and microsecond, in readout order: time, row, column.
+    key = np.unique((((t_us * HEIGHT + y) * WIDTH + x) << 1) | polarity)[:count]
+    events = empty_events(key.size)
+    events['p'] = key & 1
+    key >>= 1
+    events['x'] = key % WIDTH
+    events['y'] = key // WIDTH % HEIGHT
+    events['t'] = key // (WIDTH * HEIGHT) * 1000
     return events
 
 
@@ -175,7 +205,7 @@ def run(args):
     rng = np.random.default_rng(args.seed)
     with tempfile.TemporaryDirectory(prefix='vibes-bench-decode-') as folder:
         streams = []
-        events = burst_events(args.events, max(1, args.events), rng)
+        events = vibrating_scene_events(args.events, rng)
         payload = Evt3Encoder(WIDTH, HEIGHT).encode(events)
         streams.append((f'synthetic {events.size:,} events', payload))
         del events
@@ -200,7 +230,7 @@ def run(args):
             rows.append((name, payload.size, timings))
     print(f'EVT 3.0 decode, {WIDTH}x{HEIGHT}, whole .raw file to event arrays, best of '
           f'{args.repeats} after a warm-up; Mev/s from CPU time (wall clock in brackets)')
-    floor_met = True
+    verdicts = []
     for name, size, timings in rows:
         ours_count, ours_wall, ours_cpu = timings['vibes_ros RawFile']
         print(f'\n{name} ({size / 1e6:.1f} MB, {ours_count:,} CD events)')
@@ -216,8 +246,12 @@ def run(args):
                 if count != ours_count:
                     line += f' (it found {count:,} events)'
                 if decoder == 'faery':
-                    floor_met = floor_met and ratio >= FLOOR_RATIO
+                    verdicts.append((name, ratio))
             print(line)
-    verdict = 'met' if floor_met else 'NOT met'
-    print(f'\nfloor (>= {FLOOR_RATIO:g}x faery on every stream): {verdict}')
+    print(f'\nfloor: RawFile >= {FLOOR_RATIO:g}x faery (CPU time)')
+    for name, ratio in verdicts:
+        verdict = 'met' if ratio >= FLOOR_RATIO else 'NOT met'
+        print(f'  {name:<32} {ratio:.2f}x  {verdict}')
+    if len(verdicts) < len(rows):
+        print('  faery failed on a stream: no verdict for it')
     return 0

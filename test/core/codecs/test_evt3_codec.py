@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from naive.codecs import NaiveEvt3Decoder, naive_evt3_encode
+from vibes_ros.bench.decode import vibrating_scene_events
 from vibes_ros.core.codecs import evt3_words as words
 from vibes_ros.core.codecs.evt3 import Evt3Decoder, Evt3Encoder
 from vibes_ros.core.events import empty_events, make_events
@@ -212,6 +213,22 @@ def test_vectors_are_written_for_runs_and_decode_back_exactly():
     np.testing.assert_array_equal(decoder.decode(data).events, events)
     naive_events = NaiveEvt3Decoder(WIDTH, HEIGHT).decode(data)[0]
     np.testing.assert_array_equal(naive_events, events)
+
+
+def test_vibrating_scene_stream_matches_the_oracle_in_packets_and_at_a_limit():
+    rng = np.random.default_rng(13)
+    events = vibrating_scene_events(6000, rng)
+    assert events.size == 6000 and np.all(np.diff(events['t']) >= 0)
+    data = Evt3Encoder(WIDTH, HEIGHT).encode(events)
+    codes = np.bincount(data.view('<u2') >> 12, minlength=16)
+    # Many events share a microsecond: rows and vectors outnumber time words.
+    assert codes[words.VECT_BASE_X] > 0 and codes[words.ADDR_Y] > 4 * codes[words.TIME_LOW]
+    cuts = np.sort(rng.integers(0, data.size + 1, 9))
+    assert_same(*decode_both(np.split(data, cuts)))
+    # A smaller sensor drops (and counts) events; a limit stops mid-stream.
+    assert_same(*decode_both(np.split(data, cuts), width=1000, height=600))
+    limit = int(events['t'][events.size // 2]) + 5
+    assert_same(*decode_both(np.split(data, cuts), limit=limit))
 
 
 def test_two_close_events_stay_addr_x_words():

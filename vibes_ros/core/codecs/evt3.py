@@ -69,7 +69,7 @@ def _decode_evt3_kernel(data, position, state, counters, width, height, time_bas
     """Decode ``data`` (words) from ``position``; stop early at the limit or when full.
 
     Return (n_events, n_triggers, next position, status). Events are packed straight into
-    (n, 2) int64 views of EVENT_DTYPE / TRIGGER_DTYPE arrays.
+    flat int64 views of EVENT_DTYPE / TRIGGER_DTYPE arrays, two words per record.
     """
     clock = state[_CLOCK]
     row = state[_ROW]
@@ -77,18 +77,23 @@ def _decode_evt3_kernel(data, position, state, counters, width, height, time_bas
     polarity = state[_POLARITY]
     flags = state[_FLAGS]
     last_t = state[_LAST_T]
+    # What events share until the next time or row word, worked out once per such word.
+    t_now, t_out, stepped_back = _clamped_time(clock, last_t, time_base_ns)
+    row_bits = row << _Y_SHIFT
+    # Columns kept in this row: none when the row lies outside the sensor.
+    x_limit = width if row < height else 0
     # Counters live in locals so stores to the outputs cannot force reloads.
-    n_events_start = n_events
-    attempted = 0
+    out_of_range = 0
     skipped = 0
     unknown = 0
     backsteps = 0
     wraps = 0
-    events_capacity = out_events.shape[0] - words.VECT_12_WIDTH
+    events_capacity = out_events.size // 2 - words.VECT_12_WIDTH
     status = _DONE
     n_words = data.size
     while position < n_words:
-        word = np.int64(data[position])
+        # Unsigned indices spare Numba's negative-index fix-up on every access.
+        word = np.int64(data[np.uint64(position)])
         code = word >> words.CODE_SHIFT
         value = word & words.TIME_WORD_MASK
         # Sensors write TIME_HIGH, TIME_LOW, ADDR_Y, ADDR_X in that order: each of these blocks
@@ -100,50 +105,59 @@ def _decode_evt3_kernel(data, position, state, counters, width, height, time_bas
             clock = ((((clock >> words.CLOCK_BITS) + wrapped) << words.CLOCK_BITS)
                      | (value << words.TIME_WORD_BITS) | (clock & words.TIME_WORD_MASK))
             flags |= _SEEN_HIGH
+            t_now, t_out, stepped_back = _clamped_time(clock, last_t, time_base_ns)
             position += 1
-            if position == n_words or data[position] >> words.CODE_SHIFT != words.TIME_LOW:
+            if position == n_words or data[np.uint64(position)] >> words.CODE_SHIFT != \
+                    words.TIME_LOW:
                 continue
             code = words.TIME_LOW
-            value = np.int64(data[position]) & words.TIME_WORD_MASK
+            value = np.int64(data[np.uint64(position)]) & words.TIME_WORD_MASK
         if code == words.TIME_LOW:
             clock = (clock & ~words.TIME_WORD_MASK) | value
             if flags & _SEEN_HIGH:
                 flags |= _TIME_KNOWN
+            t_now, t_out, stepped_back = _clamped_time(clock, last_t, time_base_ns)
             position += 1
-            if position == n_words or data[position] >> words.CODE_SHIFT != words.ADDR_Y:
+            if position == n_words or data[np.uint64(position)] >> words.CODE_SHIFT != \
+                    words.ADDR_Y:
                 continue
             code = words.ADDR_Y
-            value = np.int64(data[position]) & words.TIME_WORD_MASK
+            value = np.int64(data[np.uint64(position)]) & words.TIME_WORD_MASK
         if code == words.ADDR_Y:
             row = value & _ADDRESS_MASK
+            row_bits = row << _Y_SHIFT
+            x_limit = width if row < height else 0
             flags |= _ROW_KNOWN
             position += 1
-            if position == n_words or data[position] >> words.CODE_SHIFT != words.ADDR_X:
+            if position == n_words or data[np.uint64(position)] >> words.CODE_SHIFT != \
+                    words.ADDR_X:
                 continue
             code = words.ADDR_X
-            value = np.int64(data[position]) & words.TIME_WORD_MASK
+            value = np.int64(data[np.uint64(position)]) & words.TIME_WORD_MASK
         if code == words.ADDR_X:
             if (flags & _CD_READY) != _CD_READY:
                 skipped += 1
                 position += 1
                 continue
-            time_ns = clock * NS_PER_US
-            t = max(time_ns, last_t)
-            if t >= limit_ns:
+            if t_now >= limit_ns:
                 status = _LIMIT_REACHED
                 break
             if n_events > events_capacity:
                 status = _EVENTS_FULL
                 break
-            last_t = t
+            last_t = t_now
             x = value & _ADDRESS_MASK
-            attempted += 1
-            event_polarity = value >> _POLARITY_SHIFT
-            out_events[n_events, 0] = (row << _Y_SHIFT) | (event_polarity << _P_SHIFT) | x
-            out_events[n_events, 1] = t + time_base_ns
-            kept = (x < width) & (row < height)
-            n_events += kept
-            backsteps += kept & (t != time_ns)
+            slot = np.uint64(2 * n_events)
+            out_events[slot] = row_bits | ((value >> _POLARITY_SHIFT) << _P_SHIFT) | x
+            out_events[slot + np.uint64(1)] = t_out
+            # Drops and back-steps are rare: branches on them are predicted and cost least.
+            if x >= x_limit:
+                out_of_range += 1
+                position += 1
+                continue
+            n_events += 1
+            if stepped_back:
+                backsteps += 1
         elif code == words.VECT_12 or code == words.VECT_8:
             span = words.VECT_12_WIDTH if code == words.VECT_12 else words.VECT_8_WIDTH
             if (flags & _VECTOR_READY) != _VECTOR_READY:
@@ -151,29 +165,28 @@ def _decode_evt3_kernel(data, position, state, counters, width, height, time_bas
                 base_x += span
                 position += 1
                 continue
-            time_ns = clock * NS_PER_US
-            t = max(time_ns, last_t)
-            if t >= limit_ns:
+            if t_now >= limit_ns:
                 status = _LIMIT_REACHED
                 break
             if n_events > events_capacity:
                 status = _EVENTS_FULL
                 break
-            last_t = t
-            t_out = t + time_base_ns
-            row_inside = row < height
+            last_t = t_now
             mask = value & ((1 << span) - 1)
-            attempted += _popcount(mask)
-            packed = (row << _Y_SHIFT) | (polarity << _P_SHIFT)
+            packed = row_bits | (polarity << _P_SHIFT)
             first = n_events
             for bit in range(words.VECT_12_WIDTH):
                 # Write every slot, advance over kept events only: no branch per bit.
                 column = base_x + bit
-                out_events[n_events, 0] = packed | column
-                out_events[n_events, 1] = t_out
-                n_events += ((mask >> bit) & 1) & (column < width) & row_inside
+                fired = (mask >> bit) & 1
+                slot = np.uint64(2 * n_events)
+                out_events[slot] = packed | column
+                out_events[slot + np.uint64(1)] = t_out
+                kept = fired & (column < x_limit)
+                out_of_range += fired - kept
+                n_events += kept
             base_x += span
-            backsteps += (n_events - first) * (t != time_ns)
+            backsteps += (n_events - first) * stepped_back
         elif code == words.VECT_BASE_X:
             base_x = value & _ADDRESS_MASK
             polarity = value >> _POLARITY_SHIFT
@@ -183,23 +196,21 @@ def _decode_evt3_kernel(data, position, state, counters, width, height, time_bas
                 skipped += 1
                 position += 1
                 continue
-            time_ns = clock * NS_PER_US
-            t = max(time_ns, last_t)
-            if t >= limit_ns:
+            if t_now >= limit_ns:
                 status = _LIMIT_REACHED
                 break
-            if n_triggers >= out_triggers.shape[0]:
+            if 2 * n_triggers >= out_triggers.size:
                 status = _TRIGGERS_FULL
                 break
-            last_t = t
-            out_triggers[n_triggers, 0] = t + time_base_ns
-            out_triggers[n_triggers, 1] = (value >> 8) | ((value & 1) << _EDGE_SHIFT)
+            last_t = t_now
+            out_triggers[2 * n_triggers] = t_out
+            out_triggers[2 * n_triggers + 1] = (value >> 8) | ((value & 1) << _EDGE_SHIFT)
             n_triggers += 1
-            backsteps += t != time_ns
+            backsteps += stepped_back
         elif _is_skipped_code(code):
             # Monitoring words come in runs of OTHERS and CONTINUED words: skip the run at once.
             while (position + 1 < n_words
-                   and _is_skipped_code(data[position + 1] >> words.CODE_SHIFT)):
+                   and _is_skipped_code(data[np.uint64(position + 1)] >> words.CODE_SHIFT)):
                 position += 1
         else:
             unknown += 1
@@ -210,7 +221,7 @@ def _decode_evt3_kernel(data, position, state, counters, width, height, time_bas
     state[_POLARITY] = polarity
     state[_FLAGS] = flags
     state[_LAST_T] = last_t
-    counters[_OUT_OF_RANGE] += attempted - (n_events - n_events_start)
+    counters[_OUT_OF_RANGE] += out_of_range
     counters[_SKIPPED] += skipped
     counters[_UNKNOWN] += unknown
     counters[_BACKSTEPS] += backsteps
@@ -219,30 +230,31 @@ def _decode_evt3_kernel(data, position, state, counters, width, height, time_bas
 
 
 @kernel
+def _clamped_time(clock, last_t, time_base_ns):
+    """Return (sensor time in ns events at ``clock`` get, it plus the base, whether it was held).
+
+    Delivered times never step back: a time below ``last_t`` is held there.
+    """
+    time_ns = clock * NS_PER_US
+    t_now = max(time_ns, last_t)
+    return t_now, t_now + time_base_ns, last_t > time_ns
+
+
+@kernel
 def _is_skipped_code(code):
     """Return whether words of ``code`` carry nothing a decoder uses (OTHERS, CONTINUED)."""
     return code == words.OTHERS or code == words.CONTINUED_4 or code == words.CONTINUED_12
 
 
-@kernel
-def _popcount(mask):
-    """Return the number of set bits of a non-negative ``mask``."""
-    count = 0
-    while mask:
-        mask &= mask - 1
-        count += 1
-    return count
-
-
 def _as_words64(array):
-    """View a 16-byte event or trigger array as (n, 2) int64 words the kernel packs into."""
-    return array.view(np.int64).reshape(array.size, 2)
+    """View a 16-byte event or trigger array as the flat int64 words the kernel packs into."""
+    return array.view(np.int64)
 
 
 def _grown(array, used, needed):
     """Return a larger copy of ``array`` keeping its first ``used`` entries."""
     bigger = np.empty(max(2 * array.size, used + needed), dtype=array.dtype)
-    _as_words64(bigger)[:used] = _as_words64(array)[:used]
+    _as_words64(bigger)[:2 * used] = _as_words64(array)[:2 * used]
     return bigger
 
 
