@@ -11,11 +11,11 @@ setup(
     version='0.1.0',
     packages=find_packages(include=['vibes_ros', 'vibes_ros.*', 'msg_adapters', 'msg_adapters.*']),
     package_data={'msg_adapters': ['msg/*.msg'],
-                  'vibes_ros': ['config/*.yaml', 'core/metrics/data/*']},
+                  'vibes_ros': ['core/metrics/data/*']},
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
-        ('share/' + package_name + '/config', glob('config/*.yaml')),
+        ('share/' + package_name + '/config', glob('config/*.yaml') + glob('config/*.xml')),
         ('share/' + package_name + '/launch', glob('launch/*.launch.py')),
     ],
     install_requires=['setuptools'],

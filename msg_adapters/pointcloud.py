@@ -17,9 +17,20 @@ t_hi   UINT32  12
 ``t = t_hi << 32 | t_lo``; point_step 16, height 1, width = number of events, little-endian,
 is_dense true. The sensor size is not in the cloud: it travels on a ``sensor_msgs/CameraInfo``
 topic (see :func:`camera_info`).
+
+On the graph's hot paths the cloud is never built as a message object: :func:`events_to_cdr`
+writes the serialized CDR bytes directly (the events copied once, straight from their arrays)
+and :func:`cdr_to_events` finds the data inside received CDR bytes and returns a zero-copy view.
+The CDR layout (XCDR1, 4-byte encapsulation header, then offsets aligned from byte 4):
+``header.stamp`` int32 sec + uint32 nanosec, ``header.frame_id`` (uint32 length with the NUL,
+the bytes, padding to 4), height, width, the fields sequence (uint32 count; per field name,
+uint32 offset, uint8 datatype, 3 padding bytes, uint32 count), is_bigendian (1 byte, padding to
+4), point_step, row_step, data (uint32 length, the bytes), is_dense (1 byte).
 """
 
 import array
+import struct
+from typing import NamedTuple
 
 import numpy as np
 
@@ -81,25 +92,30 @@ def events_to_pointcloud(events, stamp_ns, frame_id='', *, record=False):
     return _build_cloud(events, stamp_ns, frame_id, record)
 
 
-def check_layout(cloud):
-    """Raise :class:`PointCloudLayoutError` unless ``cloud`` carries events in our layout."""
-    fields = tuple((field.name, field.offset, field.datatype, field.count)
-                   for field in cloud.fields)
+def _check_layout(fields, point_step, is_bigendian, width, height, row_step, data_size):
+    """Raise :class:`PointCloudLayoutError` unless these cloud values describe our layout."""
     expected = tuple((name, offset, datatype, 1) for name, offset, datatype in POINT_FIELDS)
     problems = []
     if fields != expected:
         problems.append(f'fields {fields} (expected {expected})')
-    if cloud.point_step != POINT_STEP:
-        problems.append(f'point_step {cloud.point_step} (expected {POINT_STEP})')
-    if cloud.is_bigendian:
+    if point_step != POINT_STEP:
+        problems.append(f'point_step {point_step} (expected {POINT_STEP})')
+    if is_bigendian:
         problems.append('big-endian data')
-    count = cloud.width * cloud.height
-    if cloud.row_step * cloud.height != len(cloud.data) or len(cloud.data) != count * POINT_STEP:
-        problems.append(f'{len(cloud.data)} data bytes for {cloud.width}x{cloud.height} points '
-                        f'of {cloud.point_step} bytes with row_step {cloud.row_step}')
+    if row_step * height != data_size or data_size != width * height * POINT_STEP:
+        problems.append(f'{data_size} data bytes for {width}x{height} points '
+                        f'of {point_step} bytes with row_step {row_step}')
     if problems:
         message = 'PointCloud2 is not an event cloud: ' + '; '.join(problems)
         raise PointCloudLayoutError(message)
+
+
+def check_layout(cloud):
+    """Raise :class:`PointCloudLayoutError` unless ``cloud`` carries events in our layout."""
+    fields = tuple((field.name, field.offset, field.datatype, field.count)
+                   for field in cloud.fields)
+    _check_layout(fields, cloud.point_step, cloud.is_bigendian, cloud.width, cloud.height,
+                  cloud.row_step, len(cloud.data))
 
 
 def pointcloud_to_events(cloud):
@@ -109,6 +125,124 @@ def pointcloud_to_events(cloud):
     """
     check_layout(cloud)
     return np.frombuffer(cloud.data, dtype=EVENT_DTYPE)
+
+
+class EventCloud(NamedTuple):
+    """The events, stamp (ns) and frame of one serialized event cloud."""
+
+    events: np.ndarray
+    stamp_ns: int
+    frame_id: str
+
+
+#: CDR encapsulation header of little-endian plain CDR (what ROS 2 sends).
+_CDR_LITTLE_ENDIAN = b'\x00\x01\x00\x00'
+_STAMP = struct.Struct('<iI')
+_SIZE = struct.Struct('<II')
+_STEPS = struct.Struct('<III')
+_IS_DENSE = b'\x01'
+
+
+def _padded(count):
+    """Return the zero bytes that align ``count`` bytes to the next multiple of 4."""
+    return bytes(-count % 4)
+
+
+def _cdr_string(text):
+    """Return ``text`` as a CDR string (length with NUL, bytes, NUL) padded to 4 bytes."""
+    encoded = text.encode() + b'\x00'
+    return struct.pack('<I', len(encoded)) + encoded + _padded(len(encoded))
+
+
+def _cdr_fields():
+    """Return the CDR bytes of the fields sequence and is_bigendian (false), padded to 4."""
+    parts = [struct.pack('<I', len(POINT_FIELDS))]
+    for name, offset, datatype in POINT_FIELDS:
+        parts += [_cdr_string(name), struct.pack('<IB3xI', offset, datatype, 1)]
+    return b''.join(parts) + b'\x00' + _padded(1)
+
+
+#: The constant middle of every event cloud: fields and is_bigendian (start and end 4-aligned).
+_FIELDS_CDR = _cdr_fields()
+
+
+def events_to_cdr(events, stamp_ns, frame_id=''):
+    """Return the serialized CDR ``sensor_msgs/PointCloud2`` carrying ``events``.
+
+    ``events`` is an EVENT_DTYPE array or a sequence of them (sent as one cloud, in order); the
+    events are copied once, into the returned bytes, which ``Publisher.publish`` sends as is.
+    """
+    chunks = [events] if isinstance(events, np.ndarray) else list(events)
+    payloads = [_event_bytes(chunk) for chunk in chunks]
+    size = sum(payload.size for payload in payloads)
+    sec, nanosec = divmod(int(stamp_ns), 1_000_000_000)
+    return b''.join([
+        _CDR_LITTLE_ENDIAN, _STAMP.pack(sec, nanosec), _cdr_string(frame_id),
+        _SIZE.pack(1, size // POINT_STEP), _FIELDS_CDR, _STEPS.pack(POINT_STEP, size, size),
+        *payloads, _IS_DENSE])
+
+
+class _CdrReader:
+    """Read CDR values in order from a buffer, aligning offsets from the encapsulation end."""
+
+    def __init__(self, view):
+        self.view = view
+        if len(view) < 4 or view[0] != 0 or view[1] not in (0, 1):
+            message = f'not a plain CDR message (header {bytes(view[:4]).hex()})'
+            raise PointCloudLayoutError(message)
+        self.order = '<' if view[1] == 1 else '>'
+        self.position = 4
+
+    def values(self, layout):
+        """Return the values of struct ``layout`` (no byte order) at the aligned position."""
+        self.position += -self.position % 4
+        unpacker = struct.Struct(self.order + layout)
+        values = unpacker.unpack_from(self.view, self.position)
+        self.position += unpacker.size
+        return values
+
+    def string(self):
+        """Return the next CDR string."""
+        (length,) = self.values('I')
+        end = self.position + length
+        if length == 0 or end > len(self.view):
+            raise PointCloudLayoutError(f'CDR string of {length} bytes at {self.position} '
+                                        f'runs past the {len(self.view)}-byte message')
+        text = bytes(self.view[self.position:end - 1]).decode()
+        self.position = end
+        return text
+
+
+def cdr_to_events(data):
+    """Return the :class:`EventCloud` of serialized CDR PointCloud2 ``data``, zero copy.
+
+    ``data`` is bytes or any buffer (a raw subscription's message); the events are a view of it.
+    Raises :class:`PointCloudLayoutError` for truncated CDR or clouds not in the event layout.
+    """
+    view = memoryview(data).cast('B')
+    reader = _CdrReader(view)
+    try:
+        sec, nanosec = reader.values('iI')
+        frame_id = reader.string()
+        height, width, field_count = reader.values('III')
+        if field_count > len(view) // 16:
+            raise PointCloudLayoutError(f'{field_count} point fields in a '
+                                        f'{len(view)}-byte message')
+        fields = []
+        for _ in range(field_count):
+            name = reader.string()
+            fields.append((name, *reader.values('IBxxxI')))
+        (is_bigendian,) = reader.values('?')
+        point_step, row_step, data_size = reader.values('III')
+    except (struct.error, UnicodeDecodeError) as error:
+        raise PointCloudLayoutError(f'truncated or corrupt PointCloud2 CDR: {error}') from error
+    start = reader.position
+    if start + data_size + 1 > len(view):
+        raise PointCloudLayoutError(f'PointCloud2 CDR of {len(view)} bytes is truncated: its '
+                                    f'{data_size} data bytes start at {start}')
+    _check_layout(tuple(fields), point_step, is_bigendian, width, height, row_step, data_size)
+    events = np.frombuffer(view, EVENT_DTYPE, data_size // POINT_STEP, start)
+    return EventCloud(events, sec * 1_000_000_000 + nanosec, frame_id)
 
 
 def camera_info(width, height, stamp_ns=0, frame_id='', *, intrinsics=None, distortion=(),

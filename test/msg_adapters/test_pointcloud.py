@@ -8,7 +8,8 @@ from rclpy.serialization import deserialize_message, serialize_message
 from sensor_msgs.msg import PointCloud2, PointField
 
 from msg_adapters.pointcloud import (
-    camera_info, events_to_pointcloud, POINT_STEP, pointcloud_to_events, PointCloudLayoutError)
+    camera_info, cdr_to_events, events_to_cdr, events_to_pointcloud, POINT_STEP,
+    pointcloud_to_events, PointCloudLayoutError)
 from msg_adapters.typestore import CAMERA_INFO, get_typestore, POINTCLOUD2, time_to_ns
 from vibes_ros.core.events import EVENT_DTYPE, make_events
 
@@ -116,3 +117,77 @@ def test_camera_info_carries_size_and_calibration():
     typestore = get_typestore()
     back = typestore.deserialize_cdr(typestore.serialize_cdr(record, CAMERA_INFO), CAMERA_INFO)
     assert (back.width, back.height) == (1280, 720)
+
+
+# -- the CDR fast path: serialized clouds built and read without message objects --------------
+
+FRAME_IDS = ['', 'a', 'ab', 'abc', 'camera', 'event_camera']
+
+
+@pytest.mark.parametrize('frame_id', FRAME_IDS)
+@pytest.mark.parametrize('count', [0, 1, 7])
+def test_cdr_bytes_equal_the_rosbags_serialization(frame_id, count):
+    events = random_events(count, seed=count)
+    record = events_to_pointcloud(events, -1_500_000_001, frame_id, record=True)
+    # rosbags writes zero padding, so the bytes must match exactly.
+    assert events_to_cdr(events, -1_500_000_001, frame_id) == bytes(
+        get_typestore().serialize_cdr(record, POINTCLOUD2))
+
+
+@pytest.mark.parametrize('frame_id', FRAME_IDS)
+def test_rclpy_deserializes_cdr_bytes(frame_id):
+    events = random_events(33, seed=5)
+    cloud = deserialize_message(events_to_cdr(events, 1_691_878_988_653_097_653, frame_id),
+                                PointCloud2)
+    assert time_to_ns(cloud.header.stamp) == 1_691_878_988_653_097_653
+    assert cloud.header.frame_id == frame_id
+    assert np.array_equal(pointcloud_to_events(cloud), events)
+
+
+@pytest.mark.parametrize('frame_id', FRAME_IDS)
+def test_cdr_reader_takes_rclpy_and_rosbags_serializations(frame_id):
+    events = random_events(21, seed=6)
+    typestore = get_typestore()
+    serialized = [
+        serialize_message(events_to_pointcloud(events, 77, frame_id)),
+        bytes(typestore.serialize_cdr(events_to_pointcloud(events, 77, frame_id, record=True),
+                                      POINTCLOUD2))]
+    for data in serialized:
+        cloud = cdr_to_events(data)
+        assert (cloud.stamp_ns, cloud.frame_id) == (77, frame_id)
+        assert cloud.events.dtype == EVENT_DTYPE
+        assert np.array_equal(cloud.events, events)
+        # rosbags reads what rclpy wrote, and the reverse holds through the fast path.
+        assert np.array_equal(pointcloud_to_events(typestore.deserialize_cdr(data, POINTCLOUD2)),
+                              events)
+
+
+def test_cdr_of_chunks_is_one_cloud_of_their_concatenation():
+    chunks = [random_events(5, seed=7), random_events(0), random_events(9, seed=8)[::2]]
+    data = events_to_cdr(chunks, 3, 'camera')
+    assert len(data) == len(events_to_cdr(np.concatenate(chunks), 3, 'camera'))
+    assert np.array_equal(cdr_to_events(data).events, np.concatenate(chunks))
+
+
+def test_cdr_read_is_a_view_of_the_received_buffer():
+    data = bytearray(events_to_cdr(random_events(4, seed=9), 0, 'abc'))
+    events = cdr_to_events(data).events
+    data[-1 - 4 * POINT_STEP] = 201  # x (low byte) of the first event
+    assert events['x'][0] & 0xFF == 201
+
+
+def test_cdr_of_a_foreign_cloud_is_a_clear_error():
+    with pytest.raises(PointCloudLayoutError, match='not an event cloud: fields'):
+        cdr_to_events(serialize_message(foreign_cloud()))
+
+
+@pytest.mark.parametrize('cut', [1, 3, 10, 60, 150])
+def test_truncated_cdr_is_a_clear_error(cut):
+    data = events_to_cdr(random_events(4, seed=10), 0, 'camera')
+    with pytest.raises(PointCloudLayoutError):
+        cdr_to_events(data[:-cut])
+
+
+def test_non_cdr_bytes_are_a_clear_error():
+    with pytest.raises(PointCloudLayoutError, match='not a plain CDR message'):
+        cdr_to_events(b'\x07\x07\x00\x00' + bytes(40))

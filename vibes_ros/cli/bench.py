@@ -6,6 +6,11 @@ HELP = 'run a benchmark and print its figures (with the peer ratio measured in t
 
 #: Benchmark name -> module with ``configure(parser)`` and ``run(args) -> int``.
 BENCHMARKS = {
+    'throughput': 'vibes_ros.bench.throughput',
+    'decode': 'vibes_ros.bench.decode',
+    'compensate': 'vibes_ros.bench.compensate',
+    'pipeline': 'vibes_ros.bench.pipeline',
+    'accuracy': 'vibes_ros.bench.accuracy',
 }
 
 

@@ -12,6 +12,12 @@ import sys
 SUBCOMMANDS = {
     'info': 'vibes_ros.cli.info',
     'bench': 'vibes_ros.cli.bench',
+    'simulate': 'vibes_ros.cli.simulate',
+    'param': 'vibes_ros.cli.param',
+    'process': 'vibes_ros.cli.process',
+    'eval': 'vibes_ros.cli.eval',
+    'launch': 'vibes_ros.cli.launch',
+    'demo': 'vibes_ros.cli.demo',
 }
 
 

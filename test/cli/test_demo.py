@@ -1,0 +1,36 @@
+"""``vibes demo``: the node graph on a tiny simulated camera, end to end, with its outputs."""
+
+import json
+import math
+import subprocess
+import sys
+
+import pytest
+
+from msg_adapters.bags import topic_types
+
+pytestmark = [pytest.mark.ros, pytest.mark.slow]
+
+
+def test_demo_writes_bag_metrics_and_figures(tmp_path):
+    out = tmp_path / 'demo'
+    result = subprocess.run(
+        [sys.executable, '-m', 'vibes_ros', 'demo', '--out', str(out), '--seconds', '0.4',
+         '--width', '128', '--height', '96'], capture_output=True, text=True, timeout=120)
+    assert result.returncode == 0, result.stderr[-3000:]
+    report = json.loads((out / 'metrics.json').read_text())
+    events = report['events']
+    assert events['V-EV'] > 10_000 and events['S-EV'] < events['V-EV']
+    # Nothing is lost between ingestion and the recorded compensated stream at this size.
+    assert events['compensated'] <= events['V-EV']
+    assert events['compensated'] > 0.95 * events['V-EV']
+    for label in ('S-EV', 'V-EV', 'compensated'):
+        for name in ('entropy', 'variance', 'gradient'):
+            mean, _ = report['metrics_mean_std'][label][name]
+            assert math.isfinite(mean)
+    for figure in ('frames_and_slices.png', 'metrics_over_time.png', 'estimate.png'):
+        assert (out / figure).read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
+    types = topic_types(out / 'bag')
+    assert types['/vibes/events'] == types['/vibes/compensated'] == 'sensor_msgs/msg/PointCloud2'
+    assert types['/vibes/motion'] == 'geometry_msgs/msg/TwistWithCovarianceStamped'
+    assert f'wrote {out}/bag' in result.stdout

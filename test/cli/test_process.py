@@ -1,0 +1,97 @@
+"""``vibes process`` on a simulated bag written and read back with real rosbag2 files."""
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from vibes_ros.cli.main import main
+
+PARAMS_YAML = """vibes_tracker:
+  ros__parameters:
+    seeding:
+      num_trackers: 4
+      seed_events: 30000
+      min_separation: 30
+      border: 16
+    haste:
+      rotation_deg: 0.0
+    init:
+      window_s: 0.2
+      omega_min: 40.0
+      min_samples: 100
+      background: false
+"""
+
+
+@pytest.fixture(scope='module')
+def simulated(tmp_path_factory):
+    folder = tmp_path_factory.mktemp('process')
+    bag = folder / 'vev'
+    assert main(['simulate', '--scene', 'checkerboard', '--recording', 'vev', '--seconds', '0.7',
+                 '--resolution', '160x120', '--seed', '3', '--scene-motion', 'static',
+                 '--frequency', '45', '--amplitude', '2.0', '1.5', bag.as_posix()]) == 0
+    params = folder / 'params.yaml'
+    params.write_text(PARAMS_YAML)
+    return bag, params
+
+
+def test_process_writes_compensated_packets_motion_and_tracks(simulated, tmp_path, capsys):
+    from msg_adapters.bags import iter_event_packets, iter_messages
+    bag, params = simulated
+    out = tmp_path / 'out'
+    capsys.readouterr()
+    assert main(['process', bag.as_posix(), out.as_posix(), '--params', params.as_posix(),
+                 '--json']) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert set(summary) == {'frequency_hz', 'omega_rad_s', 'amplitude_px', 'phase_rad', 'tracks',
+                            'events_in', 'events_out', 'events_dropped', 'seconds', 'mev_per_s'}
+    truth = json.loads((bag / 'ground_truth.json').read_text())
+    assert summary['frequency_hz'] == pytest.approx(45.0, abs=0.05)
+    assert summary['omega_rad_s'] == pytest.approx(2 * math.pi * summary['frequency_hz'])
+    np.testing.assert_allclose(summary['amplitude_px'], truth['planes'][0]['amplitude_px'],
+                               atol=0.25)
+    assert summary['tracks'] and set(summary['tracks'][0]) == {'x', 'y', 'amplitude_px',
+                                                               'phase_rad'}
+    assert summary['events_in'] == summary['events_out'] + summary['events_dropped']
+
+    inputs = [(t, r.events) for t, _, _, r in iter_event_packets(bag, '/event_camera/events')]
+    outputs = [(t, r.events)
+               for t, _, _, r in iter_event_packets(out, '/vibes/events_compensated')]
+    assert [t for t, _ in inputs] == [t for t, _ in outputs]
+    assert sum(len(e) for _, e in outputs) == summary['events_out']
+    stamps_in = [r.header.stamp for _, _, _, r in iter_messages(bag, ['/event_camera/events'])]
+    stamps_out = [r.header.stamp for _, _, _, r in iter_messages(out,
+                                                                 ['/vibes/events_compensated'])]
+    assert stamps_in == stamps_out
+    # before the estimator starts the stream passes unchanged, afterwards events move
+    np.testing.assert_array_equal(outputs[0][1], inputs[0][1])
+    assert any(len(a) != len(b) or np.any(a['x'] != b['x']) for (_, a), (_, b)
+               in zip(inputs[-50:], outputs[-50:]))
+    motions = [r for _, _, _, r in iter_messages(out, ['/vibes/motion'])]
+    assert len(motions) == len(inputs)
+    assert motions[-1].twist.twist.angular.z == pytest.approx(summary['omega_rad_s'])
+    tracks = [r for _, _, _, r in iter_messages(out, ['/vibes/tracks'])]
+    assert tracks and tracks[-1].width == len(summary['tracks'])
+    points = np.frombuffer(tracks[-1].data, dtype=np.float32).reshape(tracks[-1].width, 7)
+    np.testing.assert_allclose(points[:, 1], [t['x'] for t in summary['tracks']], rtol=1e-6)
+
+
+def test_input_without_events_and_bad_paths_are_clear_errors(simulated, tmp_path, capsys):
+    from msg_adapters.bags import BagWriter
+    from msg_adapters.typestore import EVENT_PACKET
+    empty = tmp_path / 'empty'
+    with BagWriter(empty) as bag:
+        bag.add_topic('/event_camera/events', EVENT_PACKET)
+    assert main(['process', empty.as_posix(), (tmp_path / 'o1').as_posix()]) == 2
+    assert 'holds no events' in capsys.readouterr().err
+    assert not (tmp_path / 'o1').exists()
+    assert main(['process', (tmp_path / 'missing').as_posix(), (tmp_path / 'o2').as_posix()]) == 2
+    assert 'does not exist' in capsys.readouterr().err
+    bag, _ = simulated
+    assert main(['process', bag.as_posix(), bag.as_posix()]) == 2
+    assert 'exists already' in capsys.readouterr().err
+    assert main(['process', bag.as_posix(), (tmp_path / 'o3').as_posix(), '--topic',
+                 '/nothing']) == 2
+    assert 'not an event topic' in capsys.readouterr().err

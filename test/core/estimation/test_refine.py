@@ -1,0 +1,55 @@
+"""Sharpness refinement of the global plane against its twin and on events of known motion."""
+
+import math
+
+import numpy as np
+import pytest
+from naive import estimation as naive
+from naive.scenes import Motion, render_events
+
+from vibes_ros.core.compensation import warped_variance
+from vibes_ros.core.estimation.refine import PlaneCorrection, refine_plane
+
+MOTION = Motion(omega=300.0, a_x=2.0, b_x=1.0, a_y=-1.0, b_y=1.5)
+TRUTH = (MOTION.a_x, MOTION.b_x, MOTION.a_y, MOTION.b_y)
+
+
+@pytest.fixture(scope='module')
+def events():
+    return render_events(width=80, height=64, seconds=0.06, motion=MOTION, seed=8)[0]
+
+
+def test_warped_variance_matches_its_twin(events):
+    for coefficients in (TRUTH, (0.0, 0.0, 0.0, 0.0), (1.0, -2.0, 0.5, 0.0)):
+        assert warped_variance(events, 0, 0.0, 300.0, coefficients, 80, 64) == pytest.approx(
+            naive.warped_variance(events, 0, 0.0, 300.0, coefficients, 80, 64), rel=1e-9)
+    assert warped_variance(events[:0], 0, 0.0, 300.0, TRUTH, 80, 64) == 0.0
+
+
+def test_events_are_sharpest_under_their_true_motion(events):
+    sharp = warped_variance(events, 0, 0.0, 300.0, TRUTH, 80, 64)
+    for wrong in (PlaneCorrection(1.1, 0.0), PlaneCorrection(1.0, 0.2)):
+        assert warped_variance(events, 0, 0.0, 300.0, wrong.apply(TRUTH), 80, 64) < sharp
+
+
+@pytest.mark.parametrize('scale,phase', [(1.08, -0.1), (0.92, 0.15)])
+def test_refinement_undoes_a_scaled_and_shifted_plane(events, scale, phase):
+    biased = PlaneCorrection(scale, phase).apply(TRUTH)
+    correction = refine_plane(events, 0, 0.0, 300.0, biased, 80, 64)
+    fixed = correction.apply(biased)
+    assert correction.gain > 1.0 and correction.inside
+    assert math.hypot(fixed[0], fixed[1]) == pytest.approx(math.hypot(2.0, 1.0), abs=0.06)
+    assert math.hypot(fixed[2], fixed[3]) == pytest.approx(math.hypot(1.0, 1.5), abs=0.06)
+    np.testing.assert_allclose(fixed, TRUTH, atol=0.12)
+
+
+def test_an_optimum_beyond_the_search_range_is_flagged(events):
+    biased = PlaneCorrection(1.4, 0.0).apply(TRUTH)
+    assert not refine_plane(events, 0, 0.0, 300.0, biased, 80, 64).inside
+
+
+def test_correction_rotates_and_scales_both_axes():
+    a_x, b_x, a_y, b_y = PlaneCorrection(2.0, math.pi / 2).apply((1.0, 0.0, 0.0, 1.0))
+    np.testing.assert_allclose((a_x, b_x, a_y, b_y), (0.0, 2.0, -2.0, 0.0), atol=1e-12)
+    assert refine_plane(np.zeros(0, dtype=[('x', 'u2'), ('y', 'u2'), ('t', 'i8')]), 0, 0.0,
+                        1.0, TRUTH, 8, 8) == PlaneCorrection()

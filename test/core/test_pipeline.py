@@ -1,0 +1,122 @@
+"""The streaming pipeline on simulated recordings with ground truth."""
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+from vibes_ros.core.params import HasteParams, InitParams, SeedingParams, VibesParams
+from vibes_ros.core.pipeline import ACTIVE, WAITING, VibesPipeline
+
+WIDTH, HEIGHT = 160, 120
+PARAMS = VibesParams(
+    haste=HasteParams(rotation_deg=0.0),
+    seeding=SeedingParams(num_trackers=4, seed_events=30000, min_separation=30, border=16),
+    init=InitParams(window_s=0.2, omega_min=40.0, min_samples=100, recheck_s=0.2))
+
+
+def simulate(recording='vev', frequency_hz=40.0, seconds=0.8):
+    from vibes_ros.core.simulation import SimulationConfig, simulate as run
+    config = SimulationConfig(scene='checkerboard', recording=recording, seconds=seconds,
+                              width=WIDTH, height=HEIGHT, seed=5, scene_motion='static',
+                              frequency_hz=frequency_hz, amplitude_px=(2.0, 1.5),
+                              phase_rad=(0.4, 1.3))
+    return run(config)
+
+
+@pytest.fixture(scope='module')
+def vev():
+    return simulate('vev')
+
+
+def packets(events, step_ns=1_000_000):
+    edges = np.searchsorted(events['t'], np.arange(0, int(events['t'][-1]) + step_ns, step_ns))
+    return [events[a:b] for a, b in zip(edges[:-1], edges[1:]) if b > a]
+
+
+def run(pipeline, events, wait_at_ns=None):
+    outputs = []
+    for packet in packets(events):
+        if wait_at_ns is not None and packet['t'][0] >= wait_at_ns:
+            # a loaded test machine may not finish the background NUFFT before the data ends
+            pipeline.wait_for_initialisation()
+            wait_at_ns = None
+        out, stats = pipeline.process(packet)
+        assert stats.events_in == len(packet) == stats.events_out + stats.events_dropped
+        outputs.append((packet, out, pipeline.state))
+    return outputs
+
+
+def count_variance(events, t0, t1):
+    """Mean variance of 10 ms event-count images between t0 and t1."""
+    values = []
+    for start in range(int(t0), int(t1) - 10_000_000, 10_000_000):
+        chosen = events[(events['t'] >= start) & (events['t'] < start + 10_000_000)]
+        image = np.bincount(chosen['y'].astype(np.int64) * WIDTH + chosen['x'],
+                            minlength=WIDTH * HEIGHT)
+        values.append(image.var())
+    return float(np.mean(values))
+
+
+@pytest.mark.parametrize('background', [False, True])
+def test_estimate_matches_truth_and_stream_passes_until_initialised(vev, background):
+    params = dataclasses.replace(PARAMS, init=dataclasses.replace(PARAMS.init,
+                                                                  background=background))
+    truth = vev.ground_truth
+    with VibesPipeline(params, WIDTH, HEIGHT) as pipeline:
+        outputs = run(pipeline, vev.events, wait_at_ns=400_000_000 if background else None)
+        estimate = pipeline.estimate
+        tracks = pipeline.tracks
+    states = [state for _, _, state in outputs]
+    assert states[0] == WAITING and states[-1] == ACTIVE
+    for packet, out, state in outputs:
+        if state != ACTIVE:
+            assert out is packet
+    assert estimate.frequency_hz == pytest.approx(truth.frequency_hz, abs=0.05)
+    plane = truth.planes[truth.reference_plane]
+    np.testing.assert_allclose(estimate.amplitude_px, plane.amplitude_px, atol=0.2)
+    # truth d = A cos(w t + phi) = A sin(w (t - t_ns) + w t_ns + phi + pi/2)
+    for axis in range(2):
+        want = truth.omega_rad_s * estimate.t_ns * 1e-9 + truth.phase_rad[axis] + math.pi / 2
+        assert abs(math.remainder(estimate.phase_rad[axis] - want, 2 * math.pi)) < 0.2
+    assert len(tracks) >= 2
+    compensated = np.concatenate([out for _, out, state in outputs if state == ACTIVE])
+    start = int(compensated['t'][0])
+    assert (count_variance(compensated, start, vev.events['t'][-1])
+            > 1.5 * count_variance(vev.events, start, vev.events['t'][-1]))
+    assert pipeline.totals.events_in == len(vev.events)
+
+
+def test_still_camera_passes_every_event_through_unchanged():
+    sev = simulate('sev', seconds=0.5)
+    with VibesPipeline(dataclasses.replace(
+            PARAMS, init=dataclasses.replace(PARAMS.init, background=False)),
+            WIDTH, HEIGHT) as pipeline:
+        outputs = run(pipeline, sev.events)
+    assert all(state != ACTIVE for _, _, state in outputs)
+    assert all(out is packet for packet, out, _ in outputs)
+    assert pipeline.totals.events_passed_through == len(sev.events)
+    assert pipeline.estimate is None and pipeline.tracks == []
+
+
+def test_frequency_jump_restarts_the_filter(vev):
+    faster = simulate('vev', frequency_hz=55.0, seconds=0.8).events.copy()
+    faster['t'] += int(vev.events['t'][-1]) + 1000
+    events = np.concatenate([vev.events, faster])
+    params = dataclasses.replace(PARAMS, init=dataclasses.replace(PARAMS.init, background=False))
+    with VibesPipeline(params, WIDTH, HEIGHT) as pipeline:
+        run(pipeline, events)
+    assert pipeline.totals.reinitialisations >= 1
+    assert pipeline.estimate.frequency_hz == pytest.approx(55.0, abs=0.1)
+
+
+def test_unsorted_and_empty_packets(vev):
+    with VibesPipeline(PARAMS, WIDTH, HEIGHT) as pipeline:
+        empty, stats = pipeline.process(vev.events[:0])
+        assert len(empty) == 0 and stats.events_in == 0
+        shuffled = vev.events[:2000][::-1]
+        out, stats = pipeline.process(shuffled)
+        assert stats.events_in == 2000 and np.all(np.diff(out['t']) >= 0)
+    with pytest.raises(ValueError, match='sensor size'):
+        VibesPipeline(PARAMS)

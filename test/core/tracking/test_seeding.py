@@ -1,0 +1,75 @@
+"""Seed choice on textured regions, spacing, explicit seeds and re-seeding of lost trackers."""
+
+import numpy as np
+
+from vibes_ros.core.events import make_events
+from vibes_ros.core.params import HasteParams, SeedingParams
+from vibes_ros.core.tracking.haste import COLLECTING, FREE, HasteTrackers
+from vibes_ros.core.tracking.seeding import SeedKeeper, choose_seeds, count_image, texture_score
+
+
+def corner_image(width=160, height=120, corners=((40, 30), (120, 90), (120, 30))):
+    image = np.zeros((height, width))
+    for x, y in corners:
+        image[y - 6:y + 6, x - 6] = 5.0        # a vertical and a horizontal edge: a corner
+        image[y - 6, x - 6:x + 6] = 5.0
+    image[60, 10:150] += 5.0                   # one long horizontal line: no x texture
+    return image
+
+
+def test_seeds_sit_on_corners_not_on_a_straight_line():
+    seeds = choose_seeds(corner_image(), 3, 15, 20, 8, 1e-6)
+    assert len(seeds) == 3
+    for x, y in seeds:
+        assert min(abs(x - cx) + abs(y - cy) for cx, cy in ((34, 24), (114, 84), (114, 24))) < 16
+    scores = texture_score(corner_image(), 15)
+    assert scores[60, 80] < 0.05 * scores.max()
+
+
+def test_seeds_keep_their_distance_and_the_border():
+    image = np.random.default_rng(0).poisson(3.0, (120, 160)).astype(float)
+    seeds = choose_seeds(image, 6, 15, 40, 20, 0.0)
+    assert len(seeds) >= 3
+    for i, (x, y) in enumerate(seeds):
+        assert 20 <= x < 140 and 20 <= y < 100
+        for u, v in seeds[i + 1:]:
+            assert (x - u) ** 2 + (y - v) ** 2 >= 40 ** 2
+    assert choose_seeds(np.zeros((120, 160)), 3, 15, 20, 8, 1e-6) == []
+
+
+def test_count_image_counts_events():
+    events = make_events([1, 1, 3], [2, 2, 0], 1, [0, 1, 2])
+    image = count_image(events, 4, 3)
+    assert image[2, 1] == 2 and image[0, 3] == 1 and image.sum() == 3
+
+
+def test_keeper_seeds_then_reseeds_a_lost_tracker():
+    image = corner_image()
+    ys, xs = np.nonzero(image)
+    t = np.arange(len(xs) * 40) * 1000
+    events = make_events(np.tile(xs, 40), np.tile(ys, 40), 1, t)
+    trackers = HasteTrackers(2, HasteParams(patch_size=15))
+    keeper = SeedKeeper(SeedingParams(num_trackers=2, seed_events=len(events) // 2,
+                                      min_separation=20, border=8, lost_after_us=1000), 15)
+    assert keeper.update(trackers, events[:100], 160, 120) == []
+    assert sorted(keeper.update(trackers, events, 160, 120)) == [0, 1]
+    assert (trackers.status == COLLECTING).all()
+    # nothing near tracker 0 for longer than lost_after_us: it is released and seeded again
+    x0, y0 = keeper.origin[0]
+    later = make_events([159], [119], 1, [int(t[-1]) + 10_000_000])
+    trackers.last_event_t[1] = later['t'][0]
+    keeper.update(trackers, later, 160, 120)
+    assert trackers.status[0] == FREE
+    restarted = keeper.update(trackers, events, 160, 120)
+    assert restarted == [0] and trackers.status[0] == COLLECTING
+
+
+def test_explicit_seeds_are_used_and_restored():
+    trackers = HasteTrackers(2, HasteParams(patch_size=15))
+    keeper = SeedKeeper(SeedingParams(seeds=((30, 40), (80, 60)), lost_after_us=1000), 15)
+    events = make_events([30], [40], 1, [0])
+    assert keeper.update(trackers, events, 160, 120) == [0, 1]
+    assert (trackers.cx.tolist(), trackers.cy.tolist()) == ([30, 80], [40, 60])
+    trackers.last_event_t[1] = 5_000_000
+    assert keeper.update(trackers, make_events([80], [60], 1, [5_000_000]), 160, 120) == [0]
+    assert (trackers.cx[0], trackers.cy[0]) == (30, 40)

@@ -1,0 +1,148 @@
+"""Player and recorder over real DDS: replay reproduces a bag; a recording reads back."""
+
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+
+from msg_adapters.bags import BagWriter, iter_messages
+from msg_adapters.pointcloud import events_to_pointcloud, pointcloud_to_events
+from msg_adapters.typestore import rclpy_type
+from vibes_ros.core.events import make_events
+from vibes_ros.nodes.player import PlayerNode
+from vibes_ros.nodes.recorder import RecorderNode
+
+pytestmark = pytest.mark.ros
+
+CLOUD = 'sensor_msgs/msg/PointCloud2'
+RELIABLE = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.VOLATILE)
+
+
+def _clouds(count, seed=3):
+    """Return ``count`` small random event clouds (rosbags records) with their event arrays."""
+    rng = np.random.default_rng(seed)
+    chunks = []
+    for index in range(count):
+        size = int(rng.integers(0, 50))
+        t = np.sort(rng.integers(0, 10**6, size)) + index * 10**6
+        events = make_events(rng.integers(0, 640, size), rng.integers(0, 480, size),
+                             rng.integers(0, 2, size), t)
+        chunks.append(events)
+    return chunks
+
+
+def _write_cloud_bag(path, chunks, spacing_ns=2_000_000):
+    """Write one cloud per chunk on /a, and every third also on /b, 2 ms apart."""
+    with BagWriter(path) as writer:
+        writer.add_topic('/a', CLOUD)
+        writer.add_topic('/b', CLOUD)
+        for index, events in enumerate(chunks):
+            t_ns = 10**18 + index * spacing_ns
+            writer.write('/a', t_ns, events_to_pointcloud(events, t_ns, 'cam', record=True))
+            if index % 3 == 0:
+                writer.write('/b', t_ns, events_to_pointcloud(events, t_ns, 'cam', record=True))
+
+
+def test_player_reproduces_count_and_order_of_mcap_bag(ros, tmp_path):
+    chunks = _clouds(60)
+    bag = tmp_path / 'clouds'
+    _write_cloud_bag(bag, chunks)
+    listener = ros.plain_node('listener')
+    received = []
+    cloud_class = rclpy_type(CLOUD)
+    for topic in ('/a', '/b'):
+        listener.create_subscription(
+            cloud_class, topic, lambda msg, topic=topic: received.append(
+                (topic, msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec,
+                 pointcloud_to_events(msg).copy())), RELIABLE)
+    started = time.monotonic()
+    player = ros.add(PlayerNode, bag=str(bag), rate=2.0, wait_for_subscribers=1)
+    ros.wait_for(player.finished.is_set, 20, 'playback to end')
+    ros.wait_for(lambda: len(received) == 80, 5, '80 messages')
+    elapsed = time.monotonic() - started
+    # DDS orders each topic, not the interleaving of two topics' subscriptions.
+    for topic in ('/a', '/b'):
+        bag_stamps = [t_ns for bag_topic, _, t_ns, _ in iter_messages(bag) if bag_topic == topic]
+        assert [stamp for got, stamp, _ in received if got == topic] == bag_stamps
+    a_events = [events for topic, _, events in received if topic == '/a']
+    assert all(np.array_equal(got, want) for got, want in zip(a_events, chunks))
+    # 59 gaps of 2 ms at rate 2 take about 59 ms: original timing, not as fast as possible.
+    assert elapsed >= 0.059
+
+
+def test_player_replays_real_sqlite3_driver_recording(ros, evt3_trigger_bag):
+    pytest.importorskip('event_camera_msgs.msg', reason='event_camera_msgs is not built; run '
+                        'scripts/build_event_camera_msgs')
+    from event_camera_msgs.msg import EventPacket
+    listener = ros.plain_node('listener')
+    sequence = []
+    listener.create_subscription(EventPacket, '/event_camera/events',
+                                 lambda msg: sequence.append(msg.seq), RELIABLE)
+    player = ros.add(PlayerNode, bag=str(evt3_trigger_bag), rate=4.0, wait_for_subscribers=1)
+    ros.wait_for(player.finished.is_set, 20, 'playback to end')
+    ros.wait_for(lambda: len(sequence) == 105, 5, '105 packets')
+    recorded = [record.seq for _, _, _, record in iter_messages(evt3_trigger_bag)]
+    assert sequence == recorded
+
+
+def test_player_start_offset_skips_the_beginning(ros, tmp_path):
+    chunks = _clouds(50)
+    bag = tmp_path / 'clouds'
+    _write_cloud_bag(bag, chunks, spacing_ns=10_000_000)
+    listener = ros.plain_node('listener')
+    stamps = []
+    listener.create_subscription(
+        rclpy_type(CLOUD), '/a', lambda msg: stamps.append(msg.header.stamp.nanosec), RELIABLE)
+    player = ros.add(PlayerNode, bag=str(bag), topics=['/a'], rate=10.0, start_offset=0.2,
+                     wait_for_subscribers=1)
+    ros.wait_for(player.finished.is_set, 20, 'playback to end')
+    ros.wait_for(lambda: len(stamps) == 30, 5, 'the last 30 messages')
+    assert stamps[0] == 20 * 10_000_000
+
+
+def test_recorder_output_reads_back_with_rosbags(ros, tmp_path):
+    out = tmp_path / 'recording'
+    recorder = ros.add(RecorderNode, output=str(out), topics=['/vibes/events'],
+                       discovery_period=0.05)
+    talker = ros.plain_node('talker')
+    publisher = talker.create_publisher(rclpy_type(CLOUD), '/vibes/events', RELIABLE)
+    ros.wait_for(lambda: publisher.get_subscription_count() >= 1, 10, 'the recorder subscribing')
+    chunks = _clouds(200, seed=5)
+    for index, events in enumerate(chunks):
+        publisher.publish(events_to_pointcloud(events, 1000 + index, 'cam'))
+    ros.wait_for(lambda: recorder.counts.get('/vibes/events', 0) == 200, 10, '200 written')
+    ros.remove(recorder)
+    records = [record for _, _, _, record in iter_messages(out, ['/vibes/events'])]
+    assert [r.header.stamp.nanosec for r in records] == [1000 + i for i in range(200)]
+    assert all(np.array_equal(pointcloud_to_events(r), c) for r, c in zip(records, chunks))
+
+
+@pytest.mark.parametrize('stop_signal', [signal.SIGINT, signal.SIGTERM])
+def test_recorder_process_closes_bag_on_signal(tmp_path, stop_signal):
+    out = tmp_path / 'bag'
+    env = dict(os.environ)
+    process = subprocess.Popen(
+        [sys.executable, '-m', 'vibes_ros.nodes.recorder', '--ros-args',
+         '-p', f'output:={out}', '-p', 'topics:=[/rosout]'], env=env,
+        stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
+    try:
+        deadline = time.monotonic() + 15
+        while not (out / 'metadata.yaml').exists() and not list(out.glob('*.mcap')):
+            assert time.monotonic() < deadline, 'recorder did not create its bag'
+            time.sleep(0.05)
+        time.sleep(1.0)  # /rosout carries the recorder's own log lines
+        process.send_signal(stop_signal)
+        output, _ = process.communicate(timeout=15)
+    finally:
+        if process.poll() is None:
+            process.kill()
+    assert process.returncode == 0, output.decode()
+    assert (out / 'metadata.yaml').is_file()
+    messages = list(iter_messages(out))
+    assert messages and all(topic == '/rosout' for topic, _, _, _ in messages)

@@ -1,0 +1,66 @@
+"""Compensator over real DDS: the estimate's displacement is removed, live on/off, previews."""
+
+import math
+
+import numpy as np
+import pytest
+from geometry_msgs.msg import TwistWithCovarianceStamped
+from rclpy.parameter import Parameter
+from sensor_msgs.msg import CameraInfo, Image, PointCloud2
+
+from msg_adapters.pointcloud import camera_info, events_to_pointcloud, pointcloud_to_events
+from vibes_ros.core.events import make_events
+from vibes_ros.nodes import graph
+from vibes_ros.nodes.common import EVENT_QOS, LATCHED_QOS, PREVIEW_QOS, STATE_QOS
+from vibes_ros.nodes.compensator import CompensatorNode
+from vibes_ros.nodes.motion_messages import message_to_motion, motion_to_message
+
+pytestmark = pytest.mark.ros
+
+OMEGA = 2 * math.pi * 50.0
+
+
+def test_motion_message_round_trip():
+    values = (1.5, -0.5, 0.25, 2.0, 0.3, OMEGA)
+    message = motion_to_message(123_456_789, values, np.arange(1.0, 7.0), 'cam')
+    t_ns, omega, theta, coefficients = message_to_motion(message)
+    assert (t_ns, omega, theta, coefficients) == (123_456_789, OMEGA, 0.3, values[:4])
+    assert np.diag(np.reshape(message.twist.covariance, (6, 6))).tolist() == [1, 2, 3, 4, 5, 6]
+
+
+def test_compensator_removes_displacement_and_switches_off_live(ros):
+    compensator = ros.add(CompensatorNode, preview_rate_hz=20.0, publish_packets=False)
+    talker = ros.plain_node('talker')
+    info_pub = talker.create_publisher(CameraInfo, graph.CAMERA_INFO, LATCHED_QOS)
+    motion_pub = talker.create_publisher(TwistWithCovarianceStamped, graph.MOTION, STATE_QOS)
+    events_pub = talker.create_publisher(PointCloud2, graph.EVENTS, EVENT_QOS)
+    outputs, previews = [], []
+    talker.create_subscription(
+        PointCloud2, graph.COMPENSATED,
+        lambda msg: outputs.append(pointcloud_to_events(msg).copy()), EVENT_QOS)
+    talker.create_subscription(Image, graph.PREVIEW_COMPENSATED, previews.append, PREVIEW_QOS)
+    info_pub.publish(camera_info(320, 240))
+    # d_x = 2 sin(theta + omega (t - t_ref)) px, d_y = 1 cos(...) px, theta = 0 at t_ref = 0.
+    motion_pub.publish(motion_to_message(0, (2.0, 0.0, 0.0, 1.0, 0.0, OMEGA), np.zeros(6), ''))
+    ros.wait_for(lambda: compensator.motion is not None and compensator._size == (320, 240),
+                 10, 'the estimate and the sensor size')
+    rng = np.random.default_rng(2)
+    t = np.sort(rng.integers(0, 20_000_000, 500))
+    events = make_events(rng.integers(10, 300, 500), rng.integers(10, 220, 500), 1, t)
+    ros.wait_for(lambda: events_pub.get_subscription_count() >= 1, 10, 'the subscription')
+    events_pub.publish(events_to_pointcloud(events, 0, 'cam'))
+    ros.wait_for(lambda: len(outputs) == 1, 10, 'the compensated packet')
+    phase = OMEGA * t * 1e-9
+    assert np.array_equal(outputs[0]['x'], np.floor(events['x'] - 2.0 * np.sin(phase) + 0.5))
+    assert np.array_equal(outputs[0]['y'], np.floor(events['y'] - np.cos(phase) + 0.5))
+    assert np.array_equal(outputs[0]['t'], events['t'])
+
+    result = compensator.set_parameters([Parameter('enable', value=False)])[0]
+    assert result.successful
+    events_pub.publish(events_to_pointcloud(events, 0, 'cam'))
+    ros.wait_for(lambda: len(outputs) == 2, 10, 'the passed-through packet')
+    assert np.array_equal(outputs[1], events)
+    ros.wait_for(lambda: previews, 5, 'a preview image')
+    assert (previews[-1].width, previews[-1].height, previews[-1].encoding) == (320, 240, 'mono8')
+    rejected = compensator.set_parameters([Parameter('preview_rate_hz', value=500.0)])[0]
+    assert not rejected.successful and compensator.params.config['preview_rate_hz'] == 20.0

@@ -1,0 +1,82 @@
+"""The whole node graph on simulated input: true frequency and amplitude, sharper output."""
+
+import numpy as np
+import pytest
+
+from msg_adapters.bags import iter_messages
+from msg_adapters.pointcloud import pointcloud_to_events
+from vibes_ros.core.events import EVENT_DTYPE
+from vibes_ros.core.metrics import count_frames, count_variance
+from vibes_ros.nodes.compensator import CompensatorNode
+from vibes_ros.nodes.ingest import IngestNode
+from vibes_ros.nodes.recorder import RecorderNode
+from vibes_ros.nodes.tracker import TrackerNode
+
+pytestmark = pytest.mark.ros
+
+FREQUENCY_HZ = 40.0
+AMPLITUDE_PX = (2.0, 1.5)
+SECONDS = 1.0
+
+
+@pytest.fixture(scope='module')
+def simulated_bag(tmp_path_factory):
+    """Simulate a static checkerboard seen by a vibrating camera into a driver-style bag."""
+    from vibes_ros.cli.simulate import write_simulation_bag
+    from vibes_ros.core.simulation import SimulationConfig, Simulator
+    simulator = Simulator(SimulationConfig(
+        scene='checkerboard', scene_motion='static', recording='vev', seconds=SECONDS,
+        width=346, height=260, frequency_hz=FREQUENCY_HZ, amplitude_px=AMPLITUDE_PX, seed=1))
+    bag = tmp_path_factory.mktemp('graph') / 'sim'
+    write_simulation_bag(simulator, bag, progress=False)
+    return bag, simulator.ground_truth
+
+
+def _sharpness(events, width, height):
+    """Return the mean count variance of 10 ms frames (higher: sharper edges)."""
+    _, frames = count_frames(events, width, height, 10_000_000)
+    return float(np.mean([count_variance(frame) for frame in frames]))
+
+
+def test_graph_recovers_vibration_and_sharpens_events(ros, simulated_bag, tmp_path):
+    bag, truth = simulated_bag
+    out = tmp_path / 'recording'
+    recorder = ros.add(RecorderNode, output=str(out), discovery_period=0.05,
+                       topics=['/vibes/events', '/vibes/compensated', '/vibes/motion'])
+    compensator = ros.add(CompensatorNode, preview_rate_hz=5.0)
+    tracker = ros.add(TrackerNode)
+    # Replay once tracker, compensator and recorder subscribed (the recorder finds
+    # /vibes/compensated and /vibes/motion during the delay).
+    ingest = ros.add(IngestNode, source='bag', path=str(bag), topic='', rate=1.0,
+                     wait_for_subscribers=3, start_delay_s=0.5)
+    ros.wait_for(ingest.finished.is_set, 30, 'the bag to be ingested')
+    total = ingest.counters['events']
+    assert total > 100_000 and ingest.counters['invalid_packets'] == 0
+    ros.wait_for(lambda: compensator.counters['events_in'] == total, 20, 'compensation of all')
+    ros.wait_for(lambda: tracker.counters['events'] == total, 20, 'tracking of all events')
+
+    estimate = tracker.pipeline.estimate
+    assert estimate is not None and estimate.state == 'tracking'
+    assert estimate.frequency_hz == pytest.approx(truth.frequency_hz, rel=0.02)
+    plane = truth.planes[0]
+    assert estimate.amplitude_px == pytest.approx(plane.amplitude_px, rel=0.25, abs=0.3)
+
+    packets = compensator.counters['messages']
+    ros.wait_for(lambda: recorder.counts.get('/vibes/compensated', 0) == packets, 10,
+                 'the recorder to write every compensated packet')
+    ros.remove(recorder)
+    streams = {'/vibes/events': [], '/vibes/compensated': []}
+    motion = []
+    for topic, _, _, record in iter_messages(out):
+        if topic == '/vibes/motion':
+            motion.append(record.twist.twist.angular.z)
+        else:
+            streams[topic].append(pointcloud_to_events(record).copy())
+    raw, compensated = (np.concatenate(streams[topic], dtype=EVENT_DTYPE) for topic in streams)
+    assert len(raw) == total
+    assert motion and motion[-1] / (2 * np.pi) == pytest.approx(truth.frequency_hz, rel=0.02)
+    # Judge the second half, where the estimator has long been initialised.
+    half = int(raw['t'][0] + (raw['t'][-1] - raw['t'][0]) // 2)
+    sharp_raw = _sharpness(raw[raw['t'] >= half], 346, 260)
+    sharp_compensated = _sharpness(compensated[compensated['t'] >= half], 346, 260)
+    assert sharp_compensated > 1.2 * sharp_raw

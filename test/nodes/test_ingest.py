@@ -1,0 +1,133 @@
+"""Ingestion over real DDS: a metavision_driver-style EventPacket publisher, bags, bad input."""
+
+import time
+
+import numpy as np
+import pytest
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import CameraInfo, PointCloud2
+
+from msg_adapters.bags import EventBagReader
+from msg_adapters.pointcloud import pointcloud_to_events
+from vibes_ros.core.events import EVENT_DTYPE, make_events
+from vibes_ros.nodes import graph
+from vibes_ros.nodes.common import DRIVER_QOS, LATCHED_QOS
+from vibes_ros.nodes.ingest import IngestNode
+from vibes_ros.nodes.player import PlayerNode
+
+pytestmark = pytest.mark.ros
+
+RELIABLE = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.VOLATILE)
+
+
+def _event_packet_class():
+    """Return rclpy's EventPacket, or skip with the command that builds it."""
+    module = pytest.importorskip(
+        'event_camera_msgs.msg', reason='event_camera_msgs is not installed: build it with '
+        'scripts/build_event_camera_msgs')
+    return module.EventPacket
+
+
+def _collect(ros):
+    """Subscribe to the canonical events and sensor size; return the lists they fill."""
+    listener = ros.plain_node('listener')
+    clouds, infos = [], []
+    listener.create_subscription(
+        PointCloud2, graph.EVENTS, lambda msg: clouds.append(pointcloud_to_events(msg).copy()),
+        RELIABLE)
+    listener.create_subscription(CameraInfo, graph.CAMERA_INFO, infos.append, LATCHED_QOS)
+    return clouds, infos
+
+
+def _joined(chunks):
+    return np.concatenate(chunks, dtype=EVENT_DTYPE) if chunks else np.zeros(0, EVENT_DTYPE)
+
+
+def test_driver_style_evt3_publisher_feeds_ingestion(ros):
+    EventPacket = _event_packet_class()
+    from msg_adapters.event_packet import PacketWriter
+    rng = np.random.default_rng(7)
+    clouds, infos = _collect(ros)
+    ingest = ros.add(IngestNode, source='driver')
+    driver = ros.plain_node('event_camera')
+    publisher = driver.create_publisher(EventPacket, graph.DRIVER_EVENTS, DRIVER_QOS)
+    ros.wait_for(lambda: publisher.get_subscription_count() >= 1, 10, 'ingest subscribing')
+    writer = PacketWriter(1280, 720, 'evt3', 'event_camera')
+    sent = []
+    for index in range(60):
+        size = int(rng.integers(1, 400))
+        t = np.sort(rng.integers(index * 1000, (index + 1) * 1000, size)) * 1000
+        events = make_events(rng.integers(0, 1280, size), rng.integers(0, 720, size),
+                             rng.integers(0, 2, size), t)
+        sent.append(events)
+        packet = writer.pack(events, 10**18 + index * 10**6)
+        if index == 40:
+            packet.seq += 2  # two packets "lost" by the driver
+            writer.seq += 2
+        publisher.publish(packet)
+        time.sleep(0.002)  # ~1 ms packets as metavision_driver sends them
+    ros.wait_for(lambda: ingest.counters['packets'] == 60, 10, '60 packets ingested')
+    ros.wait_for(lambda: sum(map(len, clouds)) == sum(map(len, sent)), 5, 'all events out')
+    received = _joined(clouds)
+    expected = _joined(sent)
+    for field in ('x', 'y', 'p', 't'):
+        assert np.array_equal(received[field], expected[field])
+    ros.wait_for(lambda: infos, 5, 'the camera info')
+    assert (infos[-1].width, infos[-1].height) == (1280, 720)
+    assert ingest.counters['sequence_gaps'] == 2
+    assert ingest.counters['invalid_packets'] == 0
+
+    # A malformed packet is counted and dropped; the stream goes on.
+    bad = EventPacket(encoding='evt3', width=0, height=720, seq=writer.seq)
+    publisher.publish(bad)
+    ros.wait_for(lambda: ingest.counters['invalid_packets'] == 1, 5, 'the bad packet counted')
+    assert ingest.counters['packets'] == 60
+
+
+def test_real_driver_recording_replayed_best_effort_into_ingestion(ros, evt3_trigger_bag):
+    _event_packet_class()
+    clouds, _ = _collect(ros)
+    ingest = ros.add(IngestNode, source='driver')
+    player = ros.add(PlayerNode, bag=str(evt3_trigger_bag), reliability='best_effort',
+                     wait_for_subscribers=1)
+    ros.wait_for(player.finished.is_set, 20, 'the recording to be played')
+    expected = _joined([chunk.result.events for chunk in EventBagReader(evt3_trigger_bag)])
+    ros.wait_for(lambda: ingest.counters['packets'] == 105, 10, '105 packets ingested')
+    ros.wait_for(lambda: sum(map(len, clouds)) == len(expected), 5, 'all events out')
+    assert np.array_equal(_joined(clouds), expected)
+
+
+def test_bag_source_replays_with_counters(ros, evt3_trigger_bag):
+    clouds, infos = _collect(ros)
+    ingest = ros.add(IngestNode, source='bag', path=str(evt3_trigger_bag), topic='',
+                     rate=4.0, wait_for_subscribers=1)
+    ros.wait_for(ingest.finished.is_set, 20, 'the bag source to end')
+    expected = _joined([chunk.result.events for chunk in EventBagReader(evt3_trigger_bag)])
+    ros.wait_for(lambda: sum(map(len, clouds)) == len(expected), 5, 'all events out')
+    assert np.array_equal(_joined(clouds), expected)
+    assert ingest.counters['events'] == len(expected)
+    assert (infos[-1].width, infos[-1].height) == (1280, 720)
+
+
+def test_file_source_without_path_is_rejected(ros):
+    with pytest.raises(ValueError, match='source raw needs the parameter path'):
+        ros.add(IngestNode, source='raw')
+
+
+def test_raw_file_source_decodes_evt3_file(ros, tmp_path):
+    from vibes_ros.core.codecs import get_encoder
+    from vibes_ros.core.codecs.raw_file import write_raw_file
+    rng = np.random.default_rng(11)
+    t = np.sort(rng.integers(0, 50_000, 5000)) * 1000
+    events = make_events(rng.integers(0, 640, 5000), rng.integers(0, 480, 5000),
+                         rng.integers(0, 2, 5000), t)
+    path = tmp_path / 'recording.raw'
+    write_raw_file(path, get_encoder('evt3', 640, 480).encode(events), 640, 480)
+    clouds, infos = _collect(ros)
+    ingest = ros.add(IngestNode, source='raw', path=str(path), rate=0.0, chunk_bytes=1024,
+                     wait_for_subscribers=1)
+    ros.wait_for(ingest.finished.is_set, 20, 'the file to be read')
+    ros.wait_for(lambda: sum(map(len, clouds)) == 5000, 5, 'all events out')
+    assert np.array_equal(_joined(clouds), events)
+    assert (infos[-1].width, infos[-1].height) == (640, 480)

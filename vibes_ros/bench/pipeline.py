@@ -1,0 +1,71 @@
+"""``vibes bench pipeline``: the whole offline pipeline's speed on a simulated recording.
+
+Tracking, seeding, EKF and compensation together (decoding excluded), packet by packet in 1 ms
+packets as a driver sends them, timed after a warm-up; in the same run the compensation kernel
+alone on the same events and a plain copy give the ceiling and the floor of the cost.
+"""
+
+import time
+
+HELP = 'whole offline pipeline speed (Mev/s) on a simulated vibrating recording'
+
+
+def configure(parser):
+    """Add the benchmark's options."""
+    parser.add_argument('--scene', default='checkerboard', help='simulator scene')
+    parser.add_argument('--seconds', type=float, default=1.5, help='recording length')
+    parser.add_argument('--resolution', default='320x240', help='sensor WxH')
+    parser.add_argument('--threads', type=int, default=2, help='simulator threads')
+    parser.add_argument('--params', default=None, help='ROS parameter file')
+
+
+def run(args):
+    """Simulate, run the pipeline, print Mev/s beside the kernel-only figure."""
+    import numba
+    import numpy as np
+
+    from vibes_ros.core.compensation import compensate, global_grid
+    from vibes_ros.core.params import default_config_path, load_params
+    from vibes_ros.core.pipeline import VibesPipeline
+    from vibes_ros.core.simulation import SimulationConfig, simulate
+
+    numba.set_num_threads(1)
+    width, height = (int(v) for v in args.resolution.split('x'))
+    recording = simulate(SimulationConfig(scene=args.scene, recording='vev',
+                                          seconds=args.seconds, width=width, height=height,
+                                          seed=11, threads=args.threads, frequency_hz=50.0,
+                                          amplitude_px=(2.0, 1.5), scene_motion='static'))
+    events = recording.events
+    edges = np.searchsorted(events['t'], np.arange(0, int(events['t'][-1]) + 1_000_001,
+                                                   1_000_000))
+    packets = [events[a:b] for a, b in zip(edges[:-1], edges[1:]) if b > a]
+    params = load_params(args.params or default_config_path())
+    with VibesPipeline(params, width, height) as warm:
+        for packet in packets[:50]:
+            warm.process(packet)
+    with VibesPipeline(params, width, height) as pipeline:
+        start = time.perf_counter()
+        for packet in packets:
+            pipeline.process(packet)
+        seconds = time.perf_counter() - start
+        totals, state = pipeline.totals, pipeline.state
+    grid = global_grid(1.0, 0.5, -0.5, 1.0)
+    compensate(events[:1000], 0, 0.0, 300.0, grid, width, height)
+    start = time.perf_counter()
+    for packet in packets:
+        compensate(packet, 0, 0.0, 300.0, grid, width, height)
+    kernel = time.perf_counter() - start
+    start = time.perf_counter()
+    for packet in packets:
+        packet.copy()
+    copy = time.perf_counter() - start
+    rate = len(events) / recording.ground_truth.seconds / 1e6
+    print(f'pipeline, {args.scene} {width}x{height} vibrating at 50 Hz, {len(events):,} events '
+          f'({rate:.1f} Mev/s of sensor time) in {len(packets)} packets; final state {state}, '
+          f'{totals.events_passed_through / len(events):.0%} passed through before the '
+          f'estimate started:')
+    for label, value in (('whole pipeline', seconds), ('compensation kernel alone', kernel),
+                         ('copying the packets', copy)):
+        print(f'  {label:<28} {len(events) / value / 1e6:8.1f} Mev/s   '
+              f'x{value / seconds:5.2f} the pipeline time')
+    return 0

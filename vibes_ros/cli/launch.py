@@ -1,0 +1,178 @@
+"""``vibes launch [--config FILE]``: start the node graph as separate processes.
+
+The same nodes and parameter file as ``ros2 launch vibes_ros vibes.launch.py``, for machines
+without ros2 launch. Ctrl-C (or SIGTERM) is passed on to the nodes one by one, producers first
+and the recorder last, so each consumer takes what it was sent and the recorder finishes its bag;
+a node still running ``--grace`` seconds after its interrupt is terminated.
+"""
+
+HELP = 'start the node graph (motor, ingest, tracker, compensator, recorder) as processes'
+
+#: Seconds a node gets to finish after its interrupt before it is terminated.
+DEFAULT_GRACE = 10.0
+
+#: Seconds between one node's exit and the next one's interrupt (queues drain meanwhile).
+DEFAULT_SETTLE = 0.5
+
+
+def configure(parser):
+    """Add the config, node selection and parameter override options."""
+    parser.add_argument('--config', help='ROS parameter file (default: config/vibes.yaml)')
+    parser.add_argument('--nodes', help='comma-separated node names to start (default: '
+                        'vibes_recorder,vibes_compensator,vibes_tracker,vibes_motor,vibes_ingest)')
+    parser.add_argument('--without', default='', help='comma-separated node names to leave out')
+    parser.add_argument('-p', '--param', action='append', default=[], metavar='NODE:NAME:=VALUE',
+                        help='parameter override passed to every node (repeatable)')
+    parser.add_argument('--duration', type=float, default=0.0,
+                        help='stop after this many seconds (0: run until Ctrl-C)')
+    parser.add_argument('--grace', type=float, default=DEFAULT_GRACE,
+                        help='seconds to wait for a clean stop (default %(default)s)')
+
+
+def default_config():
+    """Return the packaged config/vibes.yaml (source tree or installed share)."""
+    from vibes_ros.core.params import default_config_path
+    return default_config_path()
+
+
+def local_transport_env(environ=None):
+    """Return ``environ`` (default: this process's) with the shared-memory Fast DDS profile.
+
+    Existing settings win; the profile lies beside the parameter file (config/).
+    """
+    import os
+    env = dict(os.environ if environ is None else environ)
+    config = default_config()
+    if config is not None:
+        profile = config.parent / 'fastdds_local.xml'
+        if profile.is_file():
+            env.setdefault('FASTRTPS_DEFAULT_PROFILES_FILE', str(profile))
+    # Synchronous publishing hands large messages to shared memory without a copy thread.
+    env.setdefault('RMW_FASTRTPS_PUBLICATION_MODE', 'SYNCHRONOUS')
+    from vibes_ros.nodes.graph import MALLOC_TUNABLES
+    env.setdefault('GLIBC_TUNABLES', MALLOC_TUNABLES)
+    return env
+
+
+def node_command(node, config, overrides=()):
+    """Return the argv that runs ``node`` with the parameter file and overrides."""
+    import sys
+    argv = [sys.executable, '-m', node.module, '--ros-args']
+    if config is not None:
+        argv += ['--params-file', str(config)]
+    for override in overrides:
+        argv += ['-p', override]
+    return argv
+
+
+class Graph:
+    """The started node processes: start, watch, and stop them cleanly."""
+
+    def __init__(self, nodes, config, overrides=(), env=None, log_dir=None):
+        self.nodes = nodes
+        self.config = config
+        self.overrides = overrides
+        self.env = local_transport_env(env)
+        self.log_dir = log_dir
+        self.processes = {}
+
+    def start(self):
+        """Start every node in its own process (own process group: Ctrl-C reaches us first)."""
+        import os
+        import subprocess
+        import time
+        self.started = time.monotonic()
+        for node in self.nodes:
+            output = None
+            if self.log_dir is not None:
+                output = open(os.path.join(self.log_dir, f'{node.name}.log'), 'wb')
+            self.processes[node.name] = subprocess.Popen(
+                node_command(node, self.config, self.overrides), env=self.env,
+                stdout=output, stderr=subprocess.STDOUT if output else None,
+                start_new_session=True)
+        return self
+
+    def exited(self):
+        """Return ``{name: returncode}`` of the nodes that have stopped."""
+        return {name: process.poll() for name, process in self.processes.items()
+                if process.poll() is not None}
+
+    def stop(self, grace=DEFAULT_GRACE, settle=DEFAULT_SETTLE):
+        """Interrupt the nodes one by one, producers first, so consumers drain their queues.
+
+        Each node gets ``grace`` s to exit after its SIGINT (then SIGTERM, then SIGKILL); the
+        next one is interrupted ``settle`` s after it exited, so what it sent is taken first.
+        """
+        import signal
+        import subprocess
+        import time
+        for name in reversed(list(self.processes)):
+            process = self.processes[name]
+            if process.poll() is not None:
+                continue
+            process.send_signal(signal.SIGINT)
+            try:
+                process.wait(timeout=grace)
+            except subprocess.TimeoutExpired:
+                process.terminate()
+                try:
+                    process.wait(timeout=2.0)
+                except subprocess.TimeoutExpired:
+                    process.kill()
+                    process.wait()
+            time.sleep(settle)
+        return {name: process.returncode for name, process in self.processes.items()}
+
+
+def select_nodes(chosen, without):
+    """Return the GraphNodes named in ``chosen`` (default set if None) minus ``without``."""
+    from vibes_ros.cli.main import CommandError
+    from vibes_ros.nodes.graph import DEFAULT_NODES, node_by_name
+    names = [name for name in (chosen.split(',') if chosen else DEFAULT_NODES) if name]
+    excluded = {name for name in without.split(',') if name}
+    try:
+        return [node_by_name(name) for name in names if name not in excluded]
+    except KeyError as error:
+        raise CommandError(error.args[0]) from error
+
+
+def _interrupt(signum, frame):
+    """Turn SIGTERM into the KeyboardInterrupt that stops the graph."""
+    raise KeyboardInterrupt
+
+
+def run(args):
+    """Start the graph, wait for Ctrl-C / the duration / a node exiting, then stop it."""
+    import pathlib
+    import signal
+    import sys
+    import time
+
+    from vibes_ros.cli.main import CommandError
+    config = pathlib.Path(args.config) if args.config else default_config()
+    if config is not None and not config.is_file():
+        raise CommandError(f'parameter file {config} does not exist')
+    nodes = select_nodes(args.nodes, args.without)
+    if not nodes:
+        raise CommandError('no node left to start')
+    # SIGTERM to the launcher stops the graph like Ctrl-C.
+    signal.signal(signal.SIGTERM, _interrupt)
+    graph = Graph(nodes, config, args.param).start()
+    print(f'vibes launch: started {", ".join(graph.processes)} with {config}; Ctrl-C stops',
+          file=sys.stderr)
+    end = time.monotonic() + args.duration if args.duration > 0 else None
+    status = 0
+    try:
+        while end is None or time.monotonic() < end:
+            exited = graph.exited()
+            if exited:
+                print(f'vibes launch: node(s) exited: {exited}; stopping the graph',
+                      file=sys.stderr)
+                status = 1 if any(exited.values()) else 0
+                break
+            time.sleep(0.2)
+    except KeyboardInterrupt:
+        print('vibes launch: stopping', file=sys.stderr)
+    codes = graph.stop(args.grace)
+    print(f'vibes launch: exit codes {codes}', file=sys.stderr)
+    return status

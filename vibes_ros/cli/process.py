@@ -1,0 +1,250 @@
+"""``vibes process IN OUT``: estimate the vibration of a recording and write it compensated.
+
+IN is a rosbag2 bag (EventPacket evt3/mono or dvs_msgs EventArray on the camera topic) or a
+Prophesee .raw file. OUT is a new rosbag2 MCAP bag with:
+
+=============================  ==========================================  ==================
+topic                          type                                        when
+=============================  ==========================================  ==================
+/vibes/events_compensated      event_camera_msgs/msg/EventPacket (evt3)    one per input
+                                                                           message, same
+                                                                           stamps
+/vibes/motion                  geometry_msgs/msg/TwistWithCovarianceStamped  one per packet
+/vibes/tracks                  sensor_msgs/msg/PointCloud2                 every 50 ms
+                                                                           and at the end
+=============================  ==========================================  ==================
+
+/vibes/motion and /vibes/tracks use the tracker node's layout (vibes_ros/nodes/motion_messages):
+twist.linear = (a_x, b_x, a_y), twist.angular = (b_y, theta, omega), stamp = the time theta
+refers to; tracks carry FLOAT32 id, x, y, amplitude_x, amplitude_y, phase_x, phase_y. A .raw
+input is cut into 1 ms packets stamped with their first event's time. Until the estimator has
+initialised (and while the camera is still) events pass through unchanged.
+"""
+
+import json
+import math
+import pathlib
+import shutil
+import sys
+import time
+
+from vibes_ros.cli.main import CommandError
+
+HELP = 'estimate the vibration of a bag or .raw recording and write it compensated'
+
+OUT_EVENTS = '/vibes/events_compensated'
+OUT_MOTION = '/vibes/motion'
+OUT_TRACKS = '/vibes/tracks'
+DEFAULT_TOPIC = '/event_camera/events'
+FRAME_ID = 'event_camera'
+TRACKS_PERIOD_NS = 50_000_000
+RAW_CHUNK_BYTES = 1 << 20
+RAW_PACKET_NS = 1_000_000
+TRACK_FIELDS = ('id', 'x', 'y', 'amplitude_x', 'amplitude_y', 'phase_x', 'phase_y')
+
+
+def configure(parser):
+    """Add the arguments of ``vibes process``."""
+    parser.add_argument('input', type=pathlib.Path, help='rosbag2 folder, .mcap/.db3 or .raw')
+    parser.add_argument('output', type=pathlib.Path, help='new rosbag2 folder to write')
+    parser.add_argument('--params', type=pathlib.Path, default=None,
+                        help='ROS parameter file (default: config/vibes.yaml)')
+    parser.add_argument('--topic', default=None,
+                        help=f'event topic of a bag (default {DEFAULT_TOPIC}, or the only one)')
+    parser.add_argument('--json', action='store_true', help='print the summary as JSON')
+
+
+def _choose_topic(path, topic):
+    from msg_adapters.bags import EVENT_MSGTYPES, open_reader
+    with open_reader(path) as reader:
+        counts = {c.topic: c.msgcount for c in reader.connections
+                  if c.msgtype in EVENT_MSGTYPES}
+        types = {c.topic: c.msgtype for c in reader.connections}
+    if topic is not None:
+        if topic not in counts:
+            found = types.get(topic, 'not in the bag')
+            raise CommandError(f'{path}: topic {topic} is not an event topic ({found}); '
+                               f'event topics: {sorted(counts) or "none"}')
+        return topic, counts[topic]
+    if DEFAULT_TOPIC in counts:
+        return DEFAULT_TOPIC, counts[DEFAULT_TOPIC]
+    if len(counts) == 1:
+        return next(iter(counts.items()))
+    raise CommandError(f'{path}: no event topic chosen; use --topic with one of '
+                       f'{sorted(counts) or "none (the bag holds no events)"}')
+
+
+def _stamp_ns(record, fallback):
+    header = getattr(record, 'header', None)
+    if header is None:
+        return fallback
+    return int(header.stamp.sec) * 1_000_000_000 + int(header.stamp.nanosec)
+
+
+def bag_packets(path, topic):
+    """Yield (bag time ns, stamp ns, width, height, events) per event message of ``topic``."""
+    from msg_adapters.bags import EVENT_MSGTYPES, iter_messages
+    from msg_adapters.dvs import DvsStream
+    from msg_adapters.event_packet import PacketStream
+    from msg_adapters.typestore import EVENT_PACKET
+    stream = None
+    for _, msgtype, t_ns, record in iter_messages(path, [topic]):
+        if msgtype not in EVENT_MSGTYPES:
+            continue
+        if stream is None:
+            stream = PacketStream() if msgtype == EVENT_PACKET else DvsStream()
+        result = stream.decode(record)
+        yield t_ns, _stamp_ns(record, t_ns), stream.width, stream.height, result.events
+
+
+def raw_packets(path):
+    """Yield (t, t, width, height, events) per 1 ms of a Prophesee .raw file."""
+    import numpy as np
+
+    from vibes_ros.core.codecs.raw_file import RawFile
+    raw = RawFile(path)
+    for result in raw.iter_chunks(RAW_CHUNK_BYTES):
+        events = result.events
+        if len(events) == 0:
+            continue
+        slots = events['t'] // RAW_PACKET_NS
+        edges = np.flatnonzero(np.diff(slots)) + 1
+        for part in np.split(events, edges):
+            stamp = int(part['t'][0])
+            yield stamp, stamp, raw.width, raw.height, part
+
+
+def _motion_record(types, make_header, estimate, t_ns):
+    a_x, b_x, a_y, b_y = estimate.coefficients if estimate else (0.0, 0.0, 0.0, 0.0)
+    theta = estimate.theta if estimate else 0.0
+    omega = estimate.omega if estimate else 0.0
+    stamp = estimate.t_ns if estimate else t_ns
+    vector = types['geometry_msgs/msg/Vector3']
+    twist = types['geometry_msgs/msg/Twist'](linear=vector(x=a_x, y=b_x, z=a_y),
+                                             angular=vector(x=b_y, y=theta, z=omega))
+    import numpy as np
+    covariance = np.zeros(36)
+    return types['geometry_msgs/msg/TwistWithCovarianceStamped'](
+        header=make_header(stamp, FRAME_ID, True),
+        twist=types['geometry_msgs/msg/TwistWithCovariance'](twist=twist,
+                                                             covariance=covariance))
+
+
+def _tracks_record(types, make_header, tracks, t_ns):
+    import numpy as np
+    dtype = np.dtype([(name, '<f4') for name in TRACK_FIELDS])
+    points = np.zeros(len(tracks), dtype)
+    for index, track in enumerate(tracks):
+        points[index] = (track.id, track.x, track.y, *track.amplitude_px, *track.phase_rad)
+    field = types['sensor_msgs/msg/PointField']
+    fields = [field(name=name, offset=4 * index, datatype=7, count=1)   # 7 = FLOAT32
+              for index, name in enumerate(TRACK_FIELDS)]
+    return types['sensor_msgs/msg/PointCloud2'](
+        header=make_header(t_ns, FRAME_ID, True), height=1, width=len(tracks), fields=fields,
+        is_bigendian=False, point_step=dtype.itemsize, row_step=dtype.itemsize * len(tracks),
+        data=points.view(np.uint8).copy(), is_dense=True)
+
+
+def summary(pipeline, seconds):
+    """Return the --json summary of a finished pipeline run."""
+    estimate = pipeline.estimate
+    totals = pipeline.totals
+    return {
+        'frequency_hz': estimate.frequency_hz if estimate else None,
+        'omega_rad_s': estimate.omega if estimate else None,
+        'amplitude_px': list(estimate.amplitude_px) if estimate else None,
+        'phase_rad': list(estimate.phase_rad) if estimate else None,
+        'tracks': [{'x': track.x, 'y': track.y, 'amplitude_px': list(track.amplitude_px),
+                    'phase_rad': list(track.phase_rad)} for track in pipeline.tracks],
+        'events_in': totals.events_in,
+        'events_out': totals.events_out,
+        'events_dropped': totals.events_dropped,
+        'seconds': seconds,
+        'mev_per_s': totals.events_in / seconds / 1e6 if seconds > 0 else math.inf,
+    }
+
+
+def process(input_path, output_path, params, packets, total, progress=True):
+    """Run the pipeline over ``packets`` into the bag ``output_path``; return the summary."""
+    from tqdm import tqdm
+
+    from msg_adapters.bags import BagWriter
+    from msg_adapters.event_packet import PacketWriter
+    from msg_adapters.typestore import EVENT_PACKET, get_typestore, make_header
+    from vibes_ros.core.pipeline import VibesPipeline
+
+    types = get_typestore().types
+    pipeline = writer = None
+    next_tracks = None
+    elapsed = 0.0
+    bar = tqdm(total=total, unit='msg', file=sys.stderr, disable=None if progress else True,
+               desc='process')
+    try:
+        with BagWriter(output_path) as bag:
+            bag.add_topic(OUT_EVENTS, EVENT_PACKET)
+            bag.add_topic(OUT_MOTION, 'geometry_msgs/msg/TwistWithCovarianceStamped')
+            bag.add_topic(OUT_TRACKS, 'sensor_msgs/msg/PointCloud2')
+            for t_ns, stamp_ns, width, height, events in packets:
+                if pipeline is None:
+                    pipeline = VibesPipeline(params, width, height)
+                    writer = PacketWriter(width, height, 'evt3', FRAME_ID)
+                    next_tracks = t_ns
+                started = time.perf_counter()
+                out, _ = pipeline.process(events)
+                elapsed += time.perf_counter() - started
+                bag.write(OUT_EVENTS, t_ns, writer.pack(out, stamp_ns, record=True))
+                bag.write(OUT_MOTION, t_ns, _motion_record(types, make_header,
+                                                           pipeline.estimate, stamp_ns))
+                if t_ns >= next_tracks:
+                    bag.write(OUT_TRACKS, t_ns, _tracks_record(types, make_header,
+                                                               pipeline.tracks, stamp_ns))
+                    next_tracks = t_ns + TRACKS_PERIOD_NS
+                last = (t_ns, stamp_ns)
+                bar.update(1)
+            if pipeline is not None and next_tracks != last[0] + TRACKS_PERIOD_NS:
+                # the final tracks, so the bag ends with what the summary reports
+                bag.write(OUT_TRACKS, last[0], _tracks_record(types, make_header,
+                                                              pipeline.tracks, last[1]))
+    finally:
+        bar.close()
+        if pipeline is not None:
+            pipeline.close()
+    if pipeline is None or pipeline.totals.events_in == 0:
+        shutil.rmtree(output_path, ignore_errors=True)
+        raise CommandError(f'{input_path} holds no events')
+    return summary(pipeline, elapsed)
+
+
+def run(args):
+    """Run ``vibes process``."""
+    from msg_adapters.bags import BagError
+    from vibes_ros.core.params import ParameterError, default_config_path, load_params
+
+    if args.output.exists():
+        raise CommandError(f'{args.output} exists already; choose a new output folder')
+    if not args.input.exists():
+        raise CommandError(f'{args.input} does not exist')
+    try:
+        params = load_params(args.params if args.params else default_config_path())
+    except ParameterError as error:
+        raise CommandError(str(error)) from error
+    try:
+        if args.input.suffix == '.raw':
+            packets, total = raw_packets(args.input), None
+        else:
+            topic, total = _choose_topic(args.input, args.topic)
+            packets = bag_packets(args.input, topic)
+        result = process(args.input, args.output, params, packets, total)
+    except (BagError, ValueError) as error:
+        shutil.rmtree(args.output, ignore_errors=True)
+        raise CommandError(str(error)) from error
+    if args.json:
+        print(json.dumps(result))
+    else:
+        estimate = (f'{result["frequency_hz"]:.3f} Hz, amplitude '
+                    f'{result["amplitude_px"][0]:.2f} x {result["amplitude_px"][1]:.2f} px'
+                    if result['frequency_hz'] is not None else 'no vibration found')
+        print(f'{args.output}: {estimate}; {result["events_in"]} events in, '
+              f'{result["events_out"]} out, {result["events_dropped"]} dropped, '
+              f'{result["mev_per_s"]:.1f} Mev/s')
+    return 0

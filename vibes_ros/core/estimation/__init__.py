@@ -1,0 +1,1 @@
+"""Vibration estimation: NUFFT start, shared-phase EKF, relative depth, scene frequency."""

@@ -1,0 +1,272 @@
+"""Every estimation parameter of the pipeline as frozen dataclasses, loaded from a ROS YAML file.
+
+The file is a ROS 2 parameter file; the estimation values live under
+``vibes_tracker: ros__parameters:`` with dotted groups flattened the ROS way
+(``haste.patch_size: 31`` or nested mappings ``haste: {patch_size: 31}``; both are read).
+Unknown keys are an error so a typo never silently falls back to a default.
+"""
+
+import dataclasses
+import math
+import pathlib
+
+#: The node section of config/vibes.yaml that holds the estimation parameters.
+SECTION = 'vibes_tracker'
+
+
+class ParameterError(ValueError):
+    """A parameter file or value that cannot be used."""
+
+
+@dataclasses.dataclass(frozen=True)
+class HasteParams:
+    """HASTE (HasteDifferenceStar) tracker settings; defaults from the paper's code."""
+
+    patch_size: int = 31              # template side in pixels (odd)
+    window_size: int = 193            # events in each tracker's sliding window
+    rotation_deg: float = 4.0         # the two rotation hypotheses are +-this angle
+    template_update: float = 0.1      # template <- (1-u) template + u window on each move
+    hysteresis: float = 0.05          # a hypothesis must beat the null by this fraction
+    sample_interval_us: int = 500     # at most one centroid sample per tracker per interval
+
+    def validate(self):
+        """Raise ParameterError when a value is out of range."""
+        _check(self.patch_size >= 7 and self.patch_size % 2 == 1, 'haste.patch_size', 'odd >= 7',
+               self.patch_size)
+        _check(self.window_size >= 16, 'haste.window_size', '>= 16', self.window_size)
+        _check(0.0 <= self.template_update <= 1.0, 'haste.template_update', 'in [0, 1]',
+               self.template_update)
+        _check(0.0 <= self.hysteresis < 1.0, 'haste.hysteresis', 'in [0, 1)', self.hysteresis)
+        _check(self.sample_interval_us >= 1, 'haste.sample_interval_us', '>= 1',
+               self.sample_interval_us)
+
+
+@dataclasses.dataclass(frozen=True)
+class SeedingParams:
+    """Automatic choice of tracker regions."""
+
+    num_trackers: int = 8             # trackers kept alive at once
+    seed_events: int = 200000         # events accumulated before choosing seeds
+    min_separation: int = 48          # minimum distance between two seeds in pixels
+    border: int = 24                  # seeds keep this far from the sensor edge
+    min_score: float = 1e-3           # texture score below which a region is not used
+    lost_after_us: int = 200000       # a tracker without events this long is re-seeded
+    # re-seed a tracker this far from its seed (0: never; scene motion moves trackers too)
+    max_drift_px: float = 0.0
+    seeds: tuple = ()                 # explicit (x, y) seeds; empty = choose automatically
+
+    def validate(self):
+        """Raise ParameterError when a value is out of range."""
+        _check(self.num_trackers >= 1, 'seeding.num_trackers', '>= 1', self.num_trackers)
+        _check(self.seed_events >= 100, 'seeding.seed_events', '>= 100', self.seed_events)
+        _check(self.min_separation >= 1, 'seeding.min_separation', '>= 1', self.min_separation)
+        for seed in self.seeds:
+            _check(len(seed) == 2, 'seeding.seeds', 'a list of [x, y] pairs', seed)
+
+
+@dataclasses.dataclass(frozen=True)
+class InitParams:
+    """NUFFT initialisation and the periodic re-check that detects frequency jumps."""
+
+    window_s: float = 0.25            # seconds of centroid samples used for one NUFFT
+    min_samples: int = 200            # per tracker, before the NUFFT runs
+    omega_min: float = 30.0           # rad/s, lower edge of the search band
+    omega_max: float = 500.0          # rad/s, upper edge of the search band
+    modes_per_bin: int = 4            # NUFFT oversampling of the 2 pi / T frequency grid
+    peak_ratio: float = 8.0           # peak power over the spectrum's running median
+    min_amplitude_px: float = 0.2     # below this the camera is considered still
+    recheck_s: float = 0.5            # seconds between background frequency re-checks
+    jump_rad_s: float = 3.0           # re-initialise when the re-check differs by more
+    background: bool = True           # run the NUFFT in a worker thread (never blocks)
+    eps: float = 1e-9                 # finufft tolerance
+    refine_events: int = 60000        # events for the sharpness refinement of the plane (0: off)
+    refine_window_s: float = 0.05     # the latest this many seconds of events are used
+    refine_interval_s: float = 1.0    # seconds between refinements
+
+    def validate(self):
+        """Raise ParameterError when a value is out of range."""
+        _check(0.0 < self.omega_min < self.omega_max, 'init.omega_min/omega_max',
+               '0 < omega_min < omega_max', (self.omega_min, self.omega_max))
+        _check(self.window_s > 0.0, 'init.window_s', '> 0', self.window_s)
+        _check(self.min_samples >= 16, 'init.min_samples', '>= 16', self.min_samples)
+        _check(self.modes_per_bin >= 1, 'init.modes_per_bin', '>= 1', self.modes_per_bin)
+        _check(self.refine_events >= 0, 'init.refine_events', '>= 0', self.refine_events)
+        _check(self.refine_window_s > 0.0, 'init.refine_window_s', '> 0', self.refine_window_s)
+        _check(self.refine_interval_s > 0.0, 'init.refine_interval_s', '> 0',
+               self.refine_interval_s)
+        _check(self.window_s * self.omega_min >= 2.0 * math.pi, 'init.window_s',
+               'long enough for one period at omega_min', self.window_s)
+
+
+@dataclasses.dataclass(frozen=True)
+class EkfParams:
+    """Process/measurement noise and initial covariance of the shared-phase EKF.
+
+    Q values are rates per second (scaled by dt in the predict step); R is in px^2.
+    """
+
+    p0_theta: float = 1e-2
+    p0_omega: float = 1.0
+    p0_ab: float = 1e-2
+    p0_c: float = 1e-1
+    q_theta: float = 1e-4
+    q_omega: float = 1e-1
+    q_ab: float = 1e-3
+    q_c: float = 20.0                 # the rest position follows scene motion (~100 px/s)
+    r: float = 0.1
+    gate: float = 3.0                 # innovations beyond this many sigmas are rejected
+
+    def validate(self):
+        """Raise ParameterError when a value is out of range."""
+        for field in dataclasses.fields(self):
+            value = getattr(self, field.name)
+            _check(value >= 0.0, f'ekf.{field.name}', '>= 0', value)
+        _check(self.r > 0.0, 'ekf.r', '> 0', self.r)
+
+
+@dataclasses.dataclass(frozen=True)
+class CompensationParams:
+    """How the estimated displacement is removed from each event."""
+
+    amplitude_mode: str = 'global'    # 'global' plane, 'nearest' tracker, 'interpolated' (IDW)
+    grid_cell: int = 16               # pixels per amplitude-grid cell for the per-tracker modes
+    undistort: bool = False           # apply the radtan lookup table before compensating
+    fx: float = 1047.56
+    fy: float = 1047.56
+    cx: float = 641.74
+    cy: float = 366.11
+    distortion: tuple = (-0.4353, 0.1981, 0.00103, -0.00042, 0.0)
+
+    def validate(self):
+        """Raise ParameterError when a value is out of range."""
+        _check(self.amplitude_mode in AMPLITUDE_MODES, 'compensation.amplitude_mode',
+               f'one of {AMPLITUDE_MODES}', self.amplitude_mode)
+        _check(self.grid_cell >= 1, 'compensation.grid_cell', '>= 1', self.grid_cell)
+        _check(len(self.distortion) == 5, 'compensation.distortion', '5 radtan coefficients',
+               self.distortion)
+
+
+#: Ways to choose the amplitude for an event.
+AMPLITUDE_MODES = ('global', 'nearest', 'interpolated')
+
+
+@dataclasses.dataclass(frozen=True)
+class VibesParams:
+    """All estimation parameters; sensor size is taken from the data unless given here."""
+
+    width: int = 0
+    height: int = 0
+    haste: HasteParams = HasteParams()
+    seeding: SeedingParams = SeedingParams()
+    init: InitParams = InitParams()
+    ekf: EkfParams = EkfParams()
+    compensation: CompensationParams = CompensationParams()
+
+    def validate(self):
+        """Raise ParameterError when any value is out of range; return self."""
+        _check(self.width >= 0 and self.height >= 0, 'width/height', '>= 0',
+               (self.width, self.height))
+        for group in GROUPS:
+            getattr(self, group).validate()
+        return self
+
+    def with_sensor(self, width, height):
+        """Return a copy with the sensor size set."""
+        return dataclasses.replace(self, width=int(width), height=int(height))
+
+
+#: Parameter groups of VibesParams, in file order.
+GROUPS = ('haste', 'seeding', 'init', 'ekf', 'compensation')
+
+
+def _check(condition, name, expected, value):
+    if not condition:
+        message = f'parameter {name} must be {expected}, got {value!r}'
+        raise ParameterError(message)
+
+
+def _flatten(mapping, prefix=''):
+    flat = {}
+    for key, value in mapping.items():
+        name = f'{prefix}{key}'
+        if isinstance(value, dict):
+            flat.update(_flatten(value, f'{name}.'))
+        else:
+            flat[name] = value
+    return flat
+
+
+def _coerce(field, value):
+    default = field.default
+    if isinstance(default, bool):
+        if not isinstance(value, bool):
+            raise ParameterError(f'parameter {field.name} must be true or false, got {value!r}')
+        return value
+    if isinstance(default, tuple):
+        return tuple(tuple(item) if isinstance(item, (list, tuple)) else item for item in value)
+    return type(default)(value)
+
+
+def params_from_dict(values):
+    """Build VibesParams from a flat or nested mapping of parameter names to values."""
+    flat = _flatten(values)
+    groups = {group: {} for group in GROUPS}
+    top = {}
+    for name, value in flat.items():
+        group, _, key = name.partition('.')
+        if group in groups and key:
+            groups[group][key] = value
+        else:
+            top[name] = value
+    kwargs = {}
+    for group in GROUPS:
+        cls = type(getattr(VibesParams(), group))
+        fields = {field.name: field for field in dataclasses.fields(cls)}
+        unknown = sorted(set(groups[group]) - set(fields))
+        if unknown:
+            raise ParameterError(f'unknown parameters {[f"{group}.{k}" for k in unknown]}')
+        kwargs[group] = cls(**{key: _coerce(fields[key], value)
+                               for key, value in groups[group].items()})
+    unknown = sorted(set(top) - {'width', 'height'})
+    if unknown:
+        raise ParameterError(f'unknown parameters {unknown} in section {SECTION}')
+    kwargs.update({key: int(value) for key, value in top.items()})
+    return VibesParams(**kwargs).validate()
+
+
+def params_to_dict(params):
+    """Return the flat ROS-style mapping (``group.name: value``) of ``params``."""
+    flat = {'width': params.width, 'height': params.height}
+    for group in GROUPS:
+        for key, value in dataclasses.asdict(getattr(params, group)).items():
+            flat[f'{group}.{key}'] = list(map(list, value)) if key == 'seeds' else (
+                list(value) if isinstance(value, tuple) else value)
+    return flat
+
+
+def load_params(path=None, section=SECTION):
+    """Load VibesParams from the ``section`` of a ROS parameter file (defaults when None)."""
+    if path is None:
+        return VibesParams().validate()
+    import yaml
+    path = pathlib.Path(path)
+    if not path.is_file():
+        raise ParameterError(f'parameter file {path} does not exist')
+    with open(path, encoding='utf-8') as stream:
+        document = yaml.safe_load(stream) or {}
+    node = document.get(section) or document.get(f'/{section}')
+    if node is None:
+        return VibesParams().validate()
+    return params_from_dict(node.get('ros__parameters') or {})
+
+
+def default_config_path():
+    """Return config/vibes.yaml of the source tree or the installed package share."""
+    source = pathlib.Path(__file__).resolve().parents[2] / 'config' / 'vibes.yaml'
+    if source.is_file():
+        return source
+    try:
+        from ament_index_python.packages import get_package_share_directory
+        return pathlib.Path(get_package_share_directory('vibes_ros')) / 'config' / 'vibes.yaml'
+    except (ImportError, LookupError):
+        return None

@@ -1,0 +1,1 @@
+"""Event-based feature tracking: HASTE trackers and automatic seeding."""

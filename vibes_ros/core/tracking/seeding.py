@@ -1,0 +1,142 @@
+"""Choose well-textured, well-spread tracker seeds from events and watch trackers for loss.
+
+Texture score of a patch: the smaller eigenvalue of the structure tensor of the event-count
+image summed over the patch (Shi-Tomasi), so a seed carries edges in both directions and can be
+tracked along x and y. Seeds are taken greedily by score with a minimum separation.
+"""
+
+import numpy as np
+
+from vibes_ros.core.tracking.haste import FREE
+
+
+def count_image(events, width, height):
+    """Return the (height, width) float image of event counts."""
+    flat = events['y'].astype(np.int64) * width + events['x']
+    return np.bincount(flat, minlength=width * height).astype(np.float64).reshape(height, width)
+
+
+def _box_sum(image, size):
+    """Return the sum over a size x size box centred on each pixel (zero padded)."""
+    half = size // 2
+    padded = np.pad(image, half + 1)
+    integral = padded.cumsum(0).cumsum(1)
+    h, w = image.shape
+    return (integral[size:size + h, size:size + w] - integral[:h, size:size + w]
+            - integral[size:size + h, :w] + integral[:h, :w])
+
+
+def texture_score(image, patch_size):
+    """Return the per-pixel Shi-Tomasi score of ``patch_size`` patches of a count image."""
+    total = image.sum()
+    if total <= 0:
+        return np.zeros_like(image)
+    normalised = image / (total / image.size)
+    gy, gx = np.gradient(normalised)
+    sxx = _box_sum(gx * gx, patch_size)
+    syy = _box_sum(gy * gy, patch_size)
+    sxy = _box_sum(gx * gy, patch_size)
+    trace, det = sxx + syy, sxx * syy - sxy * sxy
+    return (0.5 * trace - np.sqrt(np.maximum(0.25 * trace * trace - det, 0.0))) / patch_size ** 2
+
+
+def choose_seeds(image, count, patch_size, min_separation, border, min_score, exclude=()):
+    """Return up to ``count`` (x, y) seeds, best first, far from ``exclude`` and each other."""
+    score = texture_score(image, patch_size)
+    h, w = image.shape
+    edge = max(border, patch_size // 2 + 2)
+    if h <= 2 * edge or w <= 2 * edge:
+        return []
+    # candidates: the best pixel of each cell of half a patch, so sorting stays cheap
+    step = max(patch_size // 2, 1)
+    rows, cols = (h - 2 * edge) // step, (w - 2 * edge) // step
+    if rows <= 0 or cols <= 0:
+        return []
+    cells = score[edge:edge + rows * step, edge:edge + cols * step].reshape(rows, step, cols, step)
+    cells = cells.transpose(0, 2, 1, 3).reshape(rows, cols, step * step)
+    best = cells.argmax(axis=2)
+    values = np.take_along_axis(cells, best[..., None], axis=2)[..., 0]
+    cell_row, cell_col = np.mgrid[0:rows, 0:cols]
+    ys = edge + cell_row * step + best // step
+    xs = edge + cell_col * step + best % step
+    chosen = [tuple(point) for point in exclude]
+    seeds = []
+    separation2 = min_separation * min_separation
+    for flat in np.argsort(values, axis=None)[::-1]:
+        if len(seeds) == count or values.flat[flat] < min_score:
+            break
+        x, y = int(xs.flat[flat]), int(ys.flat[flat])
+        if all((x - px) ** 2 + (y - py) ** 2 >= separation2 for px, py in chosen):
+            seeds.append((x, y))
+            chosen.append((x, y))
+    return seeds
+
+
+class SeedKeeper:
+    """Seed a HasteTrackers bank automatically (or from explicit seeds) and re-seed lost ones.
+
+    ``update(trackers, events, width, height) -> list of re-seeded tracker ids``: call it after
+    each packet has been tracked; it accumulates a count image, seeds once ``seed_events``
+    arrived, and re-seeds trackers that saw no event for ``lost_after_us``, drifted more than
+    ``max_drift_px`` from their seed, or reached the sensor border.
+    """
+
+    def __init__(self, seeding_params, patch_size):
+        """Watch trackers of ``patch_size`` pixels with SeedingParams ``seeding_params``."""
+        seeding_params.validate()
+        self.params = seeding_params
+        self.patch_size = patch_size
+        self.origin = {}
+        self._image = None
+        self._accumulated = 0
+
+    def update(self, trackers, events, width, height):
+        """Seed or re-seed trackers from ``events``; return the ids that got a new seed."""
+        params = self.params
+        if self._image is None:
+            self._image = np.zeros((height, width), np.float64)
+        now = int(events['t'][-1]) if len(events) else 0
+        for k in np.flatnonzero(self._lost(trackers, now, width, height)):
+            trackers.release(int(k))
+            self.origin.pop(int(k), None)
+        free = [int(k) for k in np.flatnonzero(trackers.status == FREE)]
+        if not free:
+            return []
+        if len(events) and not params.seeds:
+            # the count image is only needed while a tracker waits for a seed
+            self._image += count_image(events, width, height)
+            self._accumulated += len(events)
+        if params.seeds:
+            # explicit seeds: tracker k always restarts at seed k
+            free = [k for k in free if k < len(params.seeds)]
+            seeds = [tuple(params.seeds[k]) for k in free]
+        else:
+            if self._accumulated < params.seed_events:
+                return []
+            exclude = [(int(trackers.cx[k]), int(trackers.cy[k]))
+                       for k in range(trackers.capacity) if trackers.status[k] != FREE]
+            seeds = choose_seeds(self._image, len(free), self.patch_size, params.min_separation,
+                                 params.border, params.min_score, exclude)
+            self._image[:] = 0.0
+            self._accumulated = 0
+        started = []
+        for k, (x, y) in zip(free, seeds):
+            trackers.seed(k, x, y, now)
+            self.origin[k] = (x, y)
+            started.append(k)
+        return started
+
+    def _lost(self, trackers, now, width, height):
+        """Return the mask of started trackers that are silent, drifted or at the border."""
+        params = self.params
+        started = trackers.status != FREE
+        origin = np.zeros((trackers.capacity, 2))
+        for k, point in self.origin.items():
+            origin[k] = point
+        drift2 = (trackers.cx - origin[:, 0]) ** 2 + (trackers.cy - origin[:, 1]) ** 2
+        half = self.patch_size // 2 + 2
+        outside = ((trackers.cx < half) | (trackers.cx >= width - half)
+                   | (trackers.cy < half) | (trackers.cy >= height - half))
+        silent = now - trackers.last_event_t > params.lost_after_us * 1000
+        drifted = (params.max_drift_px > 0.0) & (drift2 > params.max_drift_px ** 2)
+        return started & (silent | drifted | outside)

@@ -1,0 +1,81 @@
+"""Quality-of-service profiles and the process boilerplate shared by every vibes_ros node."""
+
+import rclpy
+from rclpy.executors import ExternalShutdownException
+from rclpy.qos import (
+    DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy)
+
+#: What metavision_driver / libcaer_driver offer on ``/event_camera/events``.
+DRIVER_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST, depth=1000, reliability=ReliabilityPolicy.BEST_EFFORT,
+    durability=DurabilityPolicy.VOLATILE)
+
+#: Event streams inside the graph: reliable and keep-all, so a consumer that falls behind during
+#: a burst receives every packet late instead of losing the oldest (memory grows meanwhile).
+EVENT_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE)
+
+#: Event input of consumers that may skip packets (the tracker): the newest 1000 are kept.
+SAMPLED_EVENT_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST, depth=1000, reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE)
+
+#: Estimates, states, diagnostics: reliable, shallow.
+STATE_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST, depth=50, reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE)
+
+#: Sensor geometry (CameraInfo): the last message is kept for late subscribers.
+LATCHED_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+#: Preview images: the newest frame matters, old ones may be dropped.
+PREVIEW_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST, depth=2, reliability=ReliabilityPolicy.BEST_EFFORT,
+    durability=DurabilityPolicy.VOLATILE)
+
+
+def stamp_to_ns(stamp):
+    """Return a builtin_interfaces/Time as integer nanoseconds."""
+    return stamp.sec * 1_000_000_000 + stamp.nanosec
+
+
+def ns_to_stamp(t_ns, stamp):
+    """Fill the builtin_interfaces/Time ``stamp`` from integer nanoseconds and return it."""
+    stamp.sec, stamp.nanosec = divmod(int(t_ns), 1_000_000_000)
+    return stamp
+
+
+def spin_node(node_class, args=None):
+    """Run one node until Ctrl-C / SIGTERM / external shutdown (the Jazzy idiom), then clean up."""
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = node_class()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except Exception:
+        # A signal that shuts the context down mid-wait can surface as another rclpy error.
+        if rclpy.ok():
+            raise
+    finally:
+        if node is not None:
+            node.close()
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+def diagnostics(node, values, message='ok', warn=False):
+    """Return a one-status DiagnosticArray named after ``node`` with ``values`` as key/values."""
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+    status = DiagnosticStatus(
+        level=DiagnosticStatus.WARN if warn else DiagnosticStatus.OK, name=node.get_name(),
+        message=message, hardware_id='vibes_ros',
+        values=[KeyValue(key=key, value=f'{value:.6g}' if isinstance(value, float) else
+                         str(value)) for key, value in values.items()])
+    array = DiagnosticArray(status=[status])
+    array.header.stamp = node.get_clock().now().to_msg()
+    return array

@@ -1,0 +1,263 @@
+"""Compensator node: remove the estimated vibration from every event and publish the result.
+
+Consumes ``/vibes/events`` and the latest ``/vibes/motion`` estimate (its sinusoid is valid
+before and after its stamp, so packets are compensated on arrival, never held back) and
+publishes
+
+* ``/vibes/compensated``: PointCloud2 in the event layout (events moved off the sensor are
+  dropped and counted);
+* ``/vibes/compensated_packets``: ``event_camera_msgs/EventPacket`` evt3 where that package is
+  importable (``publish_packets``), so event_camera_renderer and other driver tools work;
+* ``/vibes/preview/raw``, ``/vibes/preview/compensated`` (``sensor_msgs/Image`` mono8 event
+  counts over the last ``preview_window_s``) and ``/vibes/preview/yt`` (y-t slice at column
+  ``preview_column``: raw on top, compensated below) at ``preview_rate_hz`` (0: off);
+* ``/diagnostics``: event rates in and out, drops, estimate age, latency.
+
+Messages are received and sent as serialized CDR: the event payload is copied once into the
+outgoing message and never converted element by element.
+"""
+
+import array
+import collections
+import time
+
+import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import TwistWithCovarianceStamped
+from rclpy.node import Node
+from sensor_msgs.msg import CameraInfo, Image, PointCloud2
+
+from msg_adapters.pointcloud import cdr_to_events, events_to_cdr
+from msg_adapters.typestore import (
+    EVENT_PACKET, get_typestore, MessagePackageMissingError, rclpy_type)
+from vibes_ros.core.compensation import compensate, global_grid
+from vibes_ros.core.events import EVENT_DTYPE
+from vibes_ros.nodes import graph
+from vibes_ros.nodes.common import (
+    diagnostics, EVENT_QOS, LATCHED_QOS, PREVIEW_QOS, STATE_QOS, spin_node)
+from vibes_ros.nodes.motion_messages import message_to_motion
+from vibes_ros.nodes.parameters import ParameterSet, Spec
+
+NODE_NAME = 'vibes_compensator'
+
+SPECS = (
+    Spec('enable', True, 'compensate (false: pass events through unchanged)'),
+    Spec('publish_packets', True, 'also publish EventPacket evt3 (when event_camera_msgs is '
+         'installed)', live=False),
+    Spec('preview_rate_hz', 10.0, 'preview images per second (0: none)', low=0.0, high=100.0),
+    Spec('preview_window_s', 0.02, 'event time accumulated in a preview frame (s)',
+         low=0.001, high=1.0),
+    Spec('preview_column', -1, 'column of the y-t slice (-1: the sensor centre)', low=-1,
+         high=65535),
+    Spec('preview_gain', 64, 'grey levels per event in a preview pixel', low=1, high=255),
+)
+
+
+def _build(values):
+    """All checks are in the descriptors."""
+    return dict(values)
+
+
+class CompensatorNode(Node):
+    """Compensate each incoming event packet with the latest motion estimate."""
+
+    def __init__(self, **node_options):
+        super().__init__(NODE_NAME, **node_options)
+        self.params = ParameterSet(self, SPECS, _build, self._reconfigure)
+        config = self.params.config
+        self._typestore = get_typestore()
+        self._size = None
+        self._frame_id = ''
+        #: Latest (t_ref_ns, omega, theta, coefficients) from the tracker.
+        self.motion = None
+        self._motion_received = None
+        #: Counters for the diagnostics.
+        self.counters = {'messages': 0, 'events_in': 0, 'events_out': 0, 'dropped_off_sensor': 0,
+                         'invalid_messages': 0, 'before_camera_info': 0}
+        self._latency_s = 0.0
+        self._recent = collections.deque()
+        self._rates = [0, 0, time.monotonic()]
+        self._cloud_pub = self.create_publisher(PointCloud2, graph.COMPENSATED, EVENT_QOS)
+        self._packet_pub = self._packet_writer = None
+        if config['publish_packets']:
+            try:
+                self._packet_pub = self.create_publisher(
+                    rclpy_type(EVENT_PACKET), graph.COMPENSATED_PACKETS, EVENT_QOS)
+            except MessagePackageMissingError as error:
+                self.get_logger().warning(f'not publishing EventPacket: {error}')
+        self._preview_pubs = {name: self.create_publisher(Image, topic, PREVIEW_QOS) for name,
+                              topic in (('raw', graph.PREVIEW_RAW),
+                                        ('compensated', graph.PREVIEW_COMPENSATED),
+                                        ('yt', graph.PREVIEW_YT))}
+        self._diag_pub = self.create_publisher(DiagnosticArray, graph.DIAGNOSTICS, STATE_QOS)
+        self.create_subscription(CameraInfo, graph.CAMERA_INFO, self._on_camera_info,
+                                 LATCHED_QOS)
+        self.create_subscription(TwistWithCovarianceStamped, graph.MOTION, self._on_motion,
+                                 STATE_QOS)
+        self.create_subscription(PointCloud2, graph.EVENTS, self._on_events, EVENT_QOS,
+                                 raw=True)
+        self.create_timer(1.0, self._publish_diagnostics)
+        self._preview_timer = None
+        self._reconfigure(config)
+
+    def _reconfigure(self, config):
+        """(Re)start the preview timer at the configured rate."""
+        if self._preview_timer is not None:
+            self.destroy_timer(self._preview_timer)
+            self._preview_timer = None
+        if config['preview_rate_hz'] > 0.0:
+            self._preview_timer = self.create_timer(1.0 / config['preview_rate_hz'],
+                                                    self._publish_previews)
+        else:
+            self._recent.clear()
+
+    def _on_camera_info(self, message):
+        """Take the sensor size (and frame) from the latched CameraInfo."""
+        size = (int(message.width), int(message.height))
+        if size != self._size:
+            self._size = size
+            self._frame_id = message.header.frame_id
+            if self._packet_pub is not None:
+                from msg_adapters.event_packet import PacketWriter
+                self._packet_writer = PacketWriter(*size, 'evt3', self._frame_id)
+
+    def _on_motion(self, message):
+        """Keep the newest estimate."""
+        self.motion = message_to_motion(message)
+        self._motion_received = time.monotonic()
+
+    def _on_events(self, data):
+        """Compensate one serialized event cloud and publish the results."""
+        started = time.perf_counter()
+        try:
+            cloud = cdr_to_events(data)
+        except ValueError as error:
+            self.counters['invalid_messages'] += 1
+            self.get_logger().warning(f'dropped a message: {error}', throttle_duration_sec=2.0)
+            return
+        if self._size is None:
+            # Without the sensor size nothing can be compensated: pass the packet on unchanged.
+            self.counters['before_camera_info'] += 1
+        events = cloud.events
+        out = self.compensate(events)
+        self._cloud_pub.publish(events_to_cdr(out, cloud.stamp_ns, cloud.frame_id))
+        if self._packet_writer is not None and len(out):
+            packet = self._packet_writer.pack(out, cloud.stamp_ns, record=True)
+            self._packet_pub.publish(bytes(self._typestore.serialize_cdr(packet, EVENT_PACKET)))
+        if self.params.config['preview_rate_hz'] > 0.0:
+            self._remember(events, out)
+        self.counters['messages'] += 1
+        self.counters['events_in'] += len(events)
+        self.counters['events_out'] += len(out)
+        self._rates[0] += len(events)
+        self._rates[1] += len(out)
+        self._latency_s = time.perf_counter() - started
+
+    def compensate(self, events):
+        """Return ``events`` with the current estimate's displacement removed."""
+        if (not self.params.config['enable'] or self.motion is None or self._size is None
+                or len(events) == 0):
+            return events
+        t_ref_ns, omega, theta, coefficients = self.motion
+        width, height = self._size
+        if int(events['x'].max()) >= width or int(events['y'].max()) >= height:
+            inside = (events['x'] < width) & (events['y'] < height)
+            self.counters['dropped_off_sensor'] += int(np.count_nonzero(~inside))
+            events = events[inside]
+        out, dropped = compensate(events, t_ref_ns, theta, omega, global_grid(*coefficients),
+                                  width, height)
+        self.counters['dropped_off_sensor'] += int(dropped)
+        return out
+
+    # -- previews ----------------------------------------------------------------------------
+
+    def _remember(self, events, out):
+        """Keep the packets of the last preview window (views of immutable received bytes)."""
+        self._recent.append((events, out))
+        window_ns = int(self.params.config['preview_window_s'] * 1e9)
+        newest = int(events['t'][-1]) if len(events) else 0
+        while self._recent and len(self._recent[0][0]) and (
+                int(self._recent[0][0]['t'][-1]) < newest - window_ns):
+            self._recent.popleft()
+
+    def _publish_previews(self):
+        """Publish the raw and compensated frames and the y-t slice of the last window."""
+        if not self._recent or self._size is None:
+            return
+        raw = np.concatenate([pair[0] for pair in self._recent], dtype=EVENT_DTYPE)
+        compensated = np.concatenate([pair[1] for pair in self._recent], dtype=EVENT_DTYPE)
+        width, height = self._size
+        gain = self.params.config['preview_gain']
+        stamp = self.get_clock().now().to_msg()
+        self._preview_pubs['raw'].publish(_mono8(_frame(raw, width, height, gain), stamp,
+                                                 self._frame_id))
+        self._preview_pubs['compensated'].publish(
+            _mono8(_frame(compensated, width, height, gain), stamp, self._frame_id))
+        column = self.params.config['preview_column']
+        column = width // 2 if column < 0 else min(column, width - 1)
+        slices = [_yt_slice(chunk, column, height, gain) for chunk in (raw, compensated)]
+        self._preview_pubs['yt'].publish(_mono8(np.vstack(slices), stamp, self._frame_id))
+
+    def _publish_diagnostics(self):
+        """Publish rates, drops, estimate age and latency."""
+        now = time.monotonic()
+        span = max(now - self._rates[2], 1e-6)
+        values = dict(self.counters)
+        values.update(rate_in_ev_s=self._rates[0] / span, rate_out_ev_s=self._rates[1] / span,
+                      latency_s=self._latency_s,
+                      estimate_age_s=(now - self._motion_received
+                                      if self._motion_received is not None else -1.0))
+        self._rates = [0, 0, now]
+        message = 'compensating' if self.motion is not None else 'no estimate yet'
+        if not self.params.config['enable']:
+            message = 'disabled (passing through)'
+        self._diag_pub.publish(diagnostics(self, values, message,
+                                           warn=self.counters['invalid_messages'] > 0))
+
+    def close(self):
+        """Log the final counters."""
+        self.get_logger().info(f'stopping: {self.counters}')
+
+
+#: Time bins of the y-t slice.
+YT_BINS = 256
+
+
+def _frame(events, width, height, gain):
+    """Return a (height, width) uint8 image of event counts times ``gain``."""
+    counts = np.bincount(events['y'].astype(np.int64) * width + events['x'],
+                         minlength=width * height)[:width * height]
+    return np.minimum(counts * gain, 255).astype(np.uint8).reshape(height, width)
+
+
+def _yt_slice(events, column, height, gain):
+    """Return a (height, YT_BINS) uint8 image: rows are y, columns time, at one sensor column."""
+    image = np.zeros((height, YT_BINS), np.int64)
+    chosen = events[events['x'] == column]
+    if len(chosen):
+        t = chosen['t']
+        span = max(int(t[-1] - t[0]), 1)
+        bins = np.minimum((t - t[0]) * YT_BINS // span, YT_BINS - 1)
+        np.add.at(image, (chosen['y'].astype(np.int64), bins), 1)
+    return np.minimum(image * gain, 255).astype(np.uint8)
+
+
+def _mono8(image, stamp, frame_id):
+    """Return a mono8 sensor_msgs/Image of ``image``."""
+    message = Image(height=image.shape[0], width=image.shape[1], encoding='mono8',
+                    is_bigendian=0, step=image.shape[1])
+    message.header.stamp = stamp
+    message.header.frame_id = frame_id
+    data = array.array('B')
+    data.frombytes(np.ascontiguousarray(image).tobytes())
+    message.data = data
+    return message
+
+
+def main(args=None):
+    """Run the compensator until Ctrl-C."""
+    spin_node(CompensatorNode, args)
+
+
+if __name__ == '__main__':
+    main()

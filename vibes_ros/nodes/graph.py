@@ -1,0 +1,75 @@
+"""The node graph in one table, shared by ``launch/vibes.launch.py`` and ``vibes launch``.
+
+Topic names (absolute, all nodes in the root namespace so the ROS parameter file's node
+sections match their names):
+
+========================  ======================================  ==============================
+topic                     type                                    publisher
+========================  ======================================  ==============================
+/vibes/events             sensor_msgs/PointCloud2 (event layout)  vibes_ingest
+/vibes/camera_info        sensor_msgs/CameraInfo (latched)        vibes_ingest
+/vibes/ingest/rate        std_msgs/Float32 (events/s, 10 Hz)      vibes_ingest
+/vibes/motion             geometry_msgs/TwistWithCovarianceStamped vibes_tracker
+/vibes/tracks             geometry_msgs/PoseArray                 vibes_tracker
+/vibes/compensated        sensor_msgs/PointCloud2 (event layout)  vibes_compensator
+/vibes/compensated_packets event_camera_msgs/EventPacket (evt3)   vibes_compensator
+/vibes/preview/*          sensor_msgs/Image (mono8)               vibes_compensator
+/vibes/motor/state        sensor_msgs/JointState                  vibes_motor
+/vibes/motor/command      std_msgs/Float32 (volts)                vibes_motor (topic backend)
+/diagnostics              diagnostic_msgs/DiagnosticArray         every node
+========================  ======================================  ==============================
+"""
+
+from dataclasses import dataclass
+
+EVENTS = '/vibes/events'
+CAMERA_INFO = '/vibes/camera_info'
+INGEST_RATE = '/vibes/ingest/rate'
+MOTION = '/vibes/motion'
+TRACKS = '/vibes/tracks'
+COMPENSATED = '/vibes/compensated'
+COMPENSATED_PACKETS = '/vibes/compensated_packets'
+PREVIEW_RAW = '/vibes/preview/raw'
+PREVIEW_COMPENSATED = '/vibes/preview/compensated'
+PREVIEW_YT = '/vibes/preview/yt'
+MOTOR_STATE = '/vibes/motor/state'
+MOTOR_COMMAND = '/vibes/motor/command'
+DIAGNOSTICS = '/diagnostics'
+#: glibc malloc settings for the node processes: freed message-sized buffers are kept for reuse
+#: instead of being unmapped, so each megabyte message does not page-fault fresh memory in (the
+#: recorder's bag writing is 4x faster). Set by ``vibes launch`` and the launch file.
+MALLOC_TUNABLES = 'glibc.malloc.mmap_threshold=268435456:glibc.malloc.trim_threshold=536870912'
+#: What metavision_driver publishes (``~/events`` of a node named event_camera).
+DRIVER_EVENTS = '/event_camera/events'
+
+
+@dataclass(frozen=True)
+class GraphNode:
+    """One process of the graph: its node name, console script and module."""
+
+    name: str
+    executable: str
+    module: str
+
+
+#: Every node, in start order (producers last so consumers are subscribed first).
+NODES = (
+    GraphNode('vibes_recorder', 'vibes_recorder', 'vibes_ros.nodes.recorder'),
+    GraphNode('vibes_compensator', 'vibes_compensator', 'vibes_ros.nodes.compensator'),
+    GraphNode('vibes_tracker', 'vibes_tracker', 'vibes_ros.nodes.tracker'),
+    GraphNode('vibes_motor', 'vibes_motor_driver', 'vibes_ros.nodes.motor_driver'),
+    GraphNode('vibes_ingest', 'vibes_ingest', 'vibes_ros.nodes.ingest'),
+    GraphNode('vibes_player', 'vibes_player', 'vibes_ros.nodes.player'),
+)
+
+#: Nodes started unless chosen otherwise (the player only replays bags on request).
+DEFAULT_NODES = ('vibes_recorder', 'vibes_compensator', 'vibes_tracker', 'vibes_motor',
+                 'vibes_ingest')
+
+
+def node_by_name(name):
+    """Return the :class:`GraphNode` called ``name`` (KeyError lists the known names)."""
+    for node in NODES:
+        if node.name == name:
+            return node
+    raise KeyError(f'no node {name!r}; known: {[node.name for node in NODES]}')

@@ -1,0 +1,344 @@
+"""Ingestion node: turn any event source into the package's canonical event stream.
+
+Sources (parameter ``source``, fixed at start):
+
+* ``driver``: ``event_camera_msgs/EventPacket`` (evt3 / mono) on ``topic`` as metavision_driver
+  and libcaer_driver publish it (``/event_camera/events``, best effort, KeepLast(1000)); the
+  packets are taken as CDR and decoded by rosbags (zero copy), so only the type support of
+  event_camera_msgs is needed;
+* ``dvs``: ``dvs_msgs/EventArray`` on ``topic``;
+* ``raw``: a Prophesee EVT 3.0 ``.raw`` file (``path``);
+* ``bag``: the event topics of a rosbag2 bag (``path``; ``topic`` selects one, empty: all);
+* ``sim``: the built-in simulator (``sim_*`` parameters), its vibration set by the motor
+  driver's voltage when ``sim_follow_motor`` is true.
+
+Files and the simulator are replayed by event time scaled by ``rate`` (0: as fast as
+possible), optionally in a loop; their event times continue across loops.
+
+Publishes ``/vibes/events`` (PointCloud2 in the event layout, reliable KeepLast(1000)),
+``/vibes/camera_info`` (latched sensor size), ``/vibes/ingest/rate`` (events/s, 10 Hz) and
+``/diagnostics`` (counters: packets, events, invalid packets, sequence gaps, decoder drops).
+Bad input is counted and logged, never fatal.
+"""
+
+import threading
+import time
+
+from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.duration import Duration
+from rclpy.node import Node
+from sensor_msgs.msg import CameraInfo, PointCloud2
+from std_msgs.msg import Float32, Float64MultiArray
+
+from msg_adapters.bags import BagError, deserialize, EventBagReader
+from msg_adapters.event_packet import PacketError, PacketStream
+from msg_adapters.pointcloud import camera_info, events_to_cdr
+from msg_adapters.typestore import (
+    DVS_EVENT_ARRAY, EVENT_PACKET, MessagePackageMissingError, rclpy_type)
+from vibes_ros.nodes import graph
+from vibes_ros.nodes.common import (
+    diagnostics, DRIVER_QOS, EVENT_QOS, LATCHED_QOS, STATE_QOS, spin_node)
+from vibes_ros.nodes.parameters import ParameterSet, Spec
+
+NODE_NAME = 'vibes_ingest'
+
+SOURCES = ('driver', 'dvs', 'raw', 'bag', 'sim')
+
+SPECS = (
+    Spec('source', 'sim', 'where events come from', choices=SOURCES, live=False),
+    Spec('topic', graph.DRIVER_EVENTS, 'input topic (driver, dvs) or bag topic (bag; empty: '
+         'every event topic)', live=False),
+    Spec('path', '', '.raw file or bag (raw, bag)', live=False),
+    Spec('frame_id', 'event_camera', 'frame of the published events'),
+    Spec('rate', 1.0, 'replay speed of files and the simulator (0: as fast as possible)',
+         low=0.0, high=1000.0),
+    Spec('loop', False, 'replay files and the simulator again at the end'),
+    Spec('chunk_bytes', 65536, 'bytes per decoded chunk of a .raw file', low=64,
+         high=1 << 28, live=False),
+    Spec('sim_scene', 'checkerboard', 'simulated scene',
+         choices=('logo', 'checkerboard', 'pattern', 'circle', 'stagger'), live=False),
+    Spec('sim_seconds', 1.0, 'seconds simulated per segment (then the next, or the end)',
+         low=0.05, high=3600.0, live=False),
+    Spec('sim_width', 346, 'simulated sensor width', low=16, high=4096, live=False),
+    Spec('sim_height', 260, 'simulated sensor height', low=16, high=4096, live=False),
+    Spec('sim_voltage', 2.0, 'motor voltage of the simulation when not following the motor '
+         '(0: static camera)', low=0.0, high=24.0),
+    Spec('sim_follow_motor', True, 'take the voltage from /vibes/motor/state'),
+    Spec('sim_frequency_hz', 0.0, 'vibration frequency override (0: from the motor model)',
+         low=0.0, high=1000.0),
+    Spec('sim_amplitude_px', 0.0, 'vibration amplitude override on both axes (0: from the '
+         'motor and mount model)', low=0.0, high=100.0),
+    Spec('sim_seed', 0, 'simulation seed', low=0, high=2**31 - 1, live=False),
+    Spec('sim_scene_motion', 'static', 'motion of the simulated scene',
+         choices=('static', 'robot', 'robot_fast'), live=False),
+    Spec('exit_when_done', False, 'shut the node down when a file or simulation source ends',
+         live=False),
+    Spec('wait_for_subscribers', 0, 'file and simulator sources start once /vibes/events has '
+         'this many subscribers', low=0, high=1000, live=False),
+    Spec('start_delay_s', 0.0, 'then wait this long before replaying (the rest of the graph '
+         'connects)', low=0.0, high=60.0, live=False),
+    Spec('batch_s', 0.0, 'event time gathered into one published message (0: one message per '
+         'input packet); larger messages cost less per event at high rates', low=0.0,
+         high=1.0),
+)
+
+
+#: Seconds an ending file or simulator source waits for subscribers to acknowledge its messages.
+ACK_TIMEOUT_S = 10.0
+
+
+def _build(values):
+    """Check that file sources name their file."""
+    if values['source'] in ('raw', 'bag') and not values['path']:
+        raise ValueError(f'source {values["source"]} needs the parameter path')
+    return dict(values)
+
+
+class IngestNode(Node):
+    """Decode the configured source and publish canonical events, sensor size and counters."""
+
+    def __init__(self, **node_options):
+        super().__init__(NODE_NAME, **node_options)
+        self.params = ParameterSet(self, SPECS, _build)
+        config = self.params.config
+        #: Counters published on /diagnostics.
+        self.counters = {'packets': 0, 'events': 0, 'invalid_packets': 0, 'sequence_gaps': 0,
+                         'decoder_drops': 0}
+        self._rate_events = 0
+        self._rate_since = time.monotonic()
+        self._size = None
+        self._motor_voltage = None
+        self._stream = None
+        self._last_seq = None
+        self._batch = []
+        self._events_pub = self.create_publisher(PointCloud2, graph.EVENTS, EVENT_QOS)
+        self._info_pub = self.create_publisher(CameraInfo, graph.CAMERA_INFO, LATCHED_QOS)
+        self._rate_pub = self.create_publisher(Float32, graph.INGEST_RATE, STATE_QOS)
+        self._diag_pub = self.create_publisher(DiagnosticArray, graph.DIAGNOSTICS, STATE_QOS)
+        self.create_timer(0.1, self._publish_rate)
+        self.create_timer(1.0, self._publish_diagnostics)
+        self._stop = threading.Event()
+        #: Event time (s) replayed so far by a file or simulation source.
+        self.replayed_s = 0.0
+        #: Set when a file or simulation source reached its end (not looping).
+        self.finished = threading.Event()
+        self._thread = None
+        source = config['source']
+        if source in ('driver', 'dvs'):
+            self._subscribe(source, config['topic'])
+        else:
+            if source == 'sim':
+                self.create_subscription(Float64MultiArray, graph.MOTOR_STATE,
+                                         self._on_motor_state, STATE_QOS)
+            self._thread = threading.Thread(target=self._replay, name='vibes_ingest',
+                                            daemon=True)
+            self._thread.start()
+
+    # -- topic sources -----------------------------------------------------------------------
+
+    def _subscribe(self, source, topic):
+        """Subscribe (raw CDR) to a driver's EventPacket or dvs EventArray topic."""
+        msgtype = EVENT_PACKET if source == 'driver' else DVS_EVENT_ARRAY
+        try:
+            message_class = rclpy_type(msgtype)
+        except MessagePackageMissingError as error:
+            raise RuntimeError(f'source {source} cannot subscribe: {error}') from error
+        self._msgtype = msgtype
+        self.create_subscription(message_class, topic, self._on_packet, DRIVER_QOS, raw=True)
+        self.get_logger().info(f'ingesting {msgtype} from {topic}')
+
+    def _on_packet(self, data):
+        """Decode one serialized packet; a bad one is counted and logged, never fatal."""
+        try:
+            record = deserialize(data, self._msgtype)
+            if self._stream is None:
+                self._stream = _make_stream(self._msgtype)
+            result = self._stream.decode(record)
+        except (BagError, PacketError, ValueError) as error:
+            self.counters['invalid_packets'] += 1
+            self.get_logger().warning(f'dropped an invalid packet: {error}',
+                                      throttle_duration_sec=2.0)
+            return
+        seq = getattr(record, 'seq', None)
+        if seq is not None:
+            if self._last_seq is not None and seq > self._last_seq + 1:
+                self.counters['sequence_gaps'] += int(seq - self._last_seq - 1)
+            self._last_seq = int(seq)
+        self._emit(result.events, self._stream.width, self._stream.height,
+                   stamp_ns=record.header.stamp.sec * 10**9 + record.header.stamp.nanosec)
+
+    # -- file and simulator sources ----------------------------------------------------------
+
+    def _chunks(self):
+        """Yield ``(events, width, height)`` from the file or simulator source, once."""
+        config = self.params.config
+        if config['source'] == 'raw':
+            from vibes_ros.core.codecs.raw_file import RawFile
+            raw = RawFile(config['path'])
+            for result in raw.iter_chunks(config['chunk_bytes']):
+                yield result.events, raw.width, raw.height
+        elif config['source'] == 'bag':
+            topics = [config['topic']] if config['topic'] else None
+            for chunk in EventBagReader(config['path'], topics):
+                yield chunk.result.events, chunk.width, chunk.height
+        else:
+            yield from self._simulated_chunks()
+
+    def _simulated_chunks(self):
+        """Yield one simulated segment, vibrating with the current motor voltage."""
+        from vibes_ros.core.simulation import SimulationConfig, Simulator
+        config = self.params.config
+        voltage = config['sim_voltage']
+        if config['sim_follow_motor'] and self._motor_voltage is not None:
+            voltage = self._motor_voltage
+        recording = 'vev' if voltage > 0.0 else 'sev'
+        overrides = {}
+        if config['sim_frequency_hz'] > 0.0:
+            overrides['frequency_hz'] = config['sim_frequency_hz']
+        if config['sim_amplitude_px'] > 0.0:
+            overrides['amplitude_px'] = (config['sim_amplitude_px'],) * 2
+        simulation = SimulationConfig(
+            scene=config['sim_scene'], scene_motion=config['sim_scene_motion'],
+            recording=recording, seconds=config['sim_seconds'],
+            width=config['sim_width'], height=config['sim_height'], seed=config['sim_seed'],
+            voltage_v=voltage if voltage > 0.0 else SimulationConfig.voltage_v, **overrides)
+        self.get_logger().info(f'simulating {config["sim_seconds"]} s of {recording} at '
+                               f'{voltage:.2f} V')
+        for chunk in Simulator(simulation).chunks():
+            yield chunk, config['sim_width'], config['sim_height']
+
+    def _replay(self):
+        """Publish the source's chunks paced by event time; loops shift times forward."""
+        config = self.params.config
+        while self._events_pub.get_subscription_count() < config['wait_for_subscribers']:
+            if self._stop.wait(0.05):
+                return
+        self.get_logger().info(f'replaying in {config["start_delay_s"]} s')
+        if self._stop.wait(config['start_delay_s']):
+            return
+        offset_ns = 0
+        started = cpu_started = None
+        try:
+            while not self._stop.is_set():
+                last_t = None
+                anchor = None
+                for events, width, height in self._chunks():
+                    if self._stop.is_set():
+                        return
+                    if len(events) == 0:
+                        continue
+                    if offset_ns:
+                        events = events.copy()
+                        events['t'] += offset_ns
+                    anchor = self._pace(events, anchor)
+                    if started is None:
+                        started, cpu_started = time.monotonic(), time.process_time()
+                    self._emit(events, width, height, self.get_clock().now().nanoseconds)
+                    last_t = int(events['t'][-1])
+                    self.replayed_s = last_t * 1e-9
+                if last_t is None or not self.params.config['loop']:
+                    self._flush(self.get_clock().now().nanoseconds)
+                    break
+                offset_ns = last_t + 1
+        except (BagError, PacketError, OSError, ValueError) as error:
+            self.counters['invalid_packets'] += 1
+            self.get_logger().error(f'source stopped: {error}')
+        finally:
+            self.finished.set()
+            # Replay time and CPU from the first chunk out (decoder start-up excluded).
+            wall = max(time.monotonic() - (started or time.monotonic()), 1e-9)
+            cpu = time.process_time() - (cpu_started or time.process_time())
+            self.get_logger().info(
+                f'source finished in {wall:.3f} s ({self.counters["events"] / wall / 1e6:.2f} '
+                f'Mev/s, replay CPU {cpu:.2f} s): '
+                f'{self.counters}')
+            if self.params.config['exit_when_done']:
+                # Reliable subscribers get the last messages before the publisher goes away.
+                self._events_pub.wait_for_all_acked(Duration(seconds=ACK_TIMEOUT_S))
+                self.context.try_shutdown()
+
+    def _pace(self, events, anchor):
+        """Sleep until ``events``' first time is due at ``rate``; return the (re)anchor."""
+        rate = self.params.config['rate']
+        t_first = int(events['t'][0])
+        if rate <= 0.0:
+            return None
+        if anchor is None or anchor[2] != rate:
+            return (t_first, time.monotonic(), rate)
+        delay = anchor[1] + (t_first - anchor[0]) * 1e-9 / rate - time.monotonic()
+        if delay > 0:
+            self._stop.wait(delay)
+        return anchor
+
+    # -- output ------------------------------------------------------------------------------
+
+    def _on_motor_state(self, message):
+        """Follow the motor driver's applied voltage (the simulated camera's vibration)."""
+        self._motor_voltage = float(message.data[0])
+
+    def _emit(self, events, width, height, stamp_ns):
+        """Publish events (and the sensor size when it is new)."""
+        if self._size != (width, height):
+            self._size = (width, height)
+            self._info_pub.publish(camera_info(width, height, stamp_ns,
+                                               self.params.config['frame_id']))
+        self.counters['packets'] += 1
+        self.counters['events'] += int(len(events))
+        self._rate_events += int(len(events))
+        if self._stream is not None and self._stream.stats is not None:
+            stats = self._stream.stats
+            self.counters['decoder_drops'] = int(
+                getattr(stats, 'out_of_range', 0) + getattr(stats, 'truncated_bytes', 0)
+                + getattr(stats, 'unknown_words', 0))
+        if len(events):
+            self._batch.append(events)
+            span_ns = int(events['t'][-1]) - int(self._batch[0]['t'][0])
+            if span_ns >= self.params.config['batch_s'] * 1e9:
+                self._flush(stamp_ns)
+
+    def _flush(self, stamp_ns):
+        """Publish the gathered events as one cloud (copied once, into its CDR bytes)."""
+        if not self._batch:
+            return
+        batch, self._batch = self._batch, []
+        self._events_pub.publish(events_to_cdr(batch, stamp_ns, self.params.config['frame_id']))
+
+    def _publish_rate(self):
+        """Publish the event rate of the last period."""
+        now = time.monotonic()
+        rate = self._rate_events / max(now - self._rate_since, 1e-6)
+        self._rate_events, self._rate_since = 0, now
+        self._rate_pub.publish(Float32(data=float(rate)))
+
+    def _publish_diagnostics(self):
+        """Publish the counters (and log the replay position of file and simulator sources)."""
+        if self._thread is not None and not self.finished.is_set():
+            self.get_logger().info(f'replayed t={self.replayed_s:.3f} s, '
+                                   f'{self.counters["events"]} events')
+        dropped = self.counters['invalid_packets'] + self.counters['sequence_gaps']
+        self._diag_pub.publish(diagnostics(
+            self, {**self.counters, 'source': self.params.config['source']},
+            message='dropping input' if dropped else 'ok', warn=bool(dropped)))
+
+    def close(self):
+        """Stop the replay thread."""
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(timeout=5.0)
+
+
+def _make_stream(msgtype):
+    """Return a fresh decoding stream for ``msgtype``."""
+    if msgtype == EVENT_PACKET:
+        return PacketStream()
+    from msg_adapters.dvs import DvsStream
+    return DvsStream()
+
+
+def main(args=None):
+    """Run the ingestion node until Ctrl-C."""
+    spin_node(IngestNode, args)
+
+
+if __name__ == '__main__':
+    main()

@@ -1,0 +1,213 @@
+"""Tracker node: seeding, HASTE tracking, NUFFT initialisation and the EKF on the event stream.
+
+Consumes ``/vibes/events`` (canonical PointCloud2; the sensor size from the latched
+``/vibes/camera_info``) and publishes the motion estimate on ``/vibes/motion`` and the tracks on
+``/vibes/tracks`` (mapping in :mod:`vibes_ros.nodes.motion_messages`) after every
+``publish_period_s`` of events, plus ``/diagnostics`` (state, frequency, amplitude, EKF health,
+latency). Every estimation parameter of config/vibes.yaml's ``vibes_tracker`` section is
+declared; a live change is validated by the core's checks and restarts the estimator with the
+new values (it re-initialises within a NUFFT window).
+"""
+
+import time
+
+import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import TwistWithCovarianceStamped
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from sensor_msgs.msg import CameraInfo, PointCloud2
+
+from msg_adapters.pointcloud import cdr_to_events
+from vibes_ros.core.estimation.ekf import PER_TRACK, TRACK_BASE
+from vibes_ros.core.params import params_from_dict, params_to_dict, VibesParams
+from vibes_ros.core.pipeline import ACTIVE, VibesPipeline
+from vibes_ros.nodes import graph
+from vibes_ros.nodes.common import (
+    diagnostics, LATCHED_QOS, SAMPLED_EVENT_QOS, STATE_QOS, spin_node)
+from vibes_ros.nodes.motion_messages import motion_to_message, tracks_to_message
+from vibes_ros.nodes.parameters import ParameterSet, Spec
+
+NODE_NAME = 'vibes_tracker'
+
+#: Parameters of the node itself (the estimation ones come from the core's dataclasses).
+NODE_SPECS = (
+    Spec('publish_period_s', 0.01, 'event time between two published estimates (s)',
+         low=0.0005, high=10.0),
+    Spec('frame_id', 'event_camera', 'frame of the published estimate'),
+    Spec('max_event_rate', 0.0, 'events per second of event time the estimator takes (whole '
+         'packets; 0: all); above it packets are skipped so tracking keeps up with the stream',
+         low=0.0, high=1e10),
+)
+
+
+def estimation_specs():
+    """Return one Spec per estimation parameter, defaults from the core's dataclasses."""
+    specs = []
+    for name, value in params_to_dict(VibesParams()).items():
+        if name in ('width', 'height'):
+            continue
+        if name == 'seeding.seeds':
+            specs.append(Spec(name, [], 'explicit seeds as a flat list x0, y0, x1, y1, ... '
+                              '(empty: choose automatically)',
+                              empty_type=Parameter.Type.INTEGER_ARRAY))
+            continue
+        specs.append(Spec(name, value, f'estimation parameter {name} (see core/params.py)'))
+    return tuple(specs)
+
+
+def _build(values):
+    """Return (node settings, VibesParams) after the core's validation."""
+    estimation = {name: value for name, value in values.items()
+                  if name not in {spec.name for spec in NODE_SPECS}}
+    seeds = list(estimation.pop('seeding.seeds'))
+    if len(seeds) % 2:
+        raise ValueError(f'seeding.seeds needs x, y pairs, got {len(seeds)} numbers')
+    estimation['seeding.seeds'] = [seeds[i:i + 2] for i in range(0, len(seeds), 2)]
+    params = params_from_dict(estimation)
+    return {spec.name: values[spec.name] for spec in NODE_SPECS}, params
+
+
+class TrackerNode(Node):
+    """Run the VibES estimator on the event stream and publish its estimate and tracks."""
+
+    def __init__(self, **node_options):
+        super().__init__(NODE_NAME, **node_options)
+        self.params = ParameterSet(self, NODE_SPECS + estimation_specs(), _build,
+                                   self._reconfigure)
+        self.pipeline = None
+        self._size = None
+        self._next_publish_ns = None
+        #: Counters for the diagnostics.
+        self.counters = {'events': 0, 'messages': 0, 'invalid_messages': 0, 'restarts': 0,
+                         'skipped_events': 0}
+        self._budget = None  # (event time of the last packet, events allowed now)
+        self._latency_s = 0.0
+        self._motion_pub = self.create_publisher(
+            TwistWithCovarianceStamped, graph.MOTION, STATE_QOS)
+        self._tracks_pub = self.create_publisher(PointCloud2, graph.TRACKS, STATE_QOS)
+        self._diag_pub = self.create_publisher(DiagnosticArray, graph.DIAGNOSTICS, STATE_QOS)
+        self.create_subscription(CameraInfo, graph.CAMERA_INFO, self._on_camera_info,
+                                 LATCHED_QOS)
+        self.create_subscription(PointCloud2, graph.EVENTS, self._on_events,
+                                 SAMPLED_EVENT_QOS, raw=True)
+        self.create_timer(1.0, self._publish_diagnostics)
+
+    def _on_camera_info(self, message):
+        """Start (or restart) the estimator for the announced sensor size."""
+        size = (int(message.width), int(message.height))
+        if size != self._size:
+            self._size = size
+            self._restart()
+
+    def _reconfigure(self, config):
+        """Apply changed estimation parameters by restarting the estimator."""
+        self.counters['restarts'] += 1
+        self._restart()
+
+    def _restart(self):
+        """Create a fresh pipeline with the current parameters and sensor size."""
+        if self._size is None:
+            return
+        if self.pipeline is not None:
+            self.pipeline.close()
+        _, params = self.params.config
+        self.pipeline = VibesPipeline(params, *self._size)
+        self._next_publish_ns = None
+
+    def _on_events(self, data):
+        """Feed one serialized event cloud to the estimator; publish once a period passed."""
+        if self.pipeline is None:
+            return
+        try:
+            events = cdr_to_events(data).events
+        except ValueError as error:
+            self.counters['invalid_messages'] += 1
+            self.get_logger().warning(f'dropped a message: {error}', throttle_duration_sec=2.0)
+            return
+        if len(events) == 0 or not self._within_budget(events):
+            return
+        started = time.perf_counter()
+        self.pipeline.process(events)
+        self._latency_s = time.perf_counter() - started
+        self.counters['events'] += len(events)
+        self.counters['messages'] += 1
+        t_last = int(events['t'][-1])
+        if self._next_publish_ns is None or t_last >= self._next_publish_ns:
+            period_ns = int(self.params.config[0]['publish_period_s'] * 1e9)
+            self._next_publish_ns = t_last + period_ns
+            self._publish_estimate(t_last)
+
+    def _within_budget(self, events):
+        """Return whether this packet fits the max_event_rate budget (a token bucket)."""
+        rate = self.params.config[0]['max_event_rate']
+        if rate <= 0.0:
+            return True
+        t_last = int(events['t'][-1])
+        last, allowance = self._budget or (t_last, float(len(events)))
+        # At most one second of budget is saved up, so a burst after a pause stays bounded.
+        allowance = min(allowance + (t_last - last) * 1e-9 * rate, rate)
+        if allowance < len(events):
+            self._budget = (t_last, allowance)
+            self.counters['skipped_events'] += len(events)
+            return False
+        self._budget = (t_last, allowance - len(events))
+        return True
+
+    def motion_values(self):
+        """Return (t_ns, values, variances) of the global estimate in MOTION_FIELDS order."""
+        pipeline = self.pipeline
+        estimate = pipeline.estimate
+        ekf = pipeline.ekf
+        if estimate is None or estimate.state != ACTIVE:
+            omega = 0.0 if estimate is None else estimate.omega
+            return ekf.t_ns, (0.0, 0.0, 0.0, 0.0, 0.0, omega), np.zeros(6)
+        active = np.flatnonzero(ekf.active)
+        variance = np.diag(ekf.P)
+        blocks = variance[TRACK_BASE:].reshape(ekf.capacity, PER_TRACK)[active]
+        # Variance of the mean over tracks of (a_x, b_x, a_y, b_y).
+        coefficient_variance = blocks[:, [0, 1, 3, 4]].sum(axis=0) / max(len(active), 1) ** 2
+        values = (*estimate.coefficients, estimate.theta, estimate.omega)
+        variances = (*coefficient_variance, variance[0], variance[1])
+        return estimate.t_ns, values, variances
+
+    def _publish_estimate(self, t_last):
+        """Publish the motion estimate and the tracks."""
+        frame_id = self.params.config[0]['frame_id']
+        t_ns, values, variances = self.motion_values()
+        self._motion_pub.publish(motion_to_message(t_ns, values, variances, frame_id))
+        self._tracks_pub.publish(tracks_to_message(self.pipeline.tracks, t_last, frame_id))
+
+    def _publish_diagnostics(self):
+        """Publish state, frequency, amplitude, EKF health and the per-packet latency."""
+        values = dict(self.counters)
+        warn = False
+        if self.pipeline is None:
+            message = 'waiting for /vibes/camera_info'
+        else:
+            estimate = self.pipeline.estimate
+            message = self.pipeline.state
+            values.update(latency_s=self._latency_s, nis=float(self.pipeline.ekf.last_nis),
+                          rejected=int(self.pipeline.ekf.rejected),
+                          tracks=len(self.pipeline.tracks))
+            if estimate is not None:
+                values.update(frequency_hz=float(estimate.frequency_hz),
+                              amplitude_x_px=float(estimate.amplitude_px[0]),
+                              amplitude_y_px=float(estimate.amplitude_px[1]))
+            warn = self.counters['invalid_messages'] > 0
+        self._diag_pub.publish(diagnostics(self, values, message=message, warn=warn))
+
+    def close(self):
+        """Stop the estimator's worker thread; log the final counters."""
+        self.get_logger().info(f'stopping: {self.counters}')
+        if self.pipeline is not None:
+            self.pipeline.close()
+
+
+def main(args=None):
+    """Run the tracker until Ctrl-C."""
+    spin_node(TrackerNode, args)
+
+
+if __name__ == '__main__':
+    main()
