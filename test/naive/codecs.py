@@ -111,6 +111,28 @@ class NaiveEvt3Decoder:
         return _events(events), _triggers(triggers), False, len(data) - len(prefix)
 
 
+def naive_evt3_state_at(words, start, state):
+    """Return the decoder state (a dict) before word ``start``, walking forward from ``state``.
+
+    Keys: high, low, row, base_x, polarity and the flags seen_high, time_known, row_known,
+    base_known; the wrap count and the last delivered time are not tracked.
+    """
+    state = dict(state)
+    for word in words[:start]:
+        code, value = int(word) >> 12, int(word) & 0xFFF
+        if code == 0x8:
+            state.update(high=value, seen_high=True)
+        elif code == 0x6:
+            state.update(low=value, time_known=state['time_known'] or state['seen_high'])
+        elif code == 0x0:
+            state.update(row=value & 0x7FF, row_known=True)
+        elif code == 0x3:
+            state.update(base_x=value & 0x7FF, polarity=value >> 11, base_known=True)
+        elif code in (0x4, 0x5):
+            state['base_x'] += 12 if code == 0x4 else 8
+    return state
+
+
 def naive_evt3_encode(events, state=None):
     """Return (EVT 3.0 bytes, state) for time-ordered events, with the package encoder's rules.
 

@@ -5,9 +5,11 @@ edges seen by a shaking camera, about 13 events per busy microsecond along the e
 row by row (runs along rows become vector words, as an IMX636 writes them; edges across rows
 give ADDR_Y, ADDR_X pairs). And the real, nearly static recording of the test suite. Each is
 written as a Prophesee ``.raw`` file; our RawFile reader and each peer decode the whole file
-into event arrays, the peers in a throw-away venv. Runs are interleaved and the best of several
-(after a warm-up) counts; rates come from CPU time, as the machine may be shared. The floor
-verdict is printed per stream.
+into event arrays, the peers in a throw-away venv. Ours runs on one thread and on several (large
+payloads are split over threads). Runs are interleaved and the best of several (after a warm-up)
+counts. Single-thread rates come from CPU time, as the machine may be shared; multi-thread rates
+from wall-clock time (CPU time adds up the threads), each compared with faery's on the same
+clock. The floor verdict, for the multi-thread figure, is printed per stream.
 """
 
 from functools import partial
@@ -68,6 +70,8 @@ def configure(parser):
                         help='venv holding the peer decoders; created if missing')
     parser.add_argument('--repeats', type=int, default=7, help='timed runs per decoder (best)')
     parser.add_argument('--seed', type=int, default=1, help='seed of the synthetic stream')
+    parser.add_argument('--threads', type=int, default=None,
+                        help='threads of the multi-thread runs (default: the decoder default)')
 
 
 def vibrating_scene_events(count, rng, rate_ev_per_us=10.0, frequency_hz=50.0,
@@ -153,16 +157,16 @@ def best_of(results):
     return results[0][0], min(r[1] for r in results), min(r[2] for r in results)
 
 
-def decode_raw_file(path):
+def decode_raw_file(path, threads):
     """Read ``path`` with RawFile into event arrays (default chunks); return the event count."""
     from vibes_ros.core.codecs.raw_file import RawFile
-    return sum(result.events.size for result in RawFile(path).iter_chunks())
+    return sum(result.events.size for result in RawFile(path).iter_chunks(threads=threads))
 
 
-def decode_one_call(payload):
+def decode_one_call(payload, threads):
     """Decode all of ``payload`` with one Evt3Decoder.decode() call; return the event count."""
     from vibes_ros.core.codecs.evt3 import Evt3Decoder
-    return Evt3Decoder(WIDTH, HEIGHT).decode(payload).events.size
+    return Evt3Decoder(WIDTH, HEIGHT, threads=threads).decode(payload).events.size
 
 
 def ensure_peer_venv(venv):
@@ -188,16 +192,34 @@ def time_peer(python, library, path):
     return figures['events'], figures['wall'], figures['cpu']
 
 
+def our_runs(path, payload, threads):
+    """Return {label: (timed run, uses threads)} for ours on one and on ``threads`` threads."""
+    runs = {}
+    for count in sorted({1, threads}):
+        label = f'{count} thread' + ('s' if count > 1 else '')
+        runs[f'vibes_ros RawFile, {label}'] = (
+            partial(time_once, partial(decode_raw_file, path, count)), count > 1)
+        runs[f'vibes_ros decode() once, {label}'] = (
+            partial(time_once, partial(decode_one_call, payload, count)), count > 1)
+    return runs
+
+
+def rate(count, seconds):
+    """Return events per second in millions."""
+    return count / seconds / 1e6
+
+
 def run(args):
     """Build the streams, time ours and the peers, print rates and ratios."""
     import numpy as np
     from tqdm import tqdm
 
     from vibes_ros.cli.main import CommandError
-    from vibes_ros.core.codecs.evt3 import Evt3Encoder
+    from vibes_ros.core.codecs.evt3 import Evt3Decoder, Evt3Encoder
     from vibes_ros.core.codecs.raw_file import write_raw_file
-    if args.events < 1 or args.repeats < 1:
-        raise CommandError('--events and --repeats must be positive')
+    if args.events < 1 or args.repeats < 1 or (args.threads is not None and args.threads < 1):
+        raise CommandError('--events, --repeats and --threads must be positive')
+    threads = Evt3Decoder(WIDTH, HEIGHT, threads=args.threads).threads
     try:
         python = ensure_peer_venv(args.peer_venv)
     except (OSError, subprocess.CalledProcessError) as error:
@@ -216,42 +238,51 @@ def run(args):
         for name, payload in tqdm(streams, desc='decoding', unit='stream', file=sys.stderr):
             path = pathlib.Path(folder) / 'stream.raw'
             write_raw_file(path, payload, WIDTH, HEIGHT)
+            ours = our_runs(path, payload, threads)
             # Interleave the runs so every decoder meets the same machine load; keep the best.
-            runs = {
-                'vibes_ros RawFile': partial(time_once, partial(decode_raw_file, path)),
-                'vibes_ros decode() once': partial(time_once, partial(decode_one_call, payload)),
-                'faery': partial(time_peer, python, 'faery', path),
-                'expelliarmus': partial(time_peer, python, 'expelliarmus', path)}
+            runs = {label: timed_run for label, (timed_run, _) in ours.items()}
+            runs['faery'] = partial(time_peer, python, 'faery', path)
+            runs['expelliarmus'] = partial(time_peer, python, 'expelliarmus', path)
             results = {decoder: [] for decoder in runs}
             for _ in range(args.repeats):
                 for decoder, timed_run in runs.items():
                     results[decoder].append(timed_run())
             timings = {decoder: best_of(found) for decoder, found in results.items()}
-            rows.append((name, payload.size, timings))
+            threaded = {label for label, (_, uses_threads) in ours.items() if uses_threads}
+            rows.append((name, payload.size, timings, threaded))
     print(f'EVT 3.0 decode, {WIDTH}x{HEIGHT}, whole .raw file to event arrays, best of '
-          f'{args.repeats} after a warm-up; Mev/s from CPU time (wall clock in brackets)')
+          f'{args.repeats} after a warm-up; Mev/s from CPU time (wall clock in brackets), '
+          f'multi-thread runs ({threads} threads) from wall clock (CPU time in brackets)')
     verdicts = []
-    for name, size, timings in rows:
-        ours_count, ours_wall, ours_cpu = timings['vibes_ros RawFile']
-        print(f'\n{name} ({size / 1e6:.1f} MB, {ours_count:,} CD events)')
+    for name, size, timings, threaded in rows:
+        faery_count, faery_wall, faery_cpu = timings['faery']
+        print(f'\n{name} ({size / 1e6:.1f} MB, '
+              f'{timings["vibes_ros RawFile, 1 thread"][0]:,} CD events)')
         for decoder, (count, wall, cpu) in timings.items():
             if count is None:
-                print(f'  {decoder:<24} failed: {wall}')
+                print(f'  {decoder:<36} failed: {wall}')
                 continue
-            line = f'  {decoder:<24} {count / cpu / 1e6:7.1f} Mev/s ({count / wall / 1e6:5.1f})'
-            if not decoder.startswith('vibes_ros'):
-                ratio = (ours_count / ours_cpu) / (count / cpu)
-                wall_ratio = (ours_count / ours_wall) / (count / wall)
-                line += f'   RawFile / {decoder} = {ratio:.2f}x ({wall_ratio:.2f}x)'
-                if count != ours_count:
-                    line += f' (it found {count:,} events)'
-                if decoder == 'faery':
-                    verdicts.append((name, ratio))
+            first, second = (wall, cpu) if decoder in threaded else (cpu, wall)
+            line = f'  {decoder:<36} {rate(count, first):7.1f} Mev/s ({rate(count, second):5.1f})'
+            if decoder.startswith('vibes_ros') and faery_count is not None:
+                faery_first = faery_wall if decoder in threaded else faery_cpu
+                ratio = rate(count, first) / rate(faery_count, faery_first)
+                line += f'   {ratio:.2f}x faery ({"wall" if decoder in threaded else "CPU"})'
+                if decoder.startswith('vibes_ros RawFile'):
+                    verdicts.append((name, decoder, ratio, decoder in threaded))
+            elif not decoder.startswith('vibes_ros') and count != timings[
+                    'vibes_ros RawFile, 1 thread'][0]:
+                line += f' (it found {count:,} events)'
             print(line)
-    print(f'\nfloor: RawFile >= {FLOOR_RATIO:g}x faery (CPU time)')
-    for name, ratio in verdicts:
-        verdict = 'met' if ratio >= FLOOR_RATIO else 'NOT met'
-        print(f'  {name:<32} {ratio:.2f}x  {verdict}')
-    if len(verdicts) < len(rows):
+    print(f'\nfloor: RawFile on {threads} threads >= {FLOOR_RATIO:g}x faery '
+          f'(wall clock; one thread by CPU time for reference)')
+    for name, decoder, ratio, uses_threads in verdicts:
+        label = decoder.split(', ')[1]
+        if uses_threads or threads == 1:
+            verdict = 'met' if ratio >= FLOOR_RATIO else 'NOT met'
+        else:
+            verdict = '(reference)'
+        print(f'  {name:<32} {label:<10} {ratio:.2f}x  {verdict}')
+    if len(verdicts) < len(rows) * len({1, threads}):
         print('  faery failed on a stream: no verdict for it')
     return 0

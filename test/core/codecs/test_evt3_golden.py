@@ -7,6 +7,7 @@ from rosbags.rosbag2 import Reader
 from msg_adapters.typestore import EVENT_PACKET, get_typestore
 from naive.codecs import NaiveEvt3Decoder
 from vibes_ros.core.codecs import get_decoder
+from vibes_ros.core.codecs.evt3 import PARALLEL_MIN_BYTES, Evt3Decoder
 
 # Published with the recording (event_camera_codecs test suite; see test/data).
 CD_COUNT = 82_469
@@ -74,6 +75,37 @@ def test_random_splits_including_odd_bytes_give_the_same_events(packets):
         assert_golden(events, triggers)
         np.testing.assert_array_equal(events, whole.events)
         np.testing.assert_array_equal(triggers, whole.triggers)
+
+
+@pytest.mark.parametrize('threads, parallel_min_bytes', [
+    (2, PARALLEL_MIN_BYTES), (4, PARALLEL_MIN_BYTES), (4, 1000), (7, 64)])
+def test_whole_recording_decoded_on_threads_gives_the_one_pass_result(packets, threads,
+                                                                      parallel_min_bytes):
+    stream = np.concatenate([payload for _, _, _, payload in packets])
+    one_pass = Evt3Decoder(1280, 720, threads=1)
+    threaded = Evt3Decoder(1280, 720, threads=threads, parallel_min_bytes=parallel_min_bytes)
+    assert threaded._piece_count(stream.size) > 1
+    expected, got = one_pass.decode(stream), threaded.decode(stream)
+    assert_golden(got.events, got.triggers)
+    np.testing.assert_array_equal(got.events, expected.events)
+    np.testing.assert_array_equal(got.triggers, expected.triggers)
+    assert threaded.stats == one_pass.stats
+    np.testing.assert_array_equal(threaded._state, one_pass._state)
+
+
+def test_random_splits_decoded_on_threads_give_the_same_events(packets):
+    stream = np.concatenate([payload for _, _, _, payload in packets])
+    rng = np.random.default_rng(8)
+    for _ in range(3):
+        cuts = np.sort(rng.choice(np.arange(1, stream.size), size=20, replace=False))
+        one_pass = Evt3Decoder(1280, 720, threads=1)
+        threaded = Evt3Decoder(1280, 720, threads=3, parallel_min_bytes=4096)
+        for piece in np.split(stream, cuts):
+            expected, got = one_pass.decode(piece), threaded.decode(piece)
+            np.testing.assert_array_equal(got.events, expected.events)
+            np.testing.assert_array_equal(got.triggers, expected.triggers)
+        assert threaded.stats == one_pass.stats
+        np.testing.assert_array_equal(threaded._state, one_pass._state)
 
 
 def test_decode_until_in_steps_gives_the_same_events(packets):

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from vibes_ros.core.codecs.evt3 import Evt3Encoder
+from vibes_ros.core.codecs.evt3 import PARALLEL_MIN_BYTES, Evt3Encoder
 from vibes_ros.core.codecs.raw_file import RawFile, RawFileError, write_raw_file
 from vibes_ros.core.events import make_events
 
@@ -81,3 +81,17 @@ def test_bad_chunk_size_is_rejected(tmp_path):
     write_raw_file(path, b'', 1280, 720)
     with pytest.raises(ValueError, match='chunk_bytes'):
         next(RawFile(path).iter_chunks(0))
+
+
+def test_large_file_decoded_on_threads_gives_the_one_thread_result(tmp_path):
+    events = random_events(5, count=200_000)
+    path = tmp_path / 'large.raw'
+    write_raw_file(path, Evt3Encoder(1280, 720).encode(events), 1280, 720)
+    assert path.stat().st_size > 2 * PARALLEL_MIN_BYTES
+    raw = RawFile(path)
+    threaded = np.concatenate([c.events for c in raw.iter_chunks(threads=3)])
+    threaded_stats = raw.stats
+    one_thread = np.concatenate([c.events for c in raw.iter_chunks(threads=1)])
+    np.testing.assert_array_equal(threaded, events)
+    np.testing.assert_array_equal(one_thread, events)
+    assert threaded_stats == raw.stats

@@ -5,12 +5,19 @@ The decoder follows event_camera_codecs: a TIME_HIGH more than
 24-bit microsecond clock, and nothing is delivered before a TIME_HIGH and then a TIME_LOW were
 seen. It also keeps time monotonic (TIME_LOW back-steps are held at the last delivered time),
 needs a row before CD events, and counts every drop in :class:`DecoderStats` instead of raising.
-State carries across payloads, including an odd trailing byte.
+State carries across payloads, including an odd trailing byte. Large payloads are split into
+pieces decoded on several threads and merged into exactly what one pass would give.
 
 The encoder writes what sensors write: TIME_HIGH and TIME_LOW when they change, ADDR_Y when the
 row changes, ADDR_X per event, and VECT_BASE_X with VECT_12/VECT_8 masks for runs of
 same-time, same-row, same-polarity events where that takes fewer words.
 """
+
+from concurrent.futures import ThreadPoolExecutor
+import functools
+import operator
+import os
+import typing
 
 import numpy as np
 
@@ -22,6 +29,12 @@ from vibes_ros.core.events import EVENT_DTYPE, NS_PER_US, TRIGGER_DTYPE
 from vibes_ros.core.numba_config import kernel
 
 INT64_MAX = np.iinfo(np.int64).max
+
+#: Payloads from this size on are decoded in pieces on several threads (live ~1 ms packets
+#: stay on one); a piece is at least half of it.
+PARALLEL_MIN_BYTES = 512 * 1024
+#: Most threads a decoder uses unless told otherwise.
+DEFAULT_MAX_THREADS = 4
 
 # Decoder state slots (one int64 array, updated in place by the kernel).
 _CLOCK = 0       # sensor time in us: (wraps << 24) | (TIME_HIGH << words.CODE_SHIFT) | TIME_LOW
@@ -246,6 +259,70 @@ def _is_skipped_code(code):
     return code == words.OTHERS or code == words.CONTINUED_4 or code == words.CONTINUED_12
 
 
+@kernel
+def _state_at_kernel(data, start, state):
+    """Turn ``state`` (the state before word 0) into the state before word ``start``.
+
+    Scan back from ``start`` for the last TIME_HIGH, TIME_LOW, ADDR_Y and VECT_BASE_X (plus the
+    vector words after it); what is not found keeps its value from ``state``. The wrap count
+    and the last delivered time cannot be found backwards and are left as they were.
+    """
+    flags = state[_FLAGS]
+    high = low = row = base = -1
+    high_at = low_at = -1
+    spans = 0
+    position = start - 1
+    while position >= 0 and (high < 0 or low < 0 or row < 0):
+        word = np.int64(data[position])
+        code = word >> words.CODE_SHIFT
+        value = word & words.TIME_WORD_MASK
+        if code == words.TIME_HIGH and high < 0:
+            high, high_at = value, position
+        elif code == words.TIME_LOW and low < 0:
+            low, low_at = value, position
+        elif code == words.ADDR_Y and row < 0:
+            row = value & _ADDRESS_MASK
+        elif code == words.VECT_BASE_X and base < 0:
+            base = value
+        elif (code == words.VECT_12 or code == words.VECT_8) and base < 0:
+            spans += words.VECT_12_WIDTH if code == words.VECT_12 else words.VECT_8_WIDTH
+        position -= 1
+    # Streams without vectors search back to word 0 for a base: a branch-free sum keeps it fast.
+    while base < 0 and position >= 0:
+        code = data[position] >> words.CODE_SHIFT
+        if code == words.VECT_BASE_X:
+            base = np.int64(data[position]) & words.TIME_WORD_MASK
+        spans += ((code == words.VECT_12) * words.VECT_12_WIDTH
+                  + (code == words.VECT_8) * words.VECT_8_WIDTH)
+        position -= 1
+    # The time is known once a TIME_LOW followed any TIME_HIGH: look before the last TIME_LOW.
+    high_before_low = (flags & _SEEN_HIGH) != 0 or 0 <= high_at < low_at
+    position = low_at - 1
+    while not high_before_low and position >= 0:
+        high_before_low = data[position] >> words.CODE_SHIFT == words.TIME_HIGH
+        position -= 1
+    clock = state[_CLOCK]
+    if high >= 0:
+        clock = (clock & ~(words.TIME_WORD_MASK << words.TIME_WORD_BITS)) | (
+            high << words.TIME_WORD_BITS)
+        flags |= _SEEN_HIGH
+    if low >= 0:
+        clock = (clock & ~words.TIME_WORD_MASK) | low
+        if high_before_low:
+            flags |= _TIME_KNOWN
+    state[_CLOCK] = clock
+    if row >= 0:
+        state[_ROW] = row
+        flags |= _ROW_KNOWN
+    if base >= 0:
+        state[_BASE_X] = (base & _ADDRESS_MASK) + spans
+        state[_POLARITY] = base >> _POLARITY_SHIFT
+        flags |= _BASE_KNOWN
+    else:
+        state[_BASE_X] += spans
+    state[_FLAGS] = flags
+
+
 def _as_words64(array):
     """View a 16-byte event or trigger array as the flat int64 words the kernel packs into."""
     return array.view(np.int64)
@@ -263,17 +340,105 @@ def _copied(array):
     return _as_words64(array).copy().view(array.dtype).reshape(array.size)
 
 
+def _positive_int(name, value):
+    """Return ``value`` as an int; raise ValueError unless it is a positive integer."""
+    try:
+        number = operator.index(value)
+    except TypeError:
+        number = None
+    if number is None or number < 1:
+        message = f'{name} must be a positive integer, got {value!r}'
+        raise ValueError(message)
+    return number
+
+
+def _piece_bounds(n_words, n_pieces):
+    """Return the first word of each of ``n_pieces`` near-equal pieces, then ``n_words``."""
+    return [n_words * index // n_pieces for index in range(n_pieces + 1)]
+
+
+def _kept(events):
+    """Return ``events`` (a view of a decode buffer), copied when it fills under half of it."""
+    return _copied(events) if 2 * events.size < events.base.size else events
+
+
+def _joined_events(parts):
+    """Return the event arrays ``parts`` joined, in the first one's buffer when they fill it.
+
+    Joined results that would fill under half of that buffer are copied out, as :func:`_kept`
+    does for one pass.
+    """
+    total = sum(part.size for part in parts)
+    buffer = parts[0].base
+    if buffer is None or not total <= buffer.size <= 2 * total:
+        return np.concatenate([_as_words64(part) for part in parts]).view(EVENT_DTYPE)
+    flat = _as_words64(buffer)
+    end = parts[0].size
+    for part in parts[1:]:
+        flat[2 * end:2 * (end + part.size)] = _as_words64(part)
+        end += part.size
+    return buffer[:total]
+
+
+@functools.lru_cache(maxsize=None)
+def _thread_pool(workers):
+    """Return the process's pool of ``workers`` decoding threads (made on first use)."""
+    return ThreadPoolExecutor(workers, thread_name_prefix='evt3-decode')
+
+
+class _Run(typing.NamedTuple):
+    """What one kernel pass over a run of words gave, from its entry state on."""
+
+    entry: np.ndarray
+    state: np.ndarray
+    counters: np.ndarray
+    events: np.ndarray
+    triggers: np.ndarray
+    reached: bool
+
+
+def _decode_run(data, entry, width, height, time_base_ns, limit_ns, events):
+    """Decode all of ``data`` (words) from state ``entry`` into ``events``, grown when full."""
+    state = entry.copy()
+    counters = new_stat_counters()
+    triggers = np.empty(4, dtype=TRIGGER_DTYPE)
+    n_events = n_triggers = position = 0
+    while True:
+        n_events, n_triggers, position, status = _decode_evt3_kernel(
+            data, position, state, counters, width, height, time_base_ns, limit_ns,
+            _as_words64(events), _as_words64(triggers), n_events, n_triggers)
+        if status == _EVENTS_FULL:
+            events = _grown(events, n_events, words.VECT_12_WIDTH)
+        elif status == _TRIGGERS_FULL:
+            triggers = _grown(triggers, n_triggers, 1)
+        else:
+            break
+    counters[_EVENTS] = n_events
+    counters[_TRIGGERS] = n_triggers
+    return _Run(entry, state, counters, events[:n_events], triggers[:n_triggers],
+                status == _LIMIT_REACHED), position
+
+
 class Evt3Decoder:
     """Stateful EVT 3.0 decoder for one sensor stream (payloads must arrive in order)."""
 
     encoding = 'evt3'
 
-    def __init__(self, width, height):
-        """Decode for a ``width`` x ``height`` sensor; events outside it are dropped, counted."""
+    def __init__(self, width, height, threads=None, parallel_min_bytes=PARALLEL_MIN_BYTES):
+        """Decode for a ``width`` x ``height`` sensor; events outside it are dropped, counted.
+
+        :meth:`decode` splits payloads of ``parallel_min_bytes`` or more over up to ``threads``
+        threads (None: the CPU count, at most :data:`DEFAULT_MAX_THREADS`; 1: never).
+        """
         self.width, self.height = check_geometry(width, height, words.ADDRESS_LIMIT,
                                                  words.ADDRESS_LIMIT)
+        self.threads = (min(os.cpu_count() or 1, DEFAULT_MAX_THREADS) if threads is None
+                        else _positive_int('threads', threads))
+        self.parallel_min_bytes = _positive_int('parallel_min_bytes', parallel_min_bytes)
         self._state = np.zeros(_STATE_SIZE, dtype=np.int64)
         self._counters = new_stat_counters()
+        # Output buffers of the later pieces, kept so their memory is not mapped afresh per call.
+        self._piece_buffers = {}
         self.reset()
 
     def reset(self):
@@ -313,6 +478,12 @@ class Evt3Decoder:
         per_word = int(self._counters[_EVENTS]) / self._words_decoded
         return int(n_words * per_word * 1.25) + 4 * words.VECT_12_WIDTH
 
+    def _piece_count(self, n_bytes):
+        """Return how many pieces to decode ``n_bytes`` of payload in (1: in one pass)."""
+        if self.threads == 1 or n_bytes < self.parallel_min_bytes:
+            return 1
+        return max(min(self.threads, n_bytes // max(self.parallel_min_bytes // 2, 2)), 1)
+
     def _decode(self, payload, time_base_ns, t_limit_ns):
         """Run the kernel over ``payload`` (after any carried byte) until done or at the limit."""
         data = as_payload(payload)
@@ -322,27 +493,22 @@ class Evt3Decoder:
             data = np.concatenate((self._state[_CARRY:_CARRY + 1].astype(np.uint8), data))
         limit_ns = INT64_MAX if t_limit_ns is None else min(t_limit_ns - time_base_ns, INT64_MAX)
         word_data = data[:data.size - data.size % 2].view('<u2')
-        events = np.empty(self._expected_events(word_data.size), dtype=EVENT_DTYPE)
-        triggers = np.empty(4, dtype=TRIGGER_DTYPE)
-        n_events = n_triggers = position = 0
-        while True:
-            n_events, n_triggers, position, status = _decode_evt3_kernel(
-                word_data, position, self._state, self._counters, self.width, self.height,
-                time_base_ns, limit_ns, _as_words64(events), _as_words64(triggers), n_events,
-                n_triggers)
-            if status == _EVENTS_FULL:
-                events = _grown(events, n_events, words.VECT_12_WIDTH)
-            elif status == _TRIGGERS_FULL:
-                triggers = _grown(triggers, n_triggers, 1)
-            else:
-                break
-        self._counters[_EVENTS] += n_events
-        self._counters[_TRIGGERS] += n_triggers
+        n_pieces = 1 if t_limit_ns is not None else self._piece_count(data.size)
+        if n_pieces > 1:
+            events, triggers = self._decode_in_pieces(word_data, time_base_ns, n_pieces)
+            reached, position = False, word_data.size
+        else:
+            run, position = _decode_run(
+                word_data, self._state, self.width, self.height, time_base_ns, limit_ns,
+                np.empty(self._expected_events(word_data.size), dtype=EVENT_DTYPE))
+            self._state[:] = run.state
+            self._counters += run.counters
+            # A result that fills under half of its buffer is copied, so kept results stay small.
+            events = _kept(run.events)
+            triggers = _copied(run.triggers)
+            reached = run.reached
         self._words_decoded += position
-        # A result that fills under half of its buffer is copied, so kept results stay small.
-        events = _copied(events[:n_events]) if 2 * n_events < events.size else events[:n_events]
-        result = DecodeResult(events, _copied(triggers[:n_triggers]))
-        reached = status == _LIMIT_REACHED
+        result = DecodeResult(events, triggers)
         if reached:
             consumed = max(2 * position - int(carried), 0)
             if position > 0:
@@ -354,6 +520,87 @@ class Evt3Decoder:
         elif data.size:
             self._state[_CARRY] = -1
         return result, False, data.size - int(carried)
+
+    def _decode_in_pieces(self, word_data, time_base_ns, n_pieces):
+        """Decode ``word_data`` as ``n_pieces`` concurrent runs, merged as one pass would give.
+
+        Each piece after the first starts from the state a backward scan finds, with nothing
+        delivered yet and this payload's starting wrap count; the merge then adds the wraps of
+        the pieces before it and re-decodes the start of any piece that the time held from
+        earlier pieces would have clamped.
+        """
+        bounds = _piece_bounds(word_data.size, n_pieces)
+        capacity = self._expected_events(bounds[1])
+        entry = self._state.copy()
+        pool = _thread_pool(self.threads - 1)
+        later = [pool.submit(self._decode_piece, word_data, bounds[index], bounds[index + 1],
+                             entry, time_base_ns, self._piece_buffer(index, capacity))
+                 for index in range(1, n_pieces)]
+        # The first piece decodes into a buffer sized for all, so the others are appended.
+        runs = [_decode_run(word_data[:bounds[1]], entry, self.width, self.height, time_base_ns,
+                            INT64_MAX, np.empty(self._expected_events(word_data.size),
+                                                dtype=EVENT_DTYPE))[0]]
+        runs.extend(future.result() for future in later)
+        for index, run in enumerate(runs[1:], 1):
+            self._piece_buffers[index] = run.events.base
+        event_parts, trigger_parts = [], []
+        wraps = 0
+        last_t = int(entry[_LAST_T])
+        for index, run in enumerate(runs):
+            shift_ns = (wraps << words.CLOCK_BITS) * NS_PER_US
+            held_ns = last_t - shift_ns
+            events, triggers = [run.events], [run.triggers]
+            counters, state = run.counters, run.state
+            if index and held_ns >= 0:
+                alone, held = self._restarts(
+                    run.entry, word_data[bounds[index]:bounds[index + 1]], held_ns, time_base_ns)
+                # Up to where the held time stops mattering, the held run replaces the start.
+                events = [held.events, run.events[alone.events.size:]]
+                triggers = [held.triggers, run.triggers[alone.triggers.size:]]
+                counters = counters - alone.counters + held.counters
+                if not held.reached:
+                    state = held.state
+            if shift_ns:
+                for part in events + triggers:
+                    part['t'] += shift_ns
+            event_parts.extend(events)
+            trigger_parts.extend(triggers)
+            if state[_LAST_T] >= 0:
+                last_t = int(state[_LAST_T]) + shift_ns
+            self._counters += counters
+            self._state[:_CARRY] = state[:_CARRY]
+            self._state[_CLOCK] += wraps << words.CLOCK_BITS
+            wraps += int(counters[_WRAPS])
+        self._state[_LAST_T] = last_t
+        triggers = np.concatenate([_as_words64(part) for part in trigger_parts])
+        return _joined_events(event_parts), triggers.view(TRIGGER_DTYPE)
+
+    def _piece_buffer(self, index, capacity):
+        """Return the kept output buffer of piece ``index``, replaced if under ``capacity``."""
+        buffer = self._piece_buffers.get(index)
+        if buffer is None or buffer.size < capacity:
+            buffer = np.empty(capacity, dtype=EVENT_DTYPE)
+        return buffer
+
+    def _decode_piece(self, word_data, first, end, entry, time_base_ns, events):
+        """Decode words ``first`` to ``end``, starting from the state found before ``first``."""
+        entry = entry.copy()
+        _state_at_kernel(word_data, first, entry)
+        entry[_LAST_T] = -1
+        return _decode_run(word_data[first:end], entry, self.width, self.height, time_base_ns,
+                           INT64_MAX, events)[0]
+
+    def _restarts(self, entry, piece_words, held_ns, time_base_ns):
+        """Re-decode a piece up to its first event after ``held_ns``: alone, then held there.
+
+        Return both runs. Beyond that event the piece decodes the same either way, so the held
+        run (what one pass gives) can replace the piece's own start.
+        """
+        held_entry = entry.copy()
+        held_entry[_LAST_T] = held_ns
+        return tuple(_decode_run(piece_words, start, self.width, self.height, time_base_ns,
+                                 held_ns + 1, np.empty(4 * words.VECT_12_WIDTH, EVENT_DTYPE))[0]
+                     for start in (entry, held_entry))
 
 
 # Encoder state slots.

@@ -18,8 +18,9 @@ from vibes_ros.core.codecs.base import check_geometry
 from vibes_ros.core.codecs.evt3 import Evt3Decoder
 from vibes_ros.core.codecs.evt3_words import ADDRESS_LIMIT
 
-#: Bytes read and decoded per chunk unless the caller asks otherwise.
-DEFAULT_CHUNK_BYTES = 1 << 18
+#: Bytes read and decoded per chunk unless the caller asks otherwise: enough for the decoder
+#: to split each chunk over its threads.
+DEFAULT_CHUNK_BYTES = 1 << 22
 
 _GEOMETRY = re.compile(r'^\s*(\d+)\s*x\s*(\d+)\s*$')
 
@@ -105,11 +106,14 @@ class RawFile:
         #: Counters of the last :meth:`iter_chunks` pass (a DecoderStats), None before one.
         self.stats = None
 
-    def iter_chunks(self, chunk_bytes=DEFAULT_CHUNK_BYTES):
-        """Yield a DecodeResult per ``chunk_bytes`` of event data, decoded with one decoder."""
+    def iter_chunks(self, chunk_bytes=DEFAULT_CHUNK_BYTES, threads=None):
+        """Yield a DecodeResult per ``chunk_bytes`` of event data, decoded with one decoder.
+
+        ``threads`` is passed to :class:`Evt3Decoder` (None: its default; 1: one thread).
+        """
         if chunk_bytes < 1:
             raise ValueError(f'chunk_bytes must be >= 1, got {chunk_bytes}')
-        decoder = Evt3Decoder(self.width, self.height)
+        decoder = Evt3Decoder(self.width, self.height, threads=threads)
         with open(self.path, 'rb') as stream:
             stream.seek(self.data_offset)
             while True:
