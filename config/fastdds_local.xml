@@ -12,6 +12,9 @@
       <transport_id>vibes_shm</transport_id>
       <type>SHM</type>
       <segment_size>67108864</segment_size>
+      <!-- Whole event messages per shared-memory buffer: the default 65500 bytes would split
+           a megabyte cloud into 16 fragments, each copied and reassembled (a third more CPU). -->
+      <maxMessageSize>16777216</maxMessageSize>
     </transport_descriptor>
     <transport_descriptor>
       <transport_id>vibes_loopback</transport_id>

@@ -3,8 +3,8 @@
 Arguments: ``config:=FILE`` (ROS parameter file, default the package's config/vibes.yaml),
 ``player:=true`` to also start the bag player, ``local_transport:=false`` to keep the
 environment's Fast DDS settings instead of config/fastdds_local.xml (shared memory for data,
-UDP on 127.0.0.1, synchronous publishing; malloc keeps message buffers). Without ros2 launch,
-``vibes launch`` starts the same nodes with the same file.
+UDP on 127.0.0.1, synchronous publishing, malloc reusing message buffers, one OpenBLAS
+thread). Without ros2 launch, ``vibes launch`` starts the same nodes with the same file.
 """
 
 import os
@@ -16,7 +16,7 @@ from launch.conditions import IfCondition
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
-from vibes_ros.nodes.graph import DEFAULT_NODES, MALLOC_TUNABLES, NODES
+from vibes_ros.nodes.graph import DEFAULT_NODES, NODE_ENVIRONMENT, NODES
 
 
 def generate_launch_description():
@@ -36,8 +36,9 @@ def generate_launch_description():
                                os.path.join(share, 'config', 'fastdds_local.xml'),
                                condition=local),
         SetEnvironmentVariable('RMW_FASTRTPS_PUBLICATION_MODE', 'SYNCHRONOUS', condition=local),
-        SetEnvironmentVariable('GLIBC_TUNABLES', MALLOC_TUNABLES, condition=local),
     ]
+    actions += [SetEnvironmentVariable(name, value, condition=local)
+                for name, value in NODE_ENVIRONMENT.items()]
     for node in NODES:
         condition = None if node.name in DEFAULT_NODES else IfCondition(
             LaunchConfiguration('player'))

@@ -186,6 +186,7 @@ class _CdrReader:
     """Read CDR values in order from a buffer, aligning offsets from the encapsulation end."""
 
     def __init__(self, view):
+        """Check the encapsulation header of ``view`` and start after it."""
         self.view = view
         if len(view) < 4 or view[0] != 0 or view[1] not in (0, 1):
             message = f'not a plain CDR message (header {bytes(view[:4]).hex()})'

@@ -7,6 +7,8 @@ A rate passes when the recorded bag holds every event (zero loss), the replay ke
 pace and the recorder finished within a second of the source (no backlog building up). The
 baseline in the same run is the source alone (bag reading, EVT 3.0 decoding and publishing by
 ``vibes_ingest`` without subscribers, as fast as possible); the printed ratio is graph / source.
+Each node's CPU seconds per million events are counted from just before the replay (process
+start-up left out; in brackets with it), the share of the two cores each stage needs.
 """
 
 HELP = 'sustained zero-loss event rate through ingest, tracker, compensator and recorder'
@@ -24,6 +26,9 @@ def configure(parser):
                         help='max_event_rate of the tracker in events/s (2e6; 0: all)')
     parser.add_argument('--batch-s', type=float, default=0.005,
                         help='batch_s of the ingest node: event time per message (0.005 s)')
+    parser.add_argument('--packets', action='store_true',
+                        help='the compensator also publishes EventPacket evt3 (its default; '
+                        'off here: the recorder takes the PointCloud2 stream)')
     parser.add_argument('--out', help='working folder (default: a temporary folder)')
 
 
@@ -76,8 +81,9 @@ def _wait_for_drain(bag, quiet_s=1.5, limit_s=60.0):
     return still_since - start
 
 
-def _run_graph(folder, bag, nodes, rate_factor, recorded_topic, tracker_rate, batch_s):
-    """Run ``nodes`` on ``bag``; return (events recorded, replay seconds, ingest counters)."""
+def _run_graph(folder, bag, nodes, rate_factor, recorded_topic, tracker_rate, batch_s,
+               packets=False):
+    """Run ``nodes`` on ``bag``; return (events recorded, replay s, ingest counters, CPU s)."""
     # Every node but ingest subscribes to /vibes/events, except the recorder (it records
     # ``recorded_topic``, None: no recorder).
     subscribers = len(nodes) - 1 - int(recorded_topic is not None)
@@ -101,7 +107,7 @@ def _run_graph(folder, bag, nodes, rate_factor, recorded_topic, tracker_rate, ba
             'exit_when_done': True, 'wait_for_subscribers': subscribers,
             'start_delay_s': 2.0, 'batch_s': float(batch_s)}},
         'vibes_tracker': {'ros__parameters': {'max_event_rate': float(tracker_rate)}},
-        'vibes_compensator': {'ros__parameters': {'publish_packets': False}},
+        'vibes_compensator': {'ros__parameters': {'publish_packets': bool(packets)}},
         'vibes_recorder': {'ros__parameters': {
             'output': str(folder / 'bag'), 'topics': [recorded_topic or '/unused'],
             'discovery_period': 0.05}},
@@ -122,16 +128,16 @@ def _run_graph(folder, bag, nodes, rate_factor, recorded_topic, tracker_rate, ba
                 cpu_before = _cpu_of(graph)
             time.sleep(0.1)
         lag = _wait_for_drain(folder / 'bag')
-        cpu = {name: seconds - (cpu_before or {}).get(name, 0.0)
+        cpu = {name: (seconds - (cpu_before or {}).get(name, 0.0), seconds)
                for name, seconds in _cpu_of(graph).items()}
     finally:
         graph.stop()
-    found = re.search(r'source finished in ([0-9.]+) s.*replay CPU ([0-9.]+) s\): (\{.*\})',
-                      _read(ingest_log))
+    found = re.search(r'source finished in ([0-9.]+) s.*replay CPU ([0-9.]+) s of process CPU '
+                      r'([0-9.]+) s\): (\{.*\})', _read(ingest_log))
     if found is None:
         raise RuntimeError(f'ingest did not finish; see {folder}/vibes_ingest.log')
-    seconds, counters = float(found.group(1)), ast.literal_eval(found.group(3))
-    cpu['vibes_ingest'] = float(found.group(2))
+    seconds, counters = float(found.group(1)), ast.literal_eval(found.group(4))
+    cpu['vibes_ingest'] = (float(found.group(2)), float(found.group(3)))
     counters['recorder_lag_s'] = lag
     recorded = 0 if recorded_topic is None else sum(
         len(pointcloud_to_events(record)) for _, _, _, record in
@@ -187,7 +193,7 @@ def run(args):
     for rate in rates:
         recorded, seconds, counters, cpu = _run_graph(
             work / f'rate_{rate:g}', bag, nodes, rate / args.native_rate, '/vibes/compensated',
-            args.tracker_rate, args.batch_s)
+            args.tracker_rate, args.batch_s, args.packets)
         achieved = counters['events'] / seconds
         lossless = recorded == counters['events'] == total
         # The source kept the pace and the recorder was done within a second of it.
@@ -197,13 +203,14 @@ def run(args):
               f'{counters["recorder_lag_s"]:.1f} s'
               f'{"" if lossless else " (LOSS)"}{"" if kept_pace else " (fell behind)"}')
         # CPU per million events while replaying shows which stage limits the rate.
-        print('    CPU s per Mev: ' + ', '.join(
-            f'{name.replace("vibes_", "")} {seconds_used / (total / 1e6):.3f}'
-            for name, seconds_used in cpu.items()))
+        print('    CPU s per Mev while replaying (with start-up): ' + ', '.join(
+            f'{name.replace("vibes_", "")} {window / (total / 1e6):.3f} '
+            f'({whole / (total / 1e6):.3f})' for name, (window, whole) in cpu.items()))
         if lossless and kept_pace:
             best = max(best, achieved)
     print(f'sustained zero-loss rate: {best / 1e6:.1f} Mev/s through ingest -> tracker -> '
           f'compensator -> recorder (tracker max_event_rate {args.tracker_rate:g} ev/s, '
-          f'ingest batch_s {args.batch_s:g} s)')
+          f'ingest batch_s {args.batch_s:g} s'
+          f'{", EventPacket output on" if args.packets else ""})')
     print(f'ratio to the source alone (same run): {best / source:.2f}')
     return 0

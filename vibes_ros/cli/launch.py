@@ -49,8 +49,9 @@ def local_transport_env(environ=None):
             env.setdefault('FASTRTPS_DEFAULT_PROFILES_FILE', str(profile))
     # Synchronous publishing hands large messages to shared memory without a copy thread.
     env.setdefault('RMW_FASTRTPS_PUBLICATION_MODE', 'SYNCHRONOUS')
-    from vibes_ros.nodes.graph import MALLOC_TUNABLES
-    env.setdefault('GLIBC_TUNABLES', MALLOC_TUNABLES)
+    from vibes_ros.nodes.graph import NODE_ENVIRONMENT
+    for name, value in NODE_ENVIRONMENT.items():
+        env.setdefault(name, value)
     return env
 
 

@@ -1,5 +1,7 @@
 """Quality-of-service profiles and the process boilerplate shared by every vibes_ros node."""
 
+import gc
+
 import rclpy
 from rclpy.executors import ExternalShutdownException
 from rclpy.qos import (
@@ -54,6 +56,8 @@ def spin_node(node_class, args=None):
     node = None
     try:
         node = node_class()
+        # Start-up objects (modules, type support) live on: collections skip them from now on.
+        gc.freeze()
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass

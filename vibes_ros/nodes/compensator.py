@@ -31,7 +31,7 @@ from msg_adapters.pointcloud import cdr_to_events, events_to_cdr
 from msg_adapters.typestore import (
     EVENT_PACKET, get_typestore, MessagePackageMissingError, rclpy_type)
 from vibes_ros.core.compensation import compensate, global_grid
-from vibes_ros.core.events import EVENT_DTYPE
+from vibes_ros.core.events import empty_events, EVENT_DTYPE
 from vibes_ros.nodes import graph
 from vibes_ros.nodes.common import (
     diagnostics, EVENT_QOS, LATCHED_QOS, PREVIEW_QOS, STATE_QOS, spin_node)
@@ -117,6 +117,7 @@ class CompensatorNode(Node):
         if size != self._size:
             self._size = size
             self._frame_id = message.header.frame_id
+            _load_kernels(self._frame_id)
             if self._packet_pub is not None:
                 from msg_adapters.event_packet import PacketWriter
                 self._packet_writer = PacketWriter(*size, 'evt3', self._frame_id)
@@ -219,15 +220,26 @@ class CompensatorNode(Node):
         self.get_logger().info(f'stopping: {self.counters}')
 
 
+def _load_kernels(frame_id):
+    """Load the compensation kernel compiled for received clouds now, not at the first cloud."""
+    events = cdr_to_events(events_to_cdr(empty_events(1), 0, frame_id)).events
+    compensate(events, 0, 0.0, 0.0, global_grid(0.0, 0.0, 0.0, 0.0), 1, 1)
+
+
 #: Time bins of the y-t slice.
 YT_BINS = 256
 
 
 def _frame(events, width, height, gain):
     """Return a (height, width) uint8 image of event counts times ``gain``."""
-    counts = np.bincount(events['y'].astype(np.int64) * width + events['x'],
-                         minlength=width * height)[:width * height]
-    return np.minimum(counts * gain, 255).astype(np.uint8).reshape(height, width)
+    # In place: each full-frame temporary would be megabytes of fresh memory per frame.
+    index = events['y'].astype(np.int64)
+    index *= width
+    index += events['x']
+    counts = np.bincount(index, minlength=width * height)[:width * height]
+    np.multiply(counts, gain, out=counts)
+    np.minimum(counts, 255, out=counts)
+    return counts.astype(np.uint8).reshape(height, width)
 
 
 def _yt_slice(events, column, height, gain):

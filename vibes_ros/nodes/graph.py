@@ -39,6 +39,10 @@ DIAGNOSTICS = '/diagnostics'
 #: instead of being unmapped, so each megabyte message does not page-fault fresh memory in (the
 #: recorder's bag writing is 4x faster). Set by ``vibes launch`` and the launch file.
 MALLOC_TUNABLES = 'glibc.malloc.mmap_threshold=268435456:glibc.malloc.trim_threshold=536870912'
+#: Environment of the node processes (set by ``vibes launch`` and the launch file unless set):
+#: the malloc settings, and one OpenBLAS thread, as the nodes' matrices are tiny and idle
+#: OpenBLAS threads spin on the cores the event streams need.
+NODE_ENVIRONMENT = {'GLIBC_TUNABLES': MALLOC_TUNABLES, 'OPENBLAS_NUM_THREADS': '1'}
 #: What metavision_driver publishes (``~/events`` of a node named event_camera).
 DRIVER_EVENTS = '/event_camera/events'
 

@@ -250,7 +250,7 @@ class IngestNode(Node):
             cpu = time.process_time() - (cpu_started or time.process_time())
             self.get_logger().info(
                 f'source finished in {wall:.3f} s ({self.counters["events"] / wall / 1e6:.2f} '
-                f'Mev/s, replay CPU {cpu:.2f} s): '
+                f'Mev/s, replay CPU {cpu:.2f} s of process CPU {time.process_time():.2f} s): '
                 f'{self.counters}')
             if self.params.config['exit_when_done']:
                 # Reliable subscribers get the last messages before the publisher goes away.
