@@ -57,6 +57,32 @@ def stat_index(name):
     return STAT_FIELDS.index(name)
 
 
+class StreamDecoder:
+    """What every stateful decoder offers; a subclass implements ``_decode`` and ``reset``.
+
+    ``_decode(payload, time_base_ns, t_limit_ns)`` returns ``(result, reached, consumed_bytes)``
+    and ``t_limit_ns`` None means no limit. Subclasses keep their counters in ``_counters``.
+    """
+
+    @property
+    def stats(self):
+        """Return the stream's counters as a :class:`DecoderStats`."""
+        return stats_from_counters(self._counters)
+
+    def decode(self, payload, time_base_ns=0):
+        """Decode all of ``payload``; event times are ``time_base_ns`` + sensor time in ns."""
+        result, _, _ = self._decode(payload, time_base_ns, None)
+        return result
+
+    def decode_until(self, payload, t_limit_ns, time_base_ns=0):
+        """Decode ``payload`` up to the first event at or after ``t_limit_ns``.
+
+        Return ``(result, reached, consumed_bytes)``: when ``reached``, the bytes from
+        ``consumed_bytes`` on were not decoded and are passed to the next call.
+        """
+        return self._decode(payload, time_base_ns, int(t_limit_ns))
+
+
 def as_payload(payload):
     """Return ``payload`` (bytes, bytearray, memoryview or uint8 array) as a 1-D uint8 array."""
     if isinstance(payload, np.ndarray):

@@ -23,8 +23,8 @@ import numpy as np
 
 from vibes_ros.core.codecs import evt3_words as words
 from vibes_ros.core.codecs.base import (
-    DecodeResult, as_payload, check_encodable, check_geometry, new_stat_counters, stat_index,
-    stats_from_counters)
+    DecodeResult, StreamDecoder, as_payload, check_encodable, check_geometry, new_stat_counters,
+    stat_index)
 from vibes_ros.core.events import EVENT_DTYPE, NS_PER_US, TRIGGER_DTYPE
 from vibes_ros.core.numba_config import kernel
 
@@ -419,7 +419,7 @@ def _decode_run(data, entry, width, height, time_base_ns, limit_ns, events):
                 status == _LIMIT_REACHED), position
 
 
-class Evt3Decoder:
+class Evt3Decoder(StreamDecoder):
     """Stateful EVT 3.0 decoder for one sensor stream (payloads must arrive in order)."""
 
     encoding = 'evt3'
@@ -448,24 +448,6 @@ class Evt3Decoder:
         self._state[_CARRY] = -1
         self._counters[:] = 0
         self._words_decoded = 0
-
-    @property
-    def stats(self):
-        """Return the stream's counters as a :class:`DecoderStats`."""
-        return stats_from_counters(self._counters)
-
-    def decode(self, payload, time_base_ns=0):
-        """Decode all of ``payload``; times are ``time_base_ns`` + sensor time in ns."""
-        result, _, _ = self._decode(payload, time_base_ns, None)
-        return result
-
-    def decode_until(self, payload, t_limit_ns, time_base_ns=0):
-        """Decode ``payload`` up to the first event at or after ``t_limit_ns``.
-
-        Return ``(result, reached, consumed_bytes)``: when ``reached``, the bytes from
-        ``consumed_bytes`` on were not decoded and are passed to the next call.
-        """
-        return self._decode(payload, time_base_ns, int(t_limit_ns))
 
     def _expected_events(self, n_words):
         """Return an output size for ``n_words``: the stream's events per word so far, plus slack.

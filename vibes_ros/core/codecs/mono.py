@@ -8,8 +8,8 @@ drops events outside the sensor, counting both, like the EVT 3.0 decoder.
 import numpy as np
 
 from vibes_ros.core.codecs.base import (
-    DecodeResult, as_payload, check_encodable, check_geometry, new_stat_counters, stat_index,
-    stats_from_counters)
+    DecodeResult, StreamDecoder, as_payload, check_encodable, check_geometry, new_stat_counters,
+    stat_index)
 from vibes_ros.core.events import EVENT_DTYPE, empty_triggers
 
 WORD_BYTES = 8
@@ -29,7 +29,7 @@ _TRUNCATED = stat_index('truncated_bytes')
 _BACKSTEPS = stat_index('backsteps')
 
 
-class MonoDecoder:
+class MonoDecoder(StreamDecoder):
     """Decoder for ``mono`` payloads; a partial trailing word is dropped and counted."""
 
     encoding = 'mono'
@@ -44,23 +44,6 @@ class MonoDecoder:
         """Forget the last delivered time and zero the counters."""
         self._last_t = None
         self._counters[:] = 0
-
-    @property
-    def stats(self):
-        """Return the stream's counters as a :class:`DecoderStats`."""
-        return stats_from_counters(self._counters)
-
-    def decode(self, payload, time_base_ns=0):
-        """Decode all of ``payload``; event time is ``time_base_ns`` + dt."""
-        result, _, _ = self._decode(payload, time_base_ns, None)
-        return result
-
-    def decode_until(self, payload, t_limit_ns, time_base_ns=0):
-        """Decode ``payload`` up to the first event at or after ``t_limit_ns``.
-
-        Return ``(result, reached, consumed_bytes)`` as :meth:`Evt3Decoder.decode_until` does.
-        """
-        return self._decode(payload, time_base_ns, int(t_limit_ns))
 
     def _decode(self, payload, time_base_ns, t_limit_ns):
         """Unpack the whole words of ``payload``, held monotonic, up to the limit if any."""
