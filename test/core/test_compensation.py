@@ -35,6 +35,16 @@ def test_global_plane_matches_oracle_on_random_events(seed):
     assert dropped > 0
 
 
+def test_reused_output_buffer_gives_the_fresh_result_as_a_view_of_it():
+    events = random_events(4000, 6)
+    grid = global_grid(1.2, -0.4, 0.9, 2.2)
+    fresh, fresh_dropped = compensate(events, 0, 0.2, 250.0, grid, WIDTH, HEIGHT)
+    buffer = empty_events(5000)
+    reused, dropped = compensate(events, 0, 0.2, 250.0, grid, WIDTH, HEIGHT, out=buffer)
+    np.testing.assert_array_equal(reused, fresh)
+    assert dropped == fresh_dropped and np.shares_memory(reused, buffer)
+
+
 def test_sharing_a_timestamp_gives_the_per_event_result():
     events = random_events(3000, 5)
     grid = global_grid(1.5, 0.5, -2.0, 1.0)

@@ -60,6 +60,7 @@ def best_of(repeat, function):
 def run(args):
     """Run the benchmark and print Mev/s per variant with the ratios."""
     import numba
+    import numpy as np
 
     from vibes_ros.core.compensation import compensate, global_grid, interleaved_lut
     from vibes_ros.core.undistort import undistortion_lut
@@ -72,8 +73,11 @@ def run(args):
     call = (0, 0.3, 2 * 3.141592653589793 * 50.0, grid, width, height)
     compensate(events[:1000], *call)
     compensate(events[:1000], *call, share_timestamps=False)
-    rows = [('kernel, displacement per distinct timestamp',
-             best_of(args.repeat, lambda: compensate(events, *call)))]
+    reused = np.empty_like(events)
+    rows = [('kernel, per distinct timestamp, output reused',
+             best_of(args.repeat, lambda: compensate(events, *call, out=reused)))]
+    rows.append(('kernel, per distinct timestamp, fresh output',
+                 best_of(args.repeat, lambda: compensate(events, *call))))
     rows.append(('kernel, sin/cos for every event',
                  best_of(args.repeat, lambda: compensate(events, *call,
                                                          share_timestamps=False))))
@@ -83,9 +87,8 @@ def run(args):
         lut = interleaved_lut(undistortion_lut(width, height, 1047.56, 1047.56, 641.74, 366.11,
                                                (-0.4353, 0.1981, 0.00103, -0.00042, 0.0)))
         compensate(events[:1000], *call, undistort_lut=lut)
-        rows.insert(1, ('kernel + undistortion LUT', best_of(
-            args.repeat, lambda: compensate(events, *call, undistort_lut=lut))))
-    import numpy as np
+        rows.insert(2, ('kernel + undistortion LUT, output reused', best_of(
+            args.repeat, lambda: compensate(events, *call, undistort_lut=lut, out=reused))))
     distinct = len(np.unique(events['t'][:100_000]))
     print(f'compensation, {args.events:,} events at {width}x{height}, '
           f'{args.rate_mev:g} Mev/s of sensor time (~{distinct} distinct stamps per 100k), '

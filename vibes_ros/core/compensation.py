@@ -72,6 +72,44 @@ def _compensate_kernel(xs, ys, ps, ts, t_ref, theta_ref, omega, grid, cell, widt
     return n_out
 
 
+# Bit layout of an event's first int64 word (x | y << 16 | p << 32) and its time word.
+_X_MASK = 0xFFFF
+_Y_SHIFT = 8 * EVENT_DTYPE.fields['y'][1]
+
+
+@kernel(fast=True)
+def _shift_kernel(words, t_ref, theta_ref, omega, a_x, b_x, a_y, b_y, width, height, out):
+    """Compensate one plane on raw pixels: one integer shift per distinct timestamp.
+
+    ``words`` / ``out``: flat int64 views of EVENT_DTYPE arrays (two words per event).
+    """
+    n_out = 0
+    last_t = np.int64(-1)
+    shift_x = np.int64(0)
+    shift_y = np.int64(0)
+    for i in range(words.shape[0] // 2):
+        word = words[2 * i]
+        t = words[2 * i + 1]
+        if t != last_t:
+            theta = theta_ref + omega * ((t - t_ref) * 1e-9)
+            s = np.sin(theta)
+            c = np.cos(theta)
+            # round(x - d) = x + floor(0.5 - d) for an integer pixel x
+            shift_x = np.int64(np.floor(0.5 - (a_x * s + b_x * c)))
+            shift_y = np.int64(np.floor(0.5 - (a_y * s + b_y * c)))
+            last_t = t
+        x = word & _X_MASK
+        y = (word >> _Y_SHIFT) & _X_MASK
+        new_x = x + shift_x
+        new_y = y + shift_y
+        if x < width and y < height and 0 <= new_x < width and 0 <= new_y < height:
+            # in range, so adding the shifts cannot carry into a neighbouring field
+            out[2 * n_out] = word + shift_x + (shift_y << _Y_SHIFT)
+            out[2 * n_out + 1] = t
+            n_out += 1
+    return n_out
+
+
 def global_grid(a_x, b_x, a_y, b_y):
     """Return the one-cell amplitude grid of a single plane."""
     return np.array([[[a_x, b_x, a_y, b_y]]], np.float64)
@@ -111,7 +149,7 @@ def interleaved_lut(undistort_lut):
 
 
 def compensate(events, t_ref_ns, theta_ref, omega, grid, width, height, cell=1,
-               undistort_lut=None, share_timestamps=True):
+               undistort_lut=None, share_timestamps=True, out=None):
     """Return (compensated events, dropped count) for time-ordered ``events``.
 
     ``grid``: (rows, cols, 4) amplitude grid (see amplitude_grid) with ``cell`` pixels per cell;
@@ -119,6 +157,8 @@ def compensate(events, t_ref_ns, theta_ref, omega, grid, width, height, cell=1,
     (width*height, 2) array of interleaved_lut (built once, as the pipeline does).
     ``share_timestamps=False`` recomputes sin/cos for every event (the reference speed).
     Events already outside the sensor are dropped and counted like those compensated off it.
+    ``out``: an EVENT_DTYPE buffer of at least ``len(events)`` to write into (a stream reuses
+    one instead of faulting in fresh memory per call); the result is then a view of it.
     """
     grid = np.ascontiguousarray(grid, np.float64)
     if grid.ndim != 3 or grid.shape[2] != 4:
@@ -129,7 +169,14 @@ def compensate(events, t_ref_ns, theta_ref, omega, grid, width, height, cell=1,
         lut = interleaved_lut(undistort_lut)
         if lut.shape[0] != width * height:
             raise ValueError(f'undistortion table must hold {width}x{height} entries')
-    out = np.empty(len(events), EVENT_DTYPE)
+    if out is None or out.dtype != EVENT_DTYPE or len(out) < len(events):
+        out = np.empty(len(events), EVENT_DTYPE)
+    if grid.shape[:2] == (1, 1) and undistort_lut is None and share_timestamps:
+        a_x, b_x, a_y, b_y = (float(value) for value in grid[0, 0])
+        count = _shift_kernel(
+            np.ascontiguousarray(events).view(np.int64), np.int64(t_ref_ns), float(theta_ref),
+            float(omega), a_x, b_x, a_y, b_y, int(width), int(height), out.view(np.int64))
+        return out[:count], len(events) - count
     count = _compensate_kernel(
         events['x'], events['y'], events['p'], events['t'], np.int64(t_ref_ns),
         float(theta_ref), float(omega), grid, int(cell), int(width), int(height), lut,
