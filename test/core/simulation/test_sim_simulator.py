@@ -14,6 +14,7 @@ from vibes_ros.core.simulation import (SCENE_NAMES, GroundTruth, Plane, Scene, S
                                        SimulationConfig, SimulationConfigError, Simulator,
                                        join_events, simulate)
 from vibes_ros.core.simulation.motion import ConstantVelocity
+from vibes_ros.core.simulation.simulator import SENSOR_CLOCK_NS
 
 QUIET = SensorConfig(contrast_sigma=0.0, refractory_ns=0, noise_on_hz=0.0, noise_off_hz=0.0)
 SMALL = dict(width=64, height=48, seconds=0.1, threads=1)
@@ -41,7 +42,9 @@ def test_brightness_ramp_count_matches_log_contrast_theory():
     # Event n of a pixel comes when the ramp has risen n C_on: t = n C_on / rate.
     first = np.full(64 * 48, np.iinfo(np.int64).max)
     np.minimum.at(first, events['y'].astype(np.int64) * 64 + events['x'], events['t'])
-    np.testing.assert_allclose(first, simulator.c_on / 2.0 * 1e9, atol=2.0)
+    # The sensor clock floors each crossing time to whole microseconds.
+    crossing_ns = simulator.c_on / 2.0 * 1e9
+    assert np.all(first <= crossing_ns + 2.0) and np.all(first > crossing_ns - SENSOR_CLOCK_NS)
 
 
 def test_moving_edge_events_lie_on_the_true_trajectory():
@@ -110,7 +113,7 @@ def test_same_seed_gives_same_bytes_and_streams_match_in_memory():
         != first.events.tobytes()
     for index, chunk in enumerate(chunks):
         if chunk.size:
-            assert index * 1_000_000 < chunk['t'].min() and chunk['t'].max() <= (index + 1) * 1e6
+            assert index * 1_000_000 <= chunk['t'].min() and chunk['t'].max() < (index + 1) * 1e6
 
 
 def test_recordings_share_noise_and_two_threads_equal_one():

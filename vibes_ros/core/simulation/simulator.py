@@ -21,6 +21,8 @@ from vibes_ros.core.simulation.truth import GroundTruth, PlaneTruth
 
 #: Sub-steps per chunk at which the motion is checked to choose the render rate.
 MOTION_CHECKS_PER_CHUNK = 16
+#: The sensor clock: IMX636-class sensors (EVT 3.0) stamp events in whole microseconds.
+SENSOR_CLOCK_NS = 1000
 #: Render samples rendered together (the render buffer holds this many values per pixel).
 SAMPLES_PER_BATCH = 16
 
@@ -372,16 +374,17 @@ class Simulator:
                 t_start = t_stop
 
     def _assemble(self, pixel, t, p, plane):
-        """Return time-sorted events; the oracle removes each event's true image motion."""
+        """Return time-sorted, sensor-clock stamped events (oracle: true image motion removed)."""
         order = np.argsort(t, kind='stable')
         pixel, t, p, plane = pixel[order], t[order], p[order], plane[order]
+        stamp = (np.floor(t / SENSOR_CLOCK_NS) * SENSOR_CLOCK_NS).astype(np.int64)
         width, height = self.camera.width, self.camera.height
         if self.config.recording != 'oracle':
             events = empty_events(pixel.size)
             events['x'] = pixel % width
             events['y'] = pixel // width
             events['p'] = p
-            events['t'] = t
+            events['t'] = stamp
             return events
         # Background (-1) is infinitely far: it does not move with the camera.
         depth_scale = np.vstack([self._depth_scale, np.zeros((1, 2))])
@@ -396,7 +399,7 @@ class Simulator:
         events['x'] = x[keep]
         events['y'] = y[keep]
         events['p'] = p[keep]
-        events['t'] = t[keep]
+        events['t'] = stamp[keep]
         return events
 
 
