@@ -11,7 +11,7 @@ from msg_adapters.event_packet import PacketWriter
 from msg_adapters.typestore import EVENT_PACKET
 from vibes_ros.cli.main import main
 from vibes_ros.core.events import make_events
-from vibes_ros.core.metrics import METRIC_NAMES, evaluate_events
+from vibes_ros.core.metrics import METRIC_NAMES, MetricsConfig, evaluate_events
 
 TOPIC = '/event_camera/events'
 WIDTH, HEIGHT = 200, 196
@@ -145,3 +145,33 @@ def test_undecodable_packets_are_a_user_error(tmp_path, capsys):
     assert main(['eval', str(tmp_path / 'bad')]) == 2
     err = capsys.readouterr().err
     assert 'nope' in err and 'Traceback' not in err
+
+
+@pytest.mark.slow
+def test_pipeline_output_orders_vibes_above_vev():
+    """Check VibES as the real pipeline's compensated stream, not the simulator's oracle."""
+    from vibes_ros.core.params import HasteParams, InitParams, SeedingParams, VibesParams
+    from vibes_ros.core.pipeline import ACTIVE, VibesPipeline
+    from vibes_ros.core.simulation import SimulationConfig, simulate
+    width, height = 256, 160
+    vev = simulate(SimulationConfig(scene='checkerboard', recording='vev', seconds=0.5,
+                                    width=width, height=height, seed=1, scene_motion='static',
+                                    frequency_hz=45.0, amplitude_px=(2.0, 1.5), threads=1))
+    params = VibesParams(
+        haste=HasteParams(rotation_deg=0.0),
+        seeding=SeedingParams(num_trackers=4, seed_events=30000, min_separation=30, border=16),
+        init=InitParams(window_s=0.2, omega_min=40.0, min_samples=100, background=False))
+    compensated, raw = [], []
+    with VibesPipeline(params, width, height) as pipeline:
+        bounds = np.searchsorted(vev.events['t'], np.arange(0, vev.events['t'][-1] + MS, MS))
+        for start, stop in zip(bounds[:-1], bounds[1:]):
+            out, _ = pipeline.process(vev.events[start:stop])
+            if pipeline.state == ACTIVE:
+                compensated.append(out)
+                raw.append(vev.events[start:stop])
+    assert compensated, 'the pipeline never started compensating'
+    config = MetricsConfig(compute_niqe=False)
+    vibes = evaluate_events(np.concatenate(compensated), width, height, config).summary()
+    shaking = evaluate_events(np.concatenate(raw), width, height, config).summary()
+    for name in ('variance', 'gradient'):
+        assert vibes[name][0] > shaking[name][0]

@@ -120,3 +120,34 @@ def test_unsorted_and_empty_packets(vev):
         assert stats.events_in == 2000 and np.all(np.diff(out['t']) >= 0)
     with pytest.raises(ValueError, match='sensor size'):
         VibesPipeline(PARAMS)
+
+
+def run_default_pipeline(seconds, amplitude_px, frequency_hz=None):
+    """Run the configured pipeline on a 346x260 static checkerboard; return it and the truth."""
+    from vibes_ros.core.params import default_config_path, load_params
+    from vibes_ros.core.simulation import SimulationConfig, simulate as run_simulator
+    recording = run_simulator(SimulationConfig(
+        scene='checkerboard', recording='vev', seconds=seconds, width=346, height=260, seed=0,
+        scene_motion='static', frequency_hz=frequency_hz, amplitude_px=amplitude_px))
+    params = load_params(default_config_path())
+    params = dataclasses.replace(params, init=dataclasses.replace(params.init, background=False))
+    with VibesPipeline(params, 346, 260) as pipeline:
+        run(pipeline, recording.events)
+    return pipeline, recording.ground_truth
+
+
+@pytest.mark.parametrize('amplitude_px', [(0.0, 2.0), (2.0, 0.0)])
+def test_vibration_on_one_axis_is_tracked_not_declared_still(amplitude_px):
+    pipeline, truth = run_default_pipeline(0.7, amplitude_px, frequency_hz=60.0)
+    assert pipeline.state == ACTIVE
+    assert pipeline.estimate.frequency_hz == pytest.approx(60.0, abs=0.05)
+    np.testing.assert_allclose(pipeline.estimate.amplitude_px, amplitude_px, atol=0.25)
+
+
+@pytest.mark.slow
+def test_demo_setting_estimates_both_axes():
+    """Check the node-graph demo's recording: neither axis' amplitude collapses."""
+    pipeline, truth = run_default_pipeline(1.2, (1.5, 1.5))
+    assert pipeline.state == ACTIVE
+    assert pipeline.estimate.frequency_hz == pytest.approx(truth.frequency_hz, abs=0.05)
+    np.testing.assert_allclose(pipeline.estimate.amplitude_px, (1.5, 1.5), atol=0.3)

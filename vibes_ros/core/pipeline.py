@@ -11,9 +11,10 @@ unchanged: the stream is never held back. The NUFFT initialisation runs on a wor
 (``init.background``), so ``process`` never waits for it; its result starts the EKF at its
 reference time, and the samples gathered meanwhile are filtered to catch up. Every
 ``init.recheck_s`` the same initialisation runs on the latest window. While the spectrum still
-shows a line at the filter's frequency the filter goes on; otherwise a peak more than
-``init.jump_rad_s`` away (the motor voltage changed) restarts the filter from it, and a window
-without vibration switches to ``still``.
+shows a line at the filter's frequency, or no line at all stands out (scene motion swamping the
+window), the filter goes on; otherwise a peak more than ``init.jump_rad_s`` away (the motor
+voltage changed) restarts the filter from it, and a line under ``init.min_amplitude_px`` (total
+of both axes) switches to ``still``, as does the filter's own amplitude falling under it.
 
 While tracking, every ``init.refine_interval_s`` the worker also refines the global plane from the
 events of the last ``init.refine_window_s`` (estimation/refine.py: the scale and phase offset
@@ -258,8 +259,12 @@ class VibesPipeline:
         self._job = None
         init = self.params.init
         if self.state == ACTIVE and (result.reference_prominence >= init.peak_ratio
-                                     or abs(result.omega - self.ekf.omega) <= init.jump_rad_s):
-            return 0    # the filter's line is still in the spectrum: keep the filter
+                                     or abs(result.omega - self.ekf.omega) <= init.jump_rad_s
+                                     or result.peak_ratio < init.peak_ratio):
+            # the filter's line is still in the spectrum, or no other line stands out (scene
+            # motion swamping a window is no evidence that the motor stopped; the health check
+            # catches the filter's amplitude falling under the floor): keep the filter
+            return 0
         if not result.vibrating:
             self.state = STILL
             return 0
@@ -337,7 +342,8 @@ class VibesPipeline:
         init = self.params.init
         if not init.omega_min <= self.ekf.omega <= init.omega_max:
             self.state = WAITING
-        elif self.ekf.active.any() and max(self.estimate.amplitude_px) < init.min_amplitude_px:
+        elif (self.ekf.active.any()
+              and math.hypot(*self.estimate.amplitude_px) < init.min_amplitude_px):
             self.state = STILL
 
     def _grid(self):

@@ -117,3 +117,19 @@ def test_periodogram_matches_direct_summation():
     np.testing.assert_allclose(power[chosen], want, rtol=1e-6, atol=1e-9 * want.max())
     exact = nufft_init.band_power(groups, omegas[chosen], int(samples['t'][0]))
     np.testing.assert_allclose(exact, want, rtol=1e-6, atol=1e-9 * want.max())
+
+
+def test_a_line_on_one_axis_stands_out_of_the_other_axis_noise():
+    omega = 2 * math.pi * 40.0
+    samples = samples_of(omega, [(0.0, 0.0, 100.0, 0.4, 0.3, 50.0)] * 2, noise=0.05)
+    # the x centroids jump between pixels at random (a tracker sliding along an edge)
+    rng = np.random.default_rng(3)
+    samples['x'] += rng.integers(-4, 5, len(samples))
+    result = nufft_init.initialise(samples, PARAMS)
+    assert result.vibrating
+    assert abs(result.omega - omega) < 0.5
+    assert result.amplitude_px[1] == pytest.approx(0.5, abs=0.05)
+    # the total amplitude over both axes is what a still camera is judged by
+    still = dataclasses.replace(PARAMS, min_amplitude_px=0.55)
+    assert nufft_init.initialise(samples, still).vibrating == (
+        math.hypot(*result.amplitude_px) >= 0.55)

@@ -76,21 +76,27 @@ def detrended(chosen, omega_min=None):
     return np.ascontiguousarray(values.T, np.complex128)
 
 
-def band_power(groups, omegas, t_mid_ns):
-    """Return the summed |F(omega)|^2 / M^2 of every group's x and y at ``omegas`` (type 3)."""
+def band_power(groups, omegas, t_mid_ns, per_axis=False):
+    """Return the summed |F(omega)|^2 / M^2 of every group's x and y at ``omegas`` (type 3).
+
+    With ``per_axis`` the (2, len(omegas)) sums of x and of y instead.
+    """
     import finufft
-    power = np.zeros(len(omegas))
+    power = np.zeros((2, len(omegas)))
     for chosen in groups.values():
         t_s = np.ascontiguousarray((chosen['t'] - t_mid_ns) * 1e-9)
         values = detrended(chosen)
         spectrum = finufft.nufft1d3(t_s, values, np.asarray(omegas, np.float64), isign=-1,
                                     eps=1e-12, nthreads=1)
-        power += (np.abs(spectrum) ** 2).sum(axis=0) / len(chosen) ** 2
-    return power
+        power += np.abs(spectrum) ** 2 / len(chosen) ** 2
+    return power if per_axis else power.sum(axis=0)
 
 
-def periodogram(groups, params):
-    """Return (omegas, power) on the NUFFT grid covering the band, oversampled modes_per_bin."""
+def periodogram(groups, params, per_axis=False):
+    """Return (omegas, power) on the NUFFT grid covering the band, oversampled modes_per_bin.
+
+    With ``per_axis`` power is (2, n): the x and the y sums apart.
+    """
     import finufft
     t_all = np.concatenate([chosen['t'] for chosen in groups.values()])
     t0, t1 = int(t_all.min()), int(t_all.max())
@@ -99,22 +105,26 @@ def periodogram(groups, params):
     step = 2.0 * math.pi / (span_s * oversample)
     k_max = int(math.ceil(params.omega_max / step)) + 2
     n_modes = 2 * k_max + 2
-    power = np.zeros(n_modes)
+    power = np.zeros((2, n_modes))
     for chosen in groups.values():
         # t' in [-pi, pi], squeezed by the oversampling so mode k is omega = k * step
         scaled = (2.0 * math.pi * (chosen['t'] - t0) * 1e-9 / span_s - math.pi) / oversample
         values = detrended(chosen, params.omega_min)
         spectrum = finufft.nufft1d1(scaled, values, n_modes, isign=-1, eps=params.eps, nthreads=1)
-        power += (np.abs(spectrum) ** 2).sum(axis=0) / len(chosen) ** 2
+        power += np.abs(spectrum) ** 2 / len(chosen) ** 2
     modes = np.arange(-(n_modes // 2), n_modes - n_modes // 2)
-    return modes * step, power
+    return modes * step, (power if per_axis else power.sum(axis=0))
 
 
-def refine_peak(groups, omega, step, t_mid_ns):
-    """Return omega at the maximum of the band power near ``omega`` (zoom, then a parabola)."""
+def refine_peak(groups, omega, step, t_mid_ns, axis=None):
+    """Return omega at the maximum of the band power near ``omega`` (zoom, then a parabola).
+
+    ``axis`` 0 or 1 zooms on the power of x or y alone; None on their sum.
+    """
     for _ in range(ZOOM_PASSES):
         grid = omega + step * np.linspace(-1.0, 1.0, ZOOM_POINTS)
-        power = band_power(groups, grid, t_mid_ns)
+        power = band_power(groups, grid, t_mid_ns, per_axis=True)
+        power = power.sum(axis=0) if axis is None else power[axis]
         best = int(np.argmax(power))
         omega = grid[best]
         step = grid[1] - grid[0]
@@ -152,28 +162,35 @@ def initialise(samples, params, reference_omega=None):
     if not groups:
         return InitResult(False, 0.0, 0, 0.0, np.zeros(0, np.int64), empty,
                           f'no track has {params.min_samples} samples')
-    omegas, power = periodogram(groups, params)
+    omegas, axis_power = periodogram(groups, params, per_axis=True)
     band = (omegas >= params.omega_min) & (omegas <= params.omega_max)
     # a vibration is a narrow line; scene motion is a broad red spectrum: pick the peak of the
     # acceleration spectrum (omega^2 |X|^2, where slow motion weighs little) that stands highest
-    # above its local median, not simply the highest one
+    # above its local median, not simply the highest one; where the sum of both axes shows no
+    # such line, x and y are judged apart, so a line on one axis is not drowned by the other
+    # axis's noise (trackers sliding along the edges of a one-axis vibration)
     from scipy.ndimage import median_filter
-    weighted = power * omegas ** 2
-    background = median_filter(weighted, size=2 * LOCAL_BINS * params.modes_per_bin + 1,
+    spectra = np.vstack([axis_power, axis_power.sum(axis=0)]) * omegas ** 2
+    background = median_filter(spectra, size=(1, 2 * LOCAL_BINS * params.modes_per_bin + 1),
                                mode='nearest')
-    prominence = weighted[band] / np.maximum(background[band], 1e-300)
-    best = int(np.argmax(prominence))
-    peak_ratio = float(prominence[best])
+    prominence = spectra[:, band] / np.maximum(background[:, band], 1e-300)
+    # the sum of both axes when a line stands out there; else the axis with the best line
+    row, best = 2, int(np.argmax(prominence[2]))
+    if prominence[row, best] < params.peak_ratio:
+        row, best = np.unravel_index(int(np.argmax(prominence)), prominence.shape)
+    peak_ratio = float(prominence[row, best])
     reference = 0.0
     if reference_omega is not None:
         nearest = int(np.argmin(np.abs(omegas - reference_omega)))
         t_mid_ref = int(np.mean([int(chosen['t'][len(chosen) // 2])
                                  for chosen in groups.values()]))
-        exact = float(band_power(groups, [reference_omega], t_mid_ref)[0]) * reference_omega ** 2
-        reference = exact / max(float(background[nearest]), 1e-300)
+        exact = band_power(groups, [reference_omega], t_mid_ref, per_axis=True)[:, 0]
+        exact = np.append(exact, exact.sum()) * reference_omega ** 2
+        reference = float((exact / np.maximum(background[:, nearest], 1e-300)).max())
     t_ref = int(max(int(chosen['t'][-1]) for chosen in groups.values()))
     t_mid = int(np.mean([int(chosen['t'][len(chosen) // 2]) for chosen in groups.values()]))
-    omega = refine_peak(groups, float(omegas[band][best]), float(omegas[1] - omegas[0]), t_mid)
+    omega = refine_peak(groups, float(omegas[band][best]), float(omegas[1] - omegas[0]), t_mid,
+                        None if row == 2 else int(row))
     ids = np.array(sorted(groups), np.int64)
     coefficients = np.array([fit_coefficients(groups[k], omega, 0.0, t_ref) for k in ids])
     result = InitResult(True, omega, t_ref, peak_ratio, ids, coefficients,
@@ -181,7 +198,7 @@ def initialise(samples, params, reference_omega=None):
     if peak_ratio < params.peak_ratio:
         return dataclasses.replace(result, vibrating=False,
                                    reason=f'no dominant peak (ratio {peak_ratio:.1f})')
-    if max(result.amplitude_px) < params.min_amplitude_px:
+    if math.hypot(*result.amplitude_px) < params.min_amplitude_px:   # total, both axes
         return dataclasses.replace(result, vibrating=False,
                                    reason=f'amplitude below {params.min_amplitude_px} px')
     return result

@@ -1,13 +1,17 @@
 """Choose well-textured, well-spread tracker seeds from events and watch trackers for loss.
 
-Texture score of a patch: the smaller eigenvalue of the structure tensor of the event-count
-image summed over the patch (Shi-Tomasi), so a seed carries edges in both directions and can be
-tracked along x and y. Seeds are taken greedily by score with a minimum separation.
+Texture score of a seed: the smaller eigenvalue of the structure tensor of the square-rooted
+event-count image (Poisson counts made evenly noisy, so dense regions do not outweigh sparse
+ones) summed over a window half as wide as the tracker's gate (Shi-Tomasi), so the seed carries
+edges in both directions near its centre and can be tracked along x and y. A window as large as
+the patch would also rank a spot between two stripes, whose edges lie at the gate's rim: its
+tracker sees one axis only and reports no motion on the other. Seeds are taken greedily by score
+with a minimum separation.
 """
 
 import numpy as np
 
-from vibes_ros.core.tracking.haste import FREE
+from vibes_ros.core.tracking.haste import FREE, gate_radius
 
 
 def count_image(events, width, height):
@@ -42,7 +46,7 @@ def texture_score(image, patch_size):
 
 def choose_seeds(image, count, patch_size, min_separation, border, min_score, exclude=()):
     """Return up to ``count`` (x, y) seeds, best first, far from ``exclude`` and each other."""
-    score = texture_score(image, patch_size)
+    score = texture_score(np.sqrt(image), gate_radius(patch_size) | 1)
     h, w = image.shape
     edge = max(border, patch_size // 2 + 2)
     if h <= 2 * edge or w <= 2 * edge:
