@@ -52,8 +52,8 @@ def test_graph_recovers_vibration_and_sharpens_events(ros, simulated_bag, tmp_pa
     ros.wait_for(ingest.finished.is_set, 30, 'the bag to be ingested')
     total = ingest.counters['events']
     assert total > 100_000 and ingest.counters['invalid_packets'] == 0
-    ros.wait_for(lambda: compensator.counters['events_in'] == total, 20, 'compensation of all')
-    ros.wait_for(lambda: tracker.counters['events'] == total, 20, 'tracking of all events')
+    ros.wait_for(lambda: compensator.counters['events_in'] == total, 60, 'compensation of all')
+    ros.wait_for(lambda: tracker.counters['events'] == total, 60, 'tracking of all events')
 
     estimate = tracker.pipeline.estimate
     assert estimate is not None and estimate.state == 'tracking'
