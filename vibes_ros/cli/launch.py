@@ -156,8 +156,10 @@ def run(args):
     nodes = select_nodes(args.nodes, args.without)
     if not nodes:
         raise CommandError('no node left to start')
-    # SIGTERM to the launcher stops the graph like Ctrl-C.
+    # SIGTERM stops the graph like Ctrl-C; SIGINT is re-armed since a shell that starts us in
+    # the background hands it down ignored.
     signal.signal(signal.SIGTERM, _interrupt)
+    signal.signal(signal.SIGINT, signal.default_int_handler)
     graph = Graph(nodes, config, args.param).start()
     print(f'vibes launch: started {", ".join(graph.processes)} with {config}; Ctrl-C stops',
           file=sys.stderr)
