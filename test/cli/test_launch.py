@@ -1,5 +1,6 @@
 """``vibes launch``: nodes as separate processes from one parameter file, clean Ctrl-C."""
 
+import pathlib
 import signal
 import subprocess
 import sys
@@ -64,3 +65,36 @@ def test_launch_rejects_unknown_node_and_missing_config(tmp_path):
                              str(tmp_path / 'absent.yaml')], capture_output=True, text=True,
                             timeout=30)
     assert result.returncode == 2 and 'does not exist' in result.stderr
+
+
+def _node_processes(marker):
+    """Return the pids of running processes whose command line mentions ``marker``."""
+    pids = []
+    for entry in pathlib.Path('/proc').iterdir():
+        try:
+            command = (entry / 'cmdline').read_bytes().replace(b'\0', b' ').decode()
+        except OSError:
+            continue
+        if marker in command and 'vibes_ros.nodes.' in command:
+            pids.append(int(entry.name))
+    return pids
+
+
+@pytest.mark.skipif(not sys.platform.startswith('linux'), reason='parent-death signal is Linux')
+def test_nodes_stop_when_the_launcher_is_killed(tmp_path):
+    config = _config(tmp_path)
+    launcher = subprocess.Popen(
+        [sys.executable, '-m', 'vibes_ros', 'launch', '--config', str(config),
+         '--nodes', 'vibes_motor'], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        deadline = time.monotonic() + 20
+        while not _node_processes(str(config)):
+            assert time.monotonic() < deadline, 'the motor node did not start'
+            time.sleep(0.1)
+    finally:
+        launcher.kill()
+        launcher.wait()
+    deadline = time.monotonic() + 15
+    while _node_processes(str(config)):
+        assert time.monotonic() < deadline, 'a node outlived its killed launcher'
+        time.sleep(0.1)

@@ -64,7 +64,7 @@ def test_adaptive_vibration_stops_for_a_busy_scene_and_restarts_when_quiet(ros):
     listener, states = _states(ros)
     rate = listener.create_publisher(Float32, graph.INGEST_RATE, STATE_QOS)
     ros.add(MotorDriverNode, adaptive=True, adaptive_off_rate=1e6, adaptive_on_rate=1e5,
-            adaptive_probe_period_s=0.2, adaptive_probe_s=0.1, state_rate_hz=200.0)
+            adaptive_probe_period_s=1.0, adaptive_probe_s=0.1, state_rate_hz=200.0)
 
     def motor_with_rate(events_per_s, running):
         rate.publish(Float32(data=events_per_s))
