@@ -29,20 +29,16 @@ def configure(parser):
                         help='seconds to wait for a clean stop (default %(default)s)')
 
 
-def default_config():
-    """Return the packaged config/vibes.yaml (source tree or installed share)."""
-    from vibes_ros.core.params import default_config_path
-    return default_config_path()
-
-
 def local_transport_env(environ=None):
     """Return ``environ`` (default: this process's) with the shared-memory Fast DDS profile.
 
     Existing settings win; the profile lies beside the parameter file (config/).
     """
     import os
+
+    from vibes_ros.core.params import default_config_path
     env = dict(os.environ if environ is None else environ)
-    config = default_config()
+    config = default_config_path()
     if config is not None:
         profile = config.parent / 'fastdds_local.xml'
         if profile.is_file():
@@ -160,7 +156,8 @@ def run(args):
     import time
 
     from vibes_ros.cli.main import CommandError
-    config = pathlib.Path(args.config) if args.config else default_config()
+    from vibes_ros.core.params import default_config_path
+    config = pathlib.Path(args.config) if args.config else default_config_path()
     if config is not None and not config.is_file():
         raise CommandError(f'parameter file {config} does not exist')
     nodes = select_nodes(args.nodes, args.without)
