@@ -130,7 +130,6 @@ def _read_bag(bag):
                               math.hypot(twist.linear.z, twist.angular.x)))
         else:
             chunks[topic].append(pointcloud_to_events(record).copy())
-    # dtype keeps EVENT_DTYPE's padding (numpy 2 would pack the concatenated records).
     joined = [np.concatenate(chunks[topic], dtype=EVENT_DTYPE) if chunks[topic]
               else empty_events() for topic in (graph.EVENTS, graph.COMPENSATED)]
     return joined[0], joined[1], np.array(estimates).reshape(-1, 4)

@@ -14,8 +14,8 @@ API (stable)::
     for chunk in simulator.chunks():      # one EVENT_DTYPE array per config.chunk_ns (1 ms)
         ...
     simulator.ground_truth, simulator.stats, simulator.render(t_ns)   # log-intensity frame
-    join_events(chunks)                   # concatenate keeping EVENT_DTYPE (np.concatenate
-                                          # drops its padding)
+    join_events(chunks)                   # concatenate with zeroed padding (deterministic
+                                          # bytes; np.concatenate leaves padding undefined)
     load_ground_truth(bag_folder)         # GroundTruth of a `vibes simulate` bag
 
 ``Recording.stats`` / ``Simulator.stats`` (SimulationStats): events, signal_events,

@@ -404,7 +404,7 @@ class Simulator:
 
 
 def join_events(chunks):
-    """Concatenate event arrays keeping EVENT_DTYPE (np.concatenate drops its padding)."""
+    """Concatenate event arrays with zeroed padding (np.concatenate leaves it undefined)."""
     events = empty_events(sum(chunk.size for chunk in chunks))
     start = 0
     for chunk in chunks:
