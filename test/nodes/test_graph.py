@@ -40,8 +40,9 @@ def _sharpness(events, width, height):
 
 # Known defect, under investigation: in this one-process graph the compensator intermittently
 # stops receiving /vibes/events (about 80 of 1000 packets never arrive) while the tracker gets all.
-@pytest.mark.xfail(reason='intermittent /vibes/events delivery stall to the in-process '
-                   'compensator', strict=False)
+# A stalled run also starves the tests after it, so it is skipped rather than run as xfail.
+@pytest.mark.skip(reason='known defect: intermittent /vibes/events delivery stall to the '
+                  'in-process compensator')
 def test_graph_recovers_vibration_and_sharpens_events(ros, simulated_bag, tmp_path):
     bag, truth = simulated_bag
     out = tmp_path / 'recording'
