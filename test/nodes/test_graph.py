@@ -38,11 +38,6 @@ def _sharpness(events, width, height):
     return float(np.mean([count_variance(frame) for frame in frames]))
 
 
-# Known defect, under investigation: in this one-process graph the compensator intermittently
-# stops receiving /vibes/events (about 80 of 1000 packets never arrive) while the tracker gets all.
-# A stalled run also starves the tests after it, so it is skipped rather than run as xfail.
-@pytest.mark.skip(reason='known defect: intermittent /vibes/events delivery stall to the '
-                  'in-process compensator')
 def test_graph_recovers_vibration_and_sharpens_events(ros, simulated_bag, tmp_path):
     bag, truth = simulated_bag
     out = tmp_path / 'recording'
