@@ -2,7 +2,8 @@
 
 The event types are registered from the ``.msg`` text shipped in ``msg_adapters/msg/``, so bags
 can be read and written without compiling any interface package. A file named
-``<package>.<Name>.msg`` defines ``<package>/msg/<Name>``.
+``<package>.<Name>.msg`` defines ``<package>/msg/<Name>``; ``scripts/build_interfaces`` builds the
+rclpy packages from the same files.
 """
 
 import functools

@@ -78,7 +78,7 @@ def test_player_reproduces_count_and_order_of_mcap_bag(ros, tmp_path):
 
 def test_player_replays_real_sqlite3_driver_recording(ros, evt3_trigger_bag):
     pytest.importorskip('event_camera_msgs.msg', reason='event_camera_msgs is not built; run '
-                        'scripts/build_event_camera_msgs')
+                        'scripts/build_interfaces')
     from event_camera_msgs.msg import EventPacket
     listener = ros.plain_node('listener')
     sequence = []

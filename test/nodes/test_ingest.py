@@ -1,4 +1,5 @@
-"""Ingestion over real DDS: a metavision_driver-style EventPacket publisher, bags, bad input."""
+"""Ingestion over real DDS: driver-style EventPacket and dvs EventArray publishers, bags, bad
+input."""
 
 import time
 
@@ -21,12 +22,10 @@ RELIABLE = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
                       durability=DurabilityPolicy.VOLATILE)
 
 
-def _event_packet_class():
-    """Return rclpy's EventPacket, or skip with the command that builds it."""
-    module = pytest.importorskip(
-        'event_camera_msgs.msg', reason='event_camera_msgs is not installed: build it with '
-        'scripts/build_event_camera_msgs')
-    return module.EventPacket
+def _message_module(package):
+    """Return rclpy's ``package.msg``, or skip with the command that builds it."""
+    return pytest.importorskip(f'{package}.msg', reason=f'{package} is not installed: build it '
+                               'with scripts/build_interfaces')
 
 
 def _collect(ros):
@@ -45,7 +44,7 @@ def _joined(chunks):
 
 
 def test_driver_style_evt3_publisher_feeds_ingestion(ros):
-    EventPacket = _event_packet_class()
+    EventPacket = _message_module('event_camera_msgs').EventPacket
     from msg_adapters.event_packet import PacketWriter
     rng = np.random.default_rng(7)
     clouds, infos = _collect(ros)
@@ -85,8 +84,53 @@ def test_driver_style_evt3_publisher_feeds_ingestion(ros):
     assert ingest.counters['packets'] == 60
 
 
+def test_dvs_style_event_array_publisher_feeds_ingestion(ros):
+    EventArray = _message_module('dvs_msgs').EventArray
+    from msg_adapters.dvs import events_to_dvs
+    rng = np.random.default_rng(13)
+    clouds, infos = _collect(ros)
+    ingest = ros.add(IngestNode, source='dvs')
+    camera = ros.plain_node('dvs_camera')
+    publisher = camera.create_publisher(EventArray, graph.DRIVER_EVENTS, DRIVER_QOS)
+    ros.wait_for(lambda: publisher.get_subscription_count() >= 1, 10, 'ingest subscribing')
+    # Nanosecond times of a real recording's epoch, so the sec / nanosec split is exercised.
+    start_ns = 1_691_878_988_653_097_653
+    sent = []
+    for index in range(30):
+        size = int(rng.integers(1, 200))
+        t = start_ns + np.sort(rng.integers(index * 10**6, (index + 1) * 10**6, size))
+        events = make_events(rng.integers(0, 346, size), rng.integers(0, 260, size),
+                             rng.integers(0, 2, size), t)
+        sent.append(events)
+        publisher.publish(events_to_dvs(events, 346, 260, int(t[0]), 'dvs_camera'))
+        time.sleep(0.002)
+    ros.wait_for(lambda: ingest.counters['packets'] == 30, 10, '30 arrays ingested')
+    ros.wait_for(lambda: sum(map(len, clouds)) == sum(map(len, sent)), 5, 'all events out')
+    received = _joined(clouds)
+    expected = _joined(sent)
+    for field in ('x', 'y', 'p', 't'):
+        assert np.array_equal(received[field], expected[field])
+    ros.wait_for(lambda: infos, 5, 'the camera info')
+    assert (infos[-1].width, infos[-1].height) == (346, 260)
+    assert ingest.counters['invalid_packets'] == ingest.counters['decoder_drops'] == 0
+
+    # Events outside the sensor are dropped and counted; the rest of the array goes through.
+    last_t = int(expected['t'][-1])
+    mixed = make_events([10, 346, 20], [10, 5, 260], [1, 0, 1], last_t + np.arange(1, 4))
+    publisher.publish(events_to_dvs(mixed, 346, 260, last_t + 1, 'dvs_camera'))
+    ros.wait_for(lambda: ingest.counters['decoder_drops'] == 2, 5, 'the mixed array ingested')
+    assert ingest.counters['packets'] == 31
+    ros.wait_for(lambda: sum(map(len, clouds)) == len(expected) + 1, 5, 'its valid event out')
+    assert np.array_equal(clouds[-1], mixed[:1])
+
+    # An array without a sensor size is counted as invalid and dropped; the stream goes on.
+    publisher.publish(EventArray(width=0, height=260, events=[]))
+    ros.wait_for(lambda: ingest.counters['invalid_packets'] == 1, 5, 'the bad array counted')
+    assert ingest.counters['packets'] == 31
+
+
 def test_real_driver_recording_replayed_best_effort_into_ingestion(ros, evt3_trigger_bag):
-    _event_packet_class()
+    _message_module('event_camera_msgs')
     clouds, _ = _collect(ros)
     ingest = ros.add(IngestNode, source='driver')
     player = ros.add(PlayerNode, bag=str(evt3_trigger_bag), reliability='best_effort',
