@@ -54,6 +54,13 @@ def test_compensator_removes_displacement_and_switches_off_live(ros):
     assert np.array_equal(outputs[0]['x'], np.floor(events['x'] - 2.0 * np.sin(phase) + 0.5))
     assert np.array_equal(outputs[0]['y'], np.floor(events['y'] - np.cos(phase) + 0.5))
     assert np.array_equal(outputs[0]['t'], events['t'])
+    # the preview of the compensated stream counts that packet, 64 grey levels per event
+    seen = len(previews)
+    ros.wait_for(lambda: len(previews) > seen, 5, 'a preview of the compensated packet')
+    expected = np.zeros((240, 320), np.int64)
+    np.add.at(expected, (outputs[0]['y'].astype(np.int64), outputs[0]['x'].astype(np.int64)), 64)
+    image = np.frombuffer(bytes(previews[-1].data), np.uint8).reshape(240, 320)
+    assert np.array_equal(image, np.minimum(expected, 255))
 
     result = compensator.set_parameters([Parameter('enable', value=False)])[0]
     assert result.successful

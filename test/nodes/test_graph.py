@@ -45,10 +45,11 @@ def test_graph_recovers_vibration_and_sharpens_events(ros, simulated_bag, tmp_pa
                        topics=['/vibes/events', '/vibes/compensated', '/vibes/motion'])
     compensator = ros.add(CompensatorNode, preview_rate_hz=5.0)
     tracker = ros.add(TrackerNode)
-    # Replay once tracker, compensator and recorder subscribed (the recorder finds
-    # /vibes/compensated and /vibes/motion during the delay).
+    # Replay once tracker, compensator and recorder subscribed to the events and the recorder
+    # also to /vibes/compensated (it finds /vibes/motion during the delay).
     ingest = ros.add(IngestNode, source='bag', path=str(bag), topic='', rate=1.0,
-                     wait_for_subscribers=3, start_delay_s=0.5)
+                     wait_for_subscribers=3, wait_for_topics=['/vibes/compensated'],
+                     start_delay_s=0.5)
     ros.wait_for(ingest.finished.is_set, 30, 'the bag to be ingested')
     total = ingest.counters['events']
     assert total > 100_000 and ingest.counters['invalid_packets'] == 0

@@ -175,3 +175,49 @@ def test_raw_file_source_decodes_evt3_file(ros, tmp_path):
     ros.wait_for(lambda: sum(map(len, clouds)) == 5000, 5, 'all events out')
     assert np.array_equal(_joined(clouds), events)
     assert (infos[-1].width, infos[-1].height) == (640, 480)
+
+
+def test_sampled_stream_carries_whole_messages_within_the_rate(ros, tmp_path):
+    from vibes_ros.core.codecs import get_encoder
+    from vibes_ros.core.codecs.raw_file import write_raw_file
+    rng = np.random.default_rng(12)
+    # 1 s of event time, 20 k events; the sampled copy may carry 5 k events/s of it
+    events = make_events(rng.integers(0, 640, 20_000), rng.integers(0, 480, 20_000), 1,
+                         np.sort(rng.integers(0, 1_000_000, 20_000)) * 1000)
+    path = tmp_path / 'recording.raw'
+    write_raw_file(path, get_encoder('evt3', 640, 480).encode(events), 640, 480)
+    clouds, _ = _collect(ros)
+    sampled = []
+    ros.plain_node('sampled_listener').create_subscription(
+        PointCloud2, graph.EVENTS_SAMPLED,
+        lambda msg: sampled.append(pointcloud_to_events(msg).copy()), RELIABLE)
+    # one subscriber on each topic: the replay waits for both
+    ingest = ros.add(IngestNode, source='raw', path=str(path), rate=0.0, chunk_bytes=2048,
+                     sampled_rate=5000.0, wait_for_subscribers=2)
+    ros.wait_for(ingest.finished.is_set, 20, 'the file to be read')
+    ros.wait_for(lambda: sum(map(len, clouds)) == len(events), 5, 'all events out')
+    assert np.array_equal(_joined(clouds), events)
+    assert len(clouds) > 50
+    # every sampled message is one of the full stream's messages, unchanged
+    full = {int(cloud['t'][0]): cloud for cloud in clouds}
+    ros.wait_for(lambda: sum(map(len, sampled)) == ingest.counters['sampled_events'], 5,
+                 'the sampled messages')
+    assert sampled and all(np.array_equal(full[int(cloud['t'][0])], cloud) for cloud in sampled)
+    largest = max(map(len, clouds))
+    assert 4000 <= sum(map(len, sampled)) <= 5000 + largest
+
+
+def test_replay_waits_for_a_subscriber_on_each_named_topic(ros, tmp_path):
+    from vibes_ros.core.codecs import get_encoder
+    from vibes_ros.core.codecs.raw_file import write_raw_file
+    events = make_events(np.arange(100) % 64, 5, 1, np.arange(100) * 1000)
+    path = tmp_path / 'recording.raw'
+    write_raw_file(path, get_encoder('evt3', 64, 48).encode(events), 64, 48)
+    ingest = ros.add(IngestNode, source='raw', path=str(path), rate=0.0,
+                     wait_for_topics=[graph.COMPENSATED])
+    time.sleep(1.0)
+    assert not ingest.finished.is_set() and ingest.counters['events'] == 0
+    ros.plain_node('recorder').create_subscription(PointCloud2, graph.COMPENSATED,
+                                                   lambda msg: None, RELIABLE)
+    ros.wait_for(ingest.finished.is_set, 10, 'the replay once /vibes/compensated is recorded')
+    assert ingest.counters['events'] == 100

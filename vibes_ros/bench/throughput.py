@@ -23,7 +23,8 @@ def configure(parser):
     parser.add_argument('--seconds', type=float, default=2.0,
                         help='length of the synthetic recording at its native rate (2.0 s)')
     parser.add_argument('--tracker-rate', type=float, default=2e6,
-                        help='max_event_rate of the tracker in events/s (2e6; 0: all)')
+                        help='events/s of the ingest\'s sampled copy the tracker takes (2e6; '
+                        '0: the tracker takes the whole stream)')
     parser.add_argument('--batch-s', type=float, default=0.005,
                         help='batch_s of the ingest node: event time per message (0.005 s)')
     parser.add_argument('--packets', action='store_true',
@@ -66,21 +67,6 @@ def synthesize(path, rate_mev_s, seconds, width=1280, height=720, seed=0):
     return total
 
 
-def _wait_for_drain(bag, quiet_s=1.5, limit_s=60.0):
-    """Wait until the recorder's MCAP file stopped growing; return its lag behind the source."""
-    import time
-    start = time.monotonic()
-    last, still_since = -1, start
-    while time.monotonic() < start + limit_s:
-        size = sum(path.stat().st_size for path in bag.glob('*.mcap'))
-        if size != last:
-            last, still_since = size, time.monotonic()
-        elif time.monotonic() - still_since >= quiet_s:
-            break
-        time.sleep(0.1)
-    return still_since - start
-
-
 def _run_graph(folder, bag, nodes, rate_factor, recorded_topic, tracker_rate, batch_s,
                packets=False):
     """Run ``nodes`` on ``bag``; return (events recorded, replay s, ingest counters, CPU s)."""
@@ -96,8 +82,8 @@ def _run_graph(folder, bag, nodes, rate_factor, recorded_topic, tracker_rate, ba
 
     from msg_adapters.bags import iter_messages
     from msg_adapters.pointcloud import pointcloud_to_events
-    from vibes_ros.cli.launch import Graph
-    from vibes_ros.nodes.graph import node_by_name
+    from vibes_ros.cli.launch import Graph, wait_for_recording_to_settle
+    from vibes_ros.nodes.graph import EVENTS, EVENTS_SAMPLED, node_by_name
     if folder.exists():
         shutil.rmtree(folder)
     folder.mkdir(parents=True)
@@ -105,13 +91,19 @@ def _run_graph(folder, bag, nodes, rate_factor, recorded_topic, tracker_rate, ba
         'vibes_ingest': {'ros__parameters': {
             'source': 'bag', 'path': str(bag), 'topic': '', 'rate': float(rate_factor),
             'exit_when_done': True, 'wait_for_subscribers': subscribers,
-            'start_delay_s': 2.0, 'batch_s': float(batch_s)}},
-        'vibes_tracker': {'ros__parameters': {'max_event_rate': float(tracker_rate)}},
+            'start_delay_s': 2.0, 'batch_s': float(batch_s),
+            'sampled_rate': float(tracker_rate)}},
+        # the tracker takes the sampled copy: the rest of the stream never crosses to it
+        'vibes_tracker': {'ros__parameters': {
+            'events_topic': EVENTS_SAMPLED if tracker_rate > 0 else EVENTS}},
         'vibes_compensator': {'ros__parameters': {'publish_packets': bool(packets)}},
         'vibes_recorder': {'ros__parameters': {
             'output': str(folder / 'bag'), 'topics': [recorded_topic or '/unused'],
             'discovery_period': 0.05}},
     }
+    if recorded_topic is not None:
+        # the recorder also subscribed to what it records before the replay starts
+        parameters['vibes_ingest']['ros__parameters']['wait_for_topics'] = [recorded_topic]
     config = folder / 'params.yaml'
     config.write_text(yaml.safe_dump(parameters))
     graph = Graph([node_by_name(name) for name in nodes], config, log_dir=str(folder)).start()
@@ -127,7 +119,7 @@ def _run_graph(folder, bag, nodes, rate_factor, recorded_topic, tracker_rate, ba
             if cpu_before is None and 'replaying in' in _read(ingest_log):
                 cpu_before = _cpu_of(graph)
             time.sleep(0.1)
-        lag = _wait_for_drain(folder / 'bag')
+        lag = wait_for_recording_to_settle(folder / 'bag')
         cpu = {name: (seconds - (cpu_before or {}).get(name, 0.0), seconds)
                for name, seconds in _cpu_of(graph).items()}
     finally:
@@ -209,7 +201,8 @@ def run(args):
         if lossless and kept_pace:
             best = max(best, achieved)
     print(f'sustained zero-loss rate: {best / 1e6:.1f} Mev/s through ingest -> tracker -> '
-          f'compensator -> recorder (tracker max_event_rate {args.tracker_rate:g} ev/s, '
+          f'compensator -> recorder (tracker on the ingest\'s sampled copy at '
+          f'{args.tracker_rate:g} ev/s, '
           f'ingest batch_s {args.batch_s:g} s'
           f'{", EventPacket output on" if args.packets else ""})')
     print(f'ratio to the source alone (same run): {best / source:.2f}')

@@ -46,9 +46,11 @@ def _write_parameters(args, out):
         sim_width=args.width, sim_height=args.height, sim_seed=args.seed, rate=0.0, loop=False,
         sim_follow_motor=True, sim_amplitude_px=float(args.amplitude_px),
         sim_scene_motion='static', exit_when_done=True,
-        # Tracker, compensator and recorder subscribe first; the recorder then finds the
-        # compensator's and tracker's topics during the delay.
-        wait_for_subscribers=3, start_delay_s=1.0)
+        # Tracker, compensator and recorder subscribe first, the recorder also to the
+        # compensator's and tracker's topics (late on a loaded machine); then the delay lets
+        # the publishers match it.
+        wait_for_subscribers=3, wait_for_topics=['/vibes/compensated', '/vibes/motion'],
+        start_delay_s=1.0)
     section('vibes_motor').update(backend='sim', enable=True, voltage=float(args.voltage))
     section('vibes_recorder').update(output=str(out / 'bag'), discovery_period=0.05)
     path = out / 'demo_params.yaml'
@@ -64,7 +66,7 @@ def _run_graph(args, out, parameters):
 
     from tqdm import tqdm
 
-    from vibes_ros.cli.launch import Graph
+    from vibes_ros.cli.launch import Graph, wait_for_recording_to_settle
     from vibes_ros.cli.main import CommandError
     from vibes_ros.nodes.graph import DEFAULT_NODES, node_by_name
     logs = out / 'logs'
@@ -90,8 +92,8 @@ def _run_graph(args, out, parameters):
             time.sleep(0.5)
         bar.n = bar.total
         bar.refresh()
-        # Let the tracker, compensator and recorder drain their queues.
-        time.sleep(3.0)
+        # The tracker, compensator and recorder drain their queues: the bag stops growing.
+        wait_for_recording_to_settle(out / 'bag', quiet_s=2.0, limit_s=args.timeout)
     finally:
         bar.close()
         codes = graph.stop()

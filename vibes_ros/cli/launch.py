@@ -131,6 +131,25 @@ class Graph:
         return {name: process.returncode for name, process in self.processes.items()}
 
 
+def wait_for_recording_to_settle(bag, quiet_s=1.5, limit_s=60.0):
+    """Wait until the MCAP files of ``bag`` stopped growing for ``quiet_s``; return the wait.
+
+    The recorder writes as the graph drains its queues, so a settled bag means every consumer
+    caught up; the returned seconds are how far the recording lagged behind.
+    """
+    import time
+    start = time.monotonic()
+    last, still_since = -1, start
+    while time.monotonic() < start + limit_s:
+        size = sum(path.stat().st_size for path in bag.glob('*.mcap'))
+        if size != last:
+            last, still_since = size, time.monotonic()
+        elif time.monotonic() - still_since >= quiet_s:
+            break
+        time.sleep(0.1)
+    return still_since - start
+
+
 def select_nodes(chosen, without):
     """Return the GraphNodes named in ``chosen`` (default set if None) minus ``without``."""
     from vibes_ros.cli.main import CommandError

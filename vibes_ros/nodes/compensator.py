@@ -32,6 +32,7 @@ from msg_adapters.typestore import (
     EVENT_PACKET, get_typestore, MessagePackageMissingError, rclpy_type)
 from vibes_ros.core.compensation import compensate, global_grid
 from vibes_ros.core.events import empty_events, EVENT_DTYPE
+from vibes_ros.core.metrics.accumulation import EventsOutsideSensorError, accumulate_counts
 from vibes_ros.nodes import graph
 from vibes_ros.nodes.common import (
     diagnostics, EVENT_QOS, LATCHED_QOS, PREVIEW_QOS, STATE_QOS, spin_node)
@@ -76,6 +77,8 @@ class CompensatorNode(Node):
                          'invalid_messages': 0, 'before_camera_info': 0}
         self._latency_s = 0.0
         self._recent = collections.deque()
+        #: Output buffer reused for every packet: fresh memory per packet costs page faults.
+        self._out = np.empty(0, EVENT_DTYPE)
         self._rates = [0, 0, time.monotonic()]
         self._cloud_pub = self.create_publisher(PointCloud2, graph.COMPENSATED, EVENT_QOS)
         self._packet_pub = self._packet_writer = None
@@ -141,12 +144,14 @@ class CompensatorNode(Node):
             self.counters['before_camera_info'] += 1
         events = cloud.events
         out = self.compensate(events)
-        self._cloud_pub.publish(events_to_cdr(out, cloud.stamp_ns, cloud.frame_id))
+        compensated = events_to_cdr(out, cloud.stamp_ns, cloud.frame_id)
+        self._cloud_pub.publish(compensated)
         if self._packet_writer is not None and len(out):
             packet = self._packet_writer.pack(out, cloud.stamp_ns, record=True)
             self._packet_pub.publish(bytes(self._typestore.serialize_cdr(packet, EVENT_PACKET)))
         if self.params.config['preview_rate_hz'] > 0.0:
-            self._remember(events, out)
+            # the published bytes are immutable; ``out`` may be the reused buffer
+            self._remember(events, cdr_to_events(compensated).events)
         self.counters['messages'] += 1
         self.counters['events_in'] += len(events)
         self.counters['events_out'] += len(out)
@@ -161,12 +166,11 @@ class CompensatorNode(Node):
             return events
         t_ref_ns, omega, theta, coefficients = self.motion
         width, height = self._size
-        if int(events['x'].max()) >= width or int(events['y'].max()) >= height:
-            inside = (events['x'] < width) & (events['y'] < height)
-            self.counters['dropped_off_sensor'] += int(np.count_nonzero(~inside))
-            events = events[inside]
+        if len(self._out) < len(events):
+            self._out = np.empty(2 * len(events), EVENT_DTYPE)
+        # events beyond the sensor or moved off it are dropped (and counted) by the kernel
         out, dropped = compensate(events, t_ref_ns, theta, omega, global_grid(*coefficients),
-                                  width, height)
+                                  width, height, out=self._out)
         self.counters['dropped_off_sensor'] += int(dropped)
         return out
 
@@ -185,18 +189,20 @@ class CompensatorNode(Node):
         """Publish the raw and compensated frames and the y-t slice of the last window."""
         if not self._recent or self._size is None:
             return
-        raw = np.concatenate([pair[0] for pair in self._recent], dtype=EVENT_DTYPE)
-        compensated = np.concatenate([pair[1] for pair in self._recent], dtype=EVENT_DTYPE)
         width, height = self._size
         gain = self.params.config['preview_gain']
-        stamp = self.get_clock().now().to_msg()
-        self._preview_pubs['raw'].publish(_mono8(_frame(raw, width, height, gain), stamp,
-                                                 self._frame_id))
-        self._preview_pubs['compensated'].publish(
-            _mono8(_frame(compensated, width, height, gain), stamp, self._frame_id))
         column = self.params.config['preview_column']
         column = width // 2 if column < 0 else min(column, width - 1)
-        slices = [_yt_slice(chunk, column, height, gain) for chunk in (raw, compensated)]
+        stamp = self.get_clock().now().to_msg()
+        slices = []
+        for name, stream in (('raw', 0), ('compensated', 1)):
+            # packet by packet: concatenating the window first would copy every event once more
+            chunks = [pair[stream] for pair in self._recent]
+            self._preview_pubs[name].publish(_mono8(_frame(chunks, width, height, gain), stamp,
+                                                    self._frame_id))
+            at_column = np.concatenate([chunk[chunk['x'] == column] for chunk in chunks],
+                                       dtype=EVENT_DTYPE)
+            slices.append(_yt_slice(at_column, height, gain))
         self._preview_pubs['yt'].publish(_mono8(np.vstack(slices), stamp, self._frame_id))
 
     def _publish_diagnostics(self):
@@ -230,22 +236,23 @@ def _load_kernels(frame_id):
 YT_BINS = 256
 
 
-def _frame(events, width, height, gain):
-    """Return a (height, width) uint8 image of event counts times ``gain``."""
+def _frame(chunks, width, height, gain):
+    """Return a (height, width) uint8 image of the event counts of ``chunks`` times ``gain``."""
+    counts = np.zeros((height, width), np.int32)
+    for events in chunks:
+        try:
+            accumulate_counts(events, width, height, counts)
+        except EventsOutsideSensorError:
+            pass  # a raw packet may hold events beyond the sensor: the preview shows the rest
     # In place: each full-frame temporary would be megabytes of fresh memory per frame.
-    index = events['y'].astype(np.int64)
-    index *= width
-    index += events['x']
-    counts = np.bincount(index, minlength=width * height)[:width * height]
     np.multiply(counts, gain, out=counts)
     np.minimum(counts, 255, out=counts)
-    return counts.astype(np.uint8).reshape(height, width)
+    return counts.astype(np.uint8)
 
 
-def _yt_slice(events, column, height, gain):
-    """Return a (height, YT_BINS) uint8 image: rows are y, columns time, at one sensor column."""
+def _yt_slice(chosen, height, gain):
+    """Return a (height, YT_BINS) uint8 image: rows are y, columns time, of one column's events."""
     image = np.zeros((height, YT_BINS), np.int64)
-    chosen = events[events['x'] == column]
     if len(chosen):
         t = chosen['t']
         span = max(int(t[-1] - t[0]), 1)

@@ -3,26 +3,28 @@
 Topic names (absolute, all nodes in the root namespace so the ROS parameter file's node
 sections match their names):
 
-========================  ======================================  ==============================
-topic                     type                                    publisher
-========================  ======================================  ==============================
-/vibes/events             sensor_msgs/PointCloud2 (event layout)  vibes_ingest
-/vibes/camera_info        sensor_msgs/CameraInfo (latched)        vibes_ingest
-/vibes/ingest/rate        std_msgs/Float32 (events/s, 10 Hz)      vibes_ingest
-/vibes/motion             geometry_msgs/TwistWithCovarianceStamped vibes_tracker
-/vibes/tracks             geometry_msgs/PoseArray                 vibes_tracker
-/vibes/compensated        sensor_msgs/PointCloud2 (event layout)  vibes_compensator
-/vibes/compensated_packets event_camera_msgs/EventPacket (evt3)   vibes_compensator
-/vibes/preview/*          sensor_msgs/Image (mono8)               vibes_compensator
-/vibes/motor/state        sensor_msgs/JointState                  vibes_motor
-/vibes/motor/command      std_msgs/Float32 (volts)                vibes_motor (topic backend)
-/diagnostics              diagnostic_msgs/DiagnosticArray         every node
-========================  ======================================  ==============================
+==========================  ======================================  ==========================
+topic                       type                                    publisher
+==========================  ======================================  ==========================
+/vibes/events               sensor_msgs/PointCloud2 (event layout)  vibes_ingest
+/vibes/events_sampled       the same, packets within sampled_rate   vibes_ingest (optional)
+/vibes/camera_info          sensor_msgs/CameraInfo (latched)        vibes_ingest
+/vibes/ingest/rate          std_msgs/Float32 (events/s, 10 Hz)      vibes_ingest
+/vibes/motion               geometry_msgs/TwistWithCovarianceStamped vibes_tracker
+/vibes/tracks               sensor_msgs/PointCloud2 (track layout)  vibes_tracker
+/vibes/compensated          sensor_msgs/PointCloud2 (event layout)  vibes_compensator
+/vibes/compensated_packets  event_camera_msgs/EventPacket (evt3)    vibes_compensator
+/vibes/preview/*            sensor_msgs/Image (mono8)               vibes_compensator
+/vibes/motor/state          std_msgs/Float64MultiArray              vibes_motor
+/vibes/motor/command        std_msgs/Float32 (volts)                vibes_motor (topic backend)
+/diagnostics                diagnostic_msgs/DiagnosticArray         every node
+==========================  ======================================  ==========================
 """
 
 from dataclasses import dataclass
 
 EVENTS = '/vibes/events'
+EVENTS_SAMPLED = '/vibes/events_sampled'
 CAMERA_INFO = '/vibes/camera_info'
 INGEST_RATE = '/vibes/ingest/rate'
 MOTION = '/vibes/motion'

@@ -15,7 +15,9 @@ Sources (parameter ``source``, fixed at start):
 Files and the simulator are replayed by event time scaled by ``rate`` (0: as fast as
 possible), optionally in a loop; their event times continue across loops.
 
-Publishes ``/vibes/events`` (PointCloud2 in the event layout, reliable KeepLast(1000)),
+Publishes ``/vibes/events`` (PointCloud2 in the event layout, reliable KeepAll), with
+``sampled_rate`` > 0 the same messages within that many events/s on ``/vibes/events_sampled``
+(for a tracker that cannot take the whole stream: the rest never crosses to it),
 ``/vibes/camera_info`` (latched sensor size), ``/vibes/ingest/rate`` (events/s, 10 Hz) and
 ``/diagnostics`` (counters: packets, events, invalid packets, sequence gaps, decoder drops).
 Bad input is counted and logged, never fatal.
@@ -27,6 +29,7 @@ import time
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.duration import Duration
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from sensor_msgs.msg import CameraInfo, PointCloud2
 from std_msgs.msg import Float32, Float64MultiArray
 
@@ -35,6 +38,7 @@ from msg_adapters.event_packet import PacketError, PacketStream
 from msg_adapters.pointcloud import camera_info, events_to_cdr
 from msg_adapters.typestore import (
     DVS_EVENT_ARRAY, EVENT_PACKET, MessagePackageMissingError, rclpy_type)
+from vibes_ros.core.budget import EventBudget
 from vibes_ros.nodes import graph
 from vibes_ros.nodes.common import (
     diagnostics, DRIVER_QOS, EVENT_QOS, LATCHED_QOS, STATE_QOS, spin_node)
@@ -73,13 +77,20 @@ SPECS = (
          choices=('static', 'robot', 'robot_fast'), live=False),
     Spec('exit_when_done', False, 'shut the node down when a file or simulation source ends',
          live=False),
-    Spec('wait_for_subscribers', 0, 'file and simulator sources start once /vibes/events has '
-         'this many subscribers', low=0, high=1000, live=False),
+    Spec('wait_for_subscribers', 0, 'file and simulator sources start once /vibes/events and '
+         '/vibes/events_sampled have this many subscribers together', low=0, high=1000,
+         live=False),
+    Spec('wait_for_topics', [], 'and until each of these topics has a subscriber (a recorder of '
+         'a downstream topic such as /vibes/compensated)', empty_type=Parameter.Type.STRING_ARRAY,
+         live=False),
     Spec('start_delay_s', 0.0, 'then wait this long before replaying (the rest of the graph '
          'connects)', low=0.0, high=60.0, live=False),
     Spec('batch_s', 0.0, 'event time gathered into one published message (0: one message per '
          'input packet); larger messages cost less per event at high rates', low=0.0,
          high=1.0),
+    Spec('sampled_rate', 0.0, 'events per second of event time also published, as whole '
+         'messages, on /vibes/events_sampled for a tracker that cannot take the whole stream '
+         '(0: off)', low=0.0, high=1e10),
 )
 
 
@@ -103,7 +114,7 @@ class IngestNode(Node):
         config = self.params.config
         #: Counters published on /diagnostics.
         self.counters = {'packets': 0, 'events': 0, 'invalid_packets': 0, 'sequence_gaps': 0,
-                         'decoder_drops': 0}
+                         'decoder_drops': 0, 'sampled_events': 0}
         self._rate_events = 0
         self._rate_since = time.monotonic()
         self._size = None
@@ -112,6 +123,8 @@ class IngestNode(Node):
         self._last_seq = None
         self._batch = []
         self._events_pub = self.create_publisher(PointCloud2, graph.EVENTS, EVENT_QOS)
+        self._sampled_pub = self.create_publisher(PointCloud2, graph.EVENTS_SAMPLED, EVENT_QOS)
+        self._sampled = EventBudget()
         self._info_pub = self.create_publisher(CameraInfo, graph.CAMERA_INFO, LATCHED_QOS)
         self._rate_pub = self.create_publisher(Float32, graph.INGEST_RATE, STATE_QOS)
         self._diag_pub = self.create_publisher(DiagnosticArray, graph.DIAGNOSTICS, STATE_QOS)
@@ -210,7 +223,9 @@ class IngestNode(Node):
     def _replay(self):
         """Publish the source's chunks paced by event time; loops shift times forward."""
         config = self.params.config
-        while self._events_pub.get_subscription_count() < config['wait_for_subscribers']:
+        while (self._events_pub.get_subscription_count()
+               + self._sampled_pub.get_subscription_count() < config['wait_for_subscribers']
+               or not all(self.count_subscribers(topic) for topic in config['wait_for_topics'])):
             if self._stop.wait(0.05):
                 return
         self.get_logger().info(f'replaying in {config["start_delay_s"]} s')
@@ -254,7 +269,8 @@ class IngestNode(Node):
                 f'{self.counters}')
             if self.params.config['exit_when_done']:
                 # Reliable subscribers get the last messages before the publisher goes away.
-                self._events_pub.wait_for_all_acked(Duration(seconds=ACK_TIMEOUT_S))
+                for publisher in (self._events_pub, self._sampled_pub):
+                    publisher.wait_for_all_acked(Duration(seconds=ACK_TIMEOUT_S))
                 self.context.try_shutdown()
 
     def _pace(self, events, anchor):
@@ -301,7 +317,13 @@ class IngestNode(Node):
         if not self._batch:
             return
         batch, self._batch = self._batch, []
-        self._events_pub.publish(events_to_cdr(batch, stamp_ns, self.params.config['frame_id']))
+        config = self.params.config
+        cloud = events_to_cdr(batch, stamp_ns, config['frame_id'])
+        self._events_pub.publish(cloud)
+        if config['sampled_rate'] > 0.0 and self._sampled.admit(
+                batch[-1]['t'][-1], sum(map(len, batch)), config['sampled_rate']):
+            self._sampled_pub.publish(cloud)
+            self.counters['sampled_events'] = self._sampled.admitted
 
     def _publish_rate(self):
         """Publish the event rate of the last period."""

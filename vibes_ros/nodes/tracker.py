@@ -1,12 +1,12 @@
 """Tracker node: seeding, HASTE tracking, NUFFT initialisation and the EKF on the event stream.
 
 Consumes ``/vibes/events`` (canonical PointCloud2; the sensor size from the latched
-``/vibes/camera_info``) and publishes the motion estimate on ``/vibes/motion`` and the tracks on
-``/vibes/tracks`` (mapping in :mod:`vibes_ros.nodes.motion_messages`) after every
-``publish_period_s`` of events, plus ``/diagnostics`` (state, frequency, amplitude, EKF health,
-latency). Every estimation parameter of config/vibes.yaml's ``vibes_tracker`` section is
-declared; a live change is validated by the core's checks and restarts the estimator with the
-new values (it re-initialises within a NUFFT window).
+``/vibes/camera_info``), or the ingest's sampled copy ``/vibes/events_sampled`` (``events_topic``),
+and publishes the motion estimate on ``/vibes/motion`` and the tracks on ``/vibes/tracks`` (mapping
+in :mod:`vibes_ros.nodes.motion_messages`) after every ``publish_period_s`` of events, plus
+``/diagnostics`` (state, frequency, amplitude, EKF health, latency). Every estimation parameter of
+config/vibes.yaml's ``vibes_tracker`` section is declared; a live change is validated by the core's
+checks and restarts the estimator with the new values (it re-initialises within a NUFFT window).
 """
 
 import time
@@ -19,6 +19,7 @@ from rclpy.parameter import Parameter
 from sensor_msgs.msg import CameraInfo, PointCloud2
 
 from msg_adapters.pointcloud import cdr_to_events
+from vibes_ros.core.budget import EventBudget
 from vibes_ros.core.estimation.ekf import PER_TRACK, TRACK_BASE
 from vibes_ros.core.params import params_from_dict, params_to_dict, VibesParams
 from vibes_ros.core.pipeline import ACTIVE, VibesPipeline
@@ -38,6 +39,9 @@ NODE_SPECS = (
     Spec('max_event_rate', 0.0, 'events per second of event time the estimator takes (whole '
          'packets; 0: all); above it packets are skipped so tracking keeps up with the stream',
          low=0.0, high=1e10),
+    Spec('events_topic', graph.EVENTS, f'event stream to track ({graph.EVENTS_SAMPLED}: the '
+         f'packets vibes_ingest samples at its sampled_rate, so the tracker does not receive '
+         f'the rest)', live=False),
 )
 
 
@@ -81,7 +85,7 @@ class TrackerNode(Node):
         #: Counters for the diagnostics.
         self.counters = {'events': 0, 'messages': 0, 'invalid_messages': 0, 'restarts': 0,
                          'skipped_events': 0}
-        self._budget = None  # (event time of the last packet, events allowed now)
+        self._budget = EventBudget()
         self._latency_s = 0.0
         self._motion_pub = self.create_publisher(
             TwistWithCovarianceStamped, graph.MOTION, STATE_QOS)
@@ -89,8 +93,8 @@ class TrackerNode(Node):
         self._diag_pub = self.create_publisher(DiagnosticArray, graph.DIAGNOSTICS, STATE_QOS)
         self.create_subscription(CameraInfo, graph.CAMERA_INFO, self._on_camera_info,
                                  LATCHED_QOS)
-        self.create_subscription(PointCloud2, graph.EVENTS, self._on_events,
-                                 SAMPLED_EVENT_QOS, raw=True)
+        self.create_subscription(PointCloud2, self.params.config[0]['events_topic'],
+                                 self._on_events, SAMPLED_EVENT_QOS, raw=True)
         self.create_timer(1.0, self._publish_diagnostics)
 
     def _on_camera_info(self, message):
@@ -125,7 +129,11 @@ class TrackerNode(Node):
             self.counters['invalid_messages'] += 1
             self.get_logger().warning(f'dropped a message: {error}', throttle_duration_sec=2.0)
             return
-        if len(events) == 0 or not self._within_budget(events):
+        if len(events) == 0:
+            return
+        if not self._budget.admit(events['t'][-1], len(events),
+                                  self.params.config[0]['max_event_rate']):
+            self.counters['skipped_events'] = self._budget.skipped
             return
         started = time.perf_counter()
         self.pipeline.process(events)
@@ -137,22 +145,6 @@ class TrackerNode(Node):
             period_ns = int(self.params.config[0]['publish_period_s'] * 1e9)
             self._next_publish_ns = t_last + period_ns
             self._publish_estimate(t_last)
-
-    def _within_budget(self, events):
-        """Return whether this packet fits the max_event_rate budget (a token bucket)."""
-        rate = self.params.config[0]['max_event_rate']
-        if rate <= 0.0:
-            return True
-        t_last = int(events['t'][-1])
-        last, allowance = self._budget or (t_last, float(len(events)))
-        # At most one second of budget is saved up, so a burst after a pause stays bounded.
-        allowance = min(allowance + (t_last - last) * 1e-9 * rate, rate)
-        if allowance < len(events):
-            self._budget = (t_last, allowance)
-            self.counters['skipped_events'] += len(events)
-            return False
-        self._budget = (t_last, allowance - len(events))
-        return True
 
     def motion_values(self):
         """Return (t_ns, values, variances) of the global estimate in MOTION_FIELDS order."""
