@@ -88,20 +88,24 @@ def hypothesis_lut(patch_size, rotation_deg):
 
 
 @kernel
-def _added(template_value, count, window_size):
-    """Return the score change (T - (w+1)/W)^2 - (T - w/W)^2 of one event joining a pixel."""
-    return ((2.0 * count + 1.0) / window_size - 2.0 * template_value) / window_size
+def _added(template_value, count, inv_window):
+    """Return the score change (T - (w+1)/W)^2 - (T - w/W)^2 of one event joining a pixel.
+
+    ``inv_window`` is 1/W: a multiplication, where two divisions per hypothesis and event
+    would dominate the tracker's time.
+    """
+    return ((2.0 * count + 1.0) * inv_window - 2.0 * template_value) * inv_window
 
 
 @kernel
-def _removed(template_value, count, window_size):
+def _removed(template_value, count, inv_window):
     """Return the score change (T - (w-1)/W)^2 - (T - w/W)^2 of one event leaving a pixel."""
-    return ((1.0 - 2.0 * count) / window_size + 2.0 * template_value) / window_size
+    return ((1.0 - 2.0 * count) * inv_window + 2.0 * template_value) * inv_window
 
 
 @kernel
 def _scatter_kernel(k, lut, radius, cx, cy, win_x, win_y, win_count, template, images, scores,
-                    window_size, clear):
+                    inv_window, clear):
     """Clear (clear=True) or build the hypothesis images of tracker k's window and its scores.
 
     Only pixels the window touches are visited, so a rebuild costs O(window x hypotheses).
@@ -125,22 +129,22 @@ def _scatter_kernel(k, lut, radius, cx, cy, win_x, win_y, win_count, template, i
                 images[k, h, q] = 0.0
             else:
                 w = images[k, h, q]
-                scores[k, h] += _added(template[k, q], w, window_size)
+                scores[k, h] += _added(template[k, q], w, inv_window)
                 images[k, h, q] = w + 1.0
 
 
 @kernel
 def _rebuild_kernel(k, lut, radius, cx, cy, win_x, win_y, win_count, template, images, scores,
-                    window_size):
+                    inv_window):
     _scatter_kernel(k, lut, radius, cx, cy, win_x, win_y, win_count, template, images, scores,
-                    window_size, False)
+                    inv_window, False)
 
 
 @kernel
 def _clear_kernel(k, lut, radius, cx, cy, win_x, win_y, win_count, template, images, scores,
-                  window_size):
+                  inv_window):
     _scatter_kernel(k, lut, radius, cx, cy, win_x, win_y, win_count, template, images, scores,
-                    window_size, True)
+                    inv_window, True)
 
 
 @kernel
@@ -202,6 +206,7 @@ def _track_kernel(xs, ys, ts, mask, cell_shift, lut, hypotheses, gate, radius, p
                   template, images, scores, last_event_t, last_sample_t, moves,
                   out_id, out_t, out_x, out_y, scratch):
     num_trackers = status.shape[0]
+    inv_window = 1.0 / window_size
     n_pixels = patch_size * patch_size
     n_out = 0
     capacity = out_id.shape[0]
@@ -230,16 +235,16 @@ def _track_kernel(xs, ys, ts, mask, cell_shift, lut, hypotheses, gate, radius, p
                 win_y[k, head] = y
                 win_t[k, head] = t
                 win_tsum[k] += t
-                win_head[k] = (head + 1) % window_size
+                win_head[k] = head + 1 if head + 1 < window_size else 0
                 win_count[k] += 1
                 if win_count[k] == window_size:
                     template[k, :] = 0.0
                     for j in range(window_size):
                         q = lut[0, win_y[k, j] - cy[k] + radius, win_x[k, j] - cx[k] + radius]
                         if q >= 0:
-                            template[k, q] += 1.0 / window_size
+                            template[k, q] += inv_window
                     _rebuild_kernel(k, lut, radius, cx, cy, win_x, win_y, win_count, template,
-                                    images, scores, window_size)
+                                    images, scores, inv_window)
                     status[k] = TRACKING
                     last_sample_t[k] = t
                 continue
@@ -251,18 +256,18 @@ def _track_kernel(xs, ys, ts, mask, cell_shift, lut, hypotheses, gate, radius, p
                     q = lut[h, oy, ox]
                     if q >= 0:
                         w = images[k, h, q]
-                        scores[k, h] += _removed(template[k, q], w, window_size)
+                        scores[k, h] += _removed(template[k, q], w, inv_window)
                         images[k, h, q] = w - 1.0
             win_tsum[k] += t - win_t[k, head]
             win_x[k, head] = x
             win_y[k, head] = y
             win_t[k, head] = t
-            win_head[k] = (head + 1) % window_size
+            win_head[k] = head + 1 if head + 1 < window_size else 0
             for h in range(lut.shape[0]):
                 q = lut[h, ly, lx]
                 if q >= 0:
                     w = images[k, h, q]
-                    scores[k, h] += _added(template[k, q], w, window_size)
+                    scores[k, h] += _added(template[k, q], w, inv_window)
                     images[k, h, q] = w + 1.0
             best = 0
             for h in range(1, lut.shape[0]):
@@ -270,7 +275,7 @@ def _track_kernel(xs, ys, ts, mask, cell_shift, lut, hypotheses, gate, radius, p
                     best = h
             if best != 0 and scores[k, best] < (1.0 - hysteresis) * scores[k, 0]:
                 _clear_kernel(k, lut, radius, cx, cy, win_x, win_y, win_count, template,
-                              images, scores, window_size)
+                              images, scores, inv_window)
                 if hypotheses[best, 2] != 0:
                     spin = hypotheses[best, 2] * angle
                     _rotate_template_kernel(k, template, patch_size, spin, scratch)
@@ -289,9 +294,9 @@ def _track_kernel(xs, ys, ts, mask, cell_shift, lut, hypotheses, gate, radius, p
                         if (abs(win_x[k, j] - cx[k]) <= radius
                             and abs(win_y[k, j] - cy[k]) <= radius) else -1
                     if q >= 0:
-                        template[k, q] += template_update / window_size
+                        template[k, q] += template_update * inv_window
                 _rebuild_kernel(k, lut, radius, cx, cy, win_x, win_y, win_count, template,
-                                images, scores, window_size)
+                                images, scores, inv_window)
             if t - last_sample_t[k] >= sample_interval_ns and n_out < capacity:
                 last_sample_t[k] = t
                 out_id[n_out] = k
