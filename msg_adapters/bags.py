@@ -1,7 +1,8 @@
 """Reading and writing rosbag2 bags through rosbags, with the event-camera types registered.
 
 Reading accepts a rosbag2 folder (sqlite3 or MCAP storage) or a bare ``.mcap`` / ``.db3`` file;
-writing produces a rosbag2 folder with MCAP storage, format version 9, rihs01 type hashes set.
+writing produces a rosbag2 folder with MCAP storage (written by the ``mcap`` package, see
+:mod:`msg_adapters.mcap_storage`), format version 9, rihs01 type hashes set.
 Every failure to open, read or deserialize a bag raises :class:`BagError`.
 """
 
@@ -10,10 +11,11 @@ import pathlib
 from typing import NamedTuple
 
 import yaml
-from rosbags.rosbag2 import Reader, StoragePlugin, Writer
+from rosbags.rosbag2 import Reader, StoragePlugin
 
 from msg_adapters.dvs import DvsStream
 from msg_adapters.event_packet import PacketStream
+from msg_adapters.mcap_storage import McapRosbag2Writer
 from msg_adapters.typestore import DVS_EVENT_ARRAY, EVENT_PACKET, get_typestore
 from vibes_ros.core.codecs import DecodeResult
 
@@ -192,7 +194,8 @@ class BagWriter:
         self.path = pathlib.Path(path)
         if self.path.exists():
             raise BagError(f'cannot write bag {str(self.path)!r}: it exists already')
-        self._writer = Writer(self.path, version=9, storage_plugin=StoragePlugin.MCAP)
+        self._writer = McapRosbag2Writer(self.path, version=9,
+                                         storage_plugin=StoragePlugin.MCAP)
         self._connections = {}
 
     def __enter__(self):
