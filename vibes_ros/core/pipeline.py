@@ -18,8 +18,9 @@ of both axes) switches to ``still``, as does the filter's own amplitude falling 
 
 While tracking, every ``init.refine_interval_s`` the worker also refines the global plane from the
 events of the last ``init.refine_window_s`` (estimation/refine.py: the scale and phase offset
-that make the compensated events sharpest); the correction applies to the estimate, the tracks
-and the compensation until the next refinement.
+that make the compensated events sharpest); the correction applies to the estimate and the
+compensation until the next refinement. Each track gets its own correction the same way from the
+events around it (tracks on other depths move by other amplitudes), else the global one.
 """
 
 import concurrent.futures
@@ -32,7 +33,7 @@ from vibes_ros.core.compensation import amplitude_grid, compensate, interleaved_
 from vibes_ros.core.estimation.depth import dominant_plane
 from vibes_ros.core.estimation.ekf import SharedPhaseEkf
 from vibes_ros.core.estimation.nufft_init import fit_coefficients, initialise
-from vibes_ros.core.estimation.refine import PlaneCorrection, refine_plane
+from vibes_ros.core.estimation.refine import PlaneCorrection, refine_plane, refine_tracks
 from vibes_ros.core.tracking.haste import SAMPLE_DTYPE, TRACKING, HasteTrackers
 from vibes_ros.core.tracking.seeding import SeedKeeper
 from vibes_ros.core.undistort import lut_from_params
@@ -150,6 +151,8 @@ class VibesPipeline:
         self._refine_job = None
         self._next_refine_ns = 0
         self.correction = PlaneCorrection()
+        #: Track id -> its own PlaneCorrection (tracks without one take ``correction``).
+        self.track_corrections = {}
         self._grid_cache = None
         self._executor = (concurrent.futures.ThreadPoolExecutor(1, 'vibes-init')
                           if params.init.background else None)
@@ -181,6 +184,7 @@ class VibesPipeline:
         stats.samples = len(samples)
         for k in self.keeper.update(self.trackers, events, self.params.width, self.params.height):
             self.ekf.drop_track(k)
+            self.track_corrections.pop(k, None)
             self._seeded_at[k] = self._now_ns
         self._remember(samples)
         stats.reinitialisations += self._collect_job()
@@ -277,6 +281,7 @@ class VibesPipeline:
         self._filter_started = True
         # the first refinement waits for the filter to settle: the correction is relative to it
         self._next_refine_ns = self._now_ns + int(self.params.init.recheck_s * 1e9)
+        self.track_corrections = {}
         self.ekf.start(result.omega, result.t_ref_ns, result.track_ids, result.coefficients)
         for k in result.track_ids:
             if self.trackers.status[k] != TRACKING:
@@ -296,11 +301,14 @@ class VibesPipeline:
         if self._refine_job is not None:
             if not self._refine_job.done():
                 return
-            correction = self._refine_job.result()
+            correction, per_track = self._refine_job.result()
             self._refine_job = None
             if correction.gain >= 1.0 and correction.inside:
                 self.correction = correction
-                self._grid_cache = None
+            self.track_corrections = {k: value for k, value in per_track.items()
+                                      if value.gain > 1.0 and value.inside
+                                      and self.ekf.active[k]}
+            self._grid_cache = None
         if self._now_ns < self._next_refine_ns:
             return
         self._next_refine_ns = self._now_ns + int(self.params.init.refine_interval_s * 1e9)
@@ -310,8 +318,11 @@ class VibesPipeline:
         ids, blocks = self.ekf.coefficients()
         if not len(ids):
             return
-        job = (refine_plane, events[::stride], self.ekf.t_ns, float(self.ekf.x[0]),
-               self.ekf.omega, self._plane(blocks), self.params.width, self.params.height)
+        tracks = [(int(k), block[2], block[5], tuple(block[[0, 1, 3, 4]]))
+                  for k, block in zip(ids, blocks)]
+        job = (_refinement, events, stride, self.ekf.t_ns, float(self.ekf.x[0]),
+               self.ekf.omega, self._plane(blocks), tracks, self.params.haste.patch_size // 2,
+               self.params.width, self.params.height)
         self._refine_job = (_Done(job[0](*job[1:])) if self._executor is None
                             else self._executor.submit(*job))
 
@@ -349,7 +360,8 @@ class VibesPipeline:
     def _grid(self):
         ids, blocks = self.ekf.coefficients()
         p = self.params.compensation
-        coefficients = np.array([self.correction.apply(row) for row in blocks[:, [0, 1, 3, 4]]])
+        coefficients = np.array([self._correction_of(k).apply(row)
+                                 for k, row in zip(ids, blocks[:, [0, 1, 3, 4]])])
         grid = amplitude_grid(blocks[:, [2, 5]], coefficients, self.params.width,
                               self.params.height, p.grid_cell, p.amplitude_mode)
         return grid, (1 if grid.shape[:2] == (1, 1) else p.grid_cell)
@@ -375,16 +387,26 @@ class VibesPipeline:
         theta = float(self.ekf.x[0])
         tracks = []
         for k, block in zip(ids, blocks):
-            a_x, b_x, a_y, b_y = self.correction.apply(block[[0, 1, 3, 4]])
+            a_x, b_x, a_y, b_y = self._correction_of(k).apply(block[[0, 1, 3, 4]])
             tracks.append(Track(int(k), float(block[2]), float(block[5]),
                                 (math.hypot(a_x, b_x), math.hypot(a_y, b_y)),
                                 (_phase(a_x, b_x, theta), _phase(a_y, b_y, theta))))
         return tracks
 
+    def _correction_of(self, k):
+        return self.track_corrections.get(int(k), self.correction)
+
     def wait_for_initialisation(self, timeout=None):
         """Block until a running initialisation finishes (tests and offline tools only)."""
         if isinstance(self._job, concurrent.futures.Future):
             concurrent.futures.wait([self._job], timeout)
+
+
+def _refinement(events, stride, t_ref_ns, theta_ref, omega, plane, tracks, radius, width,
+                height):
+    """Return the global plane's correction (every stride-th event) and each track's own."""
+    return (refine_plane(events[::stride], t_ref_ns, theta_ref, omega, plane, width, height),
+            refine_tracks(events, t_ref_ns, theta_ref, omega, tracks, radius, width, height))
 
 
 class _Done:

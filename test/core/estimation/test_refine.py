@@ -8,7 +8,7 @@ from naive import estimation as naive
 from naive.scenes import Motion, render_events
 
 from vibes_ros.core.compensation import warped_variance
-from vibes_ros.core.estimation.refine import PlaneCorrection, refine_plane
+from vibes_ros.core.estimation.refine import PlaneCorrection, refine_plane, refine_tracks
 
 MOTION = Motion(omega=300.0, a_x=2.0, b_x=1.0, a_y=-1.0, b_y=1.5)
 TRUTH = (MOTION.a_x, MOTION.b_x, MOTION.a_y, MOTION.b_y)
@@ -53,3 +53,22 @@ def test_correction_rotates_and_scales_both_axes():
     np.testing.assert_allclose((a_x, b_x, a_y, b_y), (0.0, 2.0, -2.0, 0.0), atol=1e-12)
     assert refine_plane(np.zeros(0, dtype=[('x', 'u2'), ('y', 'u2'), ('t', 'i8')]), 0, 0.0,
                         1.0, TRUTH, 8, 8) == PlaneCorrection()
+
+
+def test_each_track_is_refined_on_its_own_depth():
+    # left half at twice the plane's motion, right half at once (twice as far): a few pixels
+    # each, where sharpness peaks at the true motion
+    motion = Motion(omega=300.0, a_x=4.0, b_x=2.0, a_y=-2.0, b_y=3.0)
+    truth = (motion.a_x, motion.b_x, motion.a_y, motion.b_y)
+    scale = np.ones((64, 128))
+    scale[:, 64:] = 0.5
+    events = render_events(width=128, height=64, seconds=0.06, motion=motion, seed=9,
+                           scale=scale)[0]
+    near = PlaneCorrection(1.1, 0.1).apply(truth)
+    far = PlaneCorrection(0.46, -0.1).apply(truth)
+    corrections = refine_tracks(events, 0, 0.0, 300.0, [(0, 32, 32, near), (1, 96, 32, far)],
+                                15, 128, 64)
+    for k, biased, factor in ((0, near, 1.0), (1, far, 0.5)):
+        assert corrections[k].gain > 1.0 and corrections[k].inside
+        np.testing.assert_allclose(corrections[k].apply(biased), np.multiply(truth, factor),
+                                   atol=0.12 * factor)

@@ -5,6 +5,9 @@ by a few percent. With frequency and phase from the filter, the events themselve
 they moved: the image of events moved back by s * (a sin(theta + d) + b cos(theta + d)) is
 sharpest (highest variance) for the true scale s and phase offset d. A grid search over (s, d)
 and a parabola through the best neighbours on each axis give the correction.
+
+Tracks on other depths move by other amplitudes, so each track also gets its own correction from
+the events around it (``refine_tracks``): one global scale would pull them all to one plane.
 """
 
 import dataclasses
@@ -62,3 +65,26 @@ def refine_plane(events, t_ref_ns, theta_ref, omega, coefficients, width, height
                             image)
     inside = 0 < row < steps - 1 and 0 < col < steps - 1
     return PlaneCorrection(scale, phase, after / before if before > 0 else 1.0, inside)
+
+
+def refine_tracks(events, t_ref_ns, theta_ref, omega, tracks, radius, width, height):
+    """Return ``{track id: PlaneCorrection}`` from the events around each track.
+
+    ``tracks``: ``(id, x, y, (a_x, b_x, a_y, b_y))`` of each track; the events within ``radius``
+    pixels (plus the track's amplitude) of its rest position are refined in a local image.
+    """
+    corrections = {}
+    for k, x, y, coefficients in tracks:
+        reach = radius + int(math.ceil(math.hypot(*coefficients[:2]) + math.hypot(
+            *coefficients[2:]))) + 1
+        x0, y0 = max(int(round(x)) - reach, 0), max(int(round(y)) - reach, 0)
+        x1, y1 = min(int(round(x)) + reach, width - 1), min(int(round(y)) + reach, height - 1)
+        inside = ((events['x'] >= x0) & (events['x'] <= x1)
+                  & (events['y'] >= y0) & (events['y'] <= y1))
+        local = events[inside]
+        # a copy in the region's own coordinates: the local image is small
+        local['x'] -= x0
+        local['y'] -= y0
+        corrections[k] = refine_plane(local, t_ref_ns, theta_ref, omega, coefficients,
+                                      x1 - x0 + 1, y1 - y0 + 1)
+    return corrections
