@@ -39,6 +39,37 @@ def _collect(ros):
     return clouds, infos
 
 
+def _camera(ros, source, message_class, node_name):
+    """Start ingestion of ``source`` and a driver-style publisher of ``message_class`` for it."""
+    clouds, infos = _collect(ros)
+    ingest = ros.add(IngestNode, source=source)
+    publisher = ros.plain_node(node_name).create_publisher(message_class, graph.DRIVER_EVENTS,
+                                                           DRIVER_QOS)
+    ros.wait_for(lambda: publisher.get_subscription_count() >= 1, 10, 'ingest subscribing')
+    return ingest, publisher, clouds, infos
+
+
+def _check_ingested(ros, ingest, clouds, infos, sent, packets, size):
+    """Wait until ``packets`` arrived and every sent event came out unchanged at ``size``."""
+    ros.wait_for(lambda: ingest.counters['packets'] == packets, 10, f'{packets} packets ingested')
+    ros.wait_for(lambda: sum(map(len, clouds)) == sum(map(len, sent)), 5, 'all events out')
+    received, expected = _joined(clouds), _joined(sent)
+    for field in ('x', 'y', 'p', 't'):
+        assert np.array_equal(received[field], expected[field])
+    ros.wait_for(lambda: infos, 5, 'the camera info')
+    assert (infos[-1].width, infos[-1].height) == size
+    return expected
+
+
+def _raw_file(folder, events, width, height):
+    """Write ``events`` as an EVT 3.0 .raw file; return its path."""
+    from vibes_ros.core.codecs import get_encoder
+    from vibes_ros.core.codecs.raw_file import write_raw_file
+    path = folder / 'recording.raw'
+    write_raw_file(path, get_encoder('evt3', width, height).encode(events), width, height)
+    return path
+
+
 def _joined(chunks):
     return np.concatenate(chunks, dtype=EVENT_DTYPE) if chunks else np.zeros(0, EVENT_DTYPE)
 
@@ -47,11 +78,7 @@ def test_driver_style_evt3_publisher_feeds_ingestion(ros):
     EventPacket = _message_module('event_camera_msgs').EventPacket
     from msg_adapters.event_packet import PacketWriter
     rng = np.random.default_rng(7)
-    clouds, infos = _collect(ros)
-    ingest = ros.add(IngestNode, source='driver')
-    driver = ros.plain_node('event_camera')
-    publisher = driver.create_publisher(EventPacket, graph.DRIVER_EVENTS, DRIVER_QOS)
-    ros.wait_for(lambda: publisher.get_subscription_count() >= 1, 10, 'ingest subscribing')
+    ingest, publisher, clouds, infos = _camera(ros, 'driver', EventPacket, 'event_camera')
     writer = PacketWriter(1280, 720, 'evt3', 'event_camera')
     sent = []
     for index in range(60):
@@ -66,14 +93,7 @@ def test_driver_style_evt3_publisher_feeds_ingestion(ros):
             writer.seq += 2
         publisher.publish(packet)
         time.sleep(0.002)  # ~1 ms packets as metavision_driver sends them
-    ros.wait_for(lambda: ingest.counters['packets'] == 60, 10, '60 packets ingested')
-    ros.wait_for(lambda: sum(map(len, clouds)) == sum(map(len, sent)), 5, 'all events out')
-    received = _joined(clouds)
-    expected = _joined(sent)
-    for field in ('x', 'y', 'p', 't'):
-        assert np.array_equal(received[field], expected[field])
-    ros.wait_for(lambda: infos, 5, 'the camera info')
-    assert (infos[-1].width, infos[-1].height) == (1280, 720)
+    _check_ingested(ros, ingest, clouds, infos, sent, 60, (1280, 720))
     assert ingest.counters['sequence_gaps'] == 2
     assert ingest.counters['invalid_packets'] == 0
 
@@ -88,11 +108,7 @@ def test_dvs_style_event_array_publisher_feeds_ingestion(ros):
     EventArray = _message_module('dvs_msgs').EventArray
     from msg_adapters.dvs import events_to_dvs
     rng = np.random.default_rng(13)
-    clouds, infos = _collect(ros)
-    ingest = ros.add(IngestNode, source='dvs')
-    camera = ros.plain_node('dvs_camera')
-    publisher = camera.create_publisher(EventArray, graph.DRIVER_EVENTS, DRIVER_QOS)
-    ros.wait_for(lambda: publisher.get_subscription_count() >= 1, 10, 'ingest subscribing')
+    ingest, publisher, clouds, infos = _camera(ros, 'dvs', EventArray, 'dvs_camera')
     # Nanosecond times of a real recording's epoch, so the sec / nanosec split is exercised.
     start_ns = 1_691_878_988_653_097_653
     sent = []
@@ -104,14 +120,7 @@ def test_dvs_style_event_array_publisher_feeds_ingestion(ros):
         sent.append(events)
         publisher.publish(events_to_dvs(events, 346, 260, int(t[0]), 'dvs_camera'))
         time.sleep(0.002)
-    ros.wait_for(lambda: ingest.counters['packets'] == 30, 10, '30 arrays ingested')
-    ros.wait_for(lambda: sum(map(len, clouds)) == sum(map(len, sent)), 5, 'all events out')
-    received = _joined(clouds)
-    expected = _joined(sent)
-    for field in ('x', 'y', 'p', 't'):
-        assert np.array_equal(received[field], expected[field])
-    ros.wait_for(lambda: infos, 5, 'the camera info')
-    assert (infos[-1].width, infos[-1].height) == (346, 260)
+    expected = _check_ingested(ros, ingest, clouds, infos, sent, 30, (346, 260))
     assert ingest.counters['invalid_packets'] == ingest.counters['decoder_drops'] == 0
 
     # Events outside the sensor are dropped and counted; the rest of the array goes through.
@@ -160,14 +169,11 @@ def test_file_source_without_path_is_rejected(ros):
 
 
 def test_raw_file_source_decodes_evt3_file(ros, tmp_path):
-    from vibes_ros.core.codecs import get_encoder
-    from vibes_ros.core.codecs.raw_file import write_raw_file
     rng = np.random.default_rng(11)
     t = np.sort(rng.integers(0, 50_000, 5000)) * 1000
     events = make_events(rng.integers(0, 640, 5000), rng.integers(0, 480, 5000),
                          rng.integers(0, 2, 5000), t)
-    path = tmp_path / 'recording.raw'
-    write_raw_file(path, get_encoder('evt3', 640, 480).encode(events), 640, 480)
+    path = _raw_file(tmp_path, events, 640, 480)
     clouds, infos = _collect(ros)
     ingest = ros.add(IngestNode, source='raw', path=str(path), rate=0.0, chunk_bytes=1024,
                      wait_for_subscribers=1)
@@ -178,14 +184,11 @@ def test_raw_file_source_decodes_evt3_file(ros, tmp_path):
 
 
 def test_sampled_stream_carries_whole_messages_within_the_rate(ros, tmp_path):
-    from vibes_ros.core.codecs import get_encoder
-    from vibes_ros.core.codecs.raw_file import write_raw_file
     rng = np.random.default_rng(12)
     # 1 s of event time, 20 k events; the sampled copy may carry 5 k events/s of it
     events = make_events(rng.integers(0, 640, 20_000), rng.integers(0, 480, 20_000), 1,
                          np.sort(rng.integers(0, 1_000_000, 20_000)) * 1000)
-    path = tmp_path / 'recording.raw'
-    write_raw_file(path, get_encoder('evt3', 640, 480).encode(events), 640, 480)
+    path = _raw_file(tmp_path, events, 640, 480)
     clouds, _ = _collect(ros)
     sampled = []
     ros.plain_node('sampled_listener').create_subscription(
@@ -208,11 +211,8 @@ def test_sampled_stream_carries_whole_messages_within_the_rate(ros, tmp_path):
 
 
 def test_replay_waits_for_a_subscriber_on_each_named_topic(ros, tmp_path):
-    from vibes_ros.core.codecs import get_encoder
-    from vibes_ros.core.codecs.raw_file import write_raw_file
     events = make_events(np.arange(100) % 64, 5, 1, np.arange(100) * 1000)
-    path = tmp_path / 'recording.raw'
-    write_raw_file(path, get_encoder('evt3', 64, 48).encode(events), 64, 48)
+    path = _raw_file(tmp_path, events, 64, 48)
     ingest = ros.add(IngestNode, source='raw', path=str(path), rate=0.0,
                      wait_for_topics=[graph.COMPENSATED])
     time.sleep(1.0)
