@@ -79,6 +79,8 @@ vibes_ingest:
     exit_when_done: false
     wait_for_subscribers: 0
     start_delay_s: 0.0
+    # at high event rates: 2.0e6 here, and vibes_tracker events_topic: /vibes/events_sampled
+    sampled_rate: 0.0
 
 vibes_motor:
   ros__parameters:
