@@ -36,6 +36,7 @@ def _write_parameters(args, out):
     import yaml
 
     from vibes_ros.core.params import default_config_path
+    from vibes_ros.nodes import graph
     document = yaml.safe_load(default_config_path().read_text()) or {}
 
     def section(node):
@@ -49,7 +50,7 @@ def _write_parameters(args, out):
         # Tracker, compensator and recorder subscribe first, the recorder also to the
         # compensator's and tracker's topics (late on a loaded machine); then the delay lets
         # the publishers match it.
-        wait_for_subscribers=3, wait_for_topics=['/vibes/compensated', '/vibes/motion'],
+        wait_for_subscribers=3, wait_for_topics=[graph.COMPENSATED, graph.MOTION],
         start_delay_s=1.0)
     section('vibes_motor').update(backend='sim', enable=True, voltage=float(args.voltage))
     section('vibes_recorder').update(output=str(out / 'bag'), discovery_period=0.05)
