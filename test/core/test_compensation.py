@@ -63,6 +63,21 @@ def test_per_track_grid_matches_oracle(mode):
     assert_same(random_events(4000, 3), 0, 1.0, 250.0, grid, WIDTH, HEIGHT, cell=8)
 
 
+def test_events_already_off_the_sensor_are_dropped_on_every_path():
+    wide = random_events(3000, 8, WIDTH + 12, HEIGHT + 6)
+    lut = undistortion_lut(WIDTH, HEIGHT, 60.0, 60.0, 31.5, 23.5, (-0.3, 0.1, 0.0, 0.0, 0.0))
+    grid = amplitude_grid([(10.0, 10.0), (50.0, 40.0)], [(1.0, 0.0, 0.5, 0.5),
+                                                         (2.0, 1.0, -1.0, 0.0)],
+                          WIDTH, HEIGHT, 8, 'nearest')
+    for kwargs in ({'grid': global_grid(0.4, 0.2, -0.3, 0.1)},
+                   {'grid': grid, 'cell': 8},
+                   {'grid': global_grid(0.4, 0.2, -0.3, 0.1), 'lut': lut}):
+        grid_of_run = kwargs.pop('grid')
+        out, dropped = assert_same(wide, 0, 0.7, 280.0, grid_of_run, WIDTH, HEIGHT, **kwargs)
+        off = int(((wide['x'] >= WIDTH) | (wide['y'] >= HEIGHT)).sum())
+        assert dropped >= off > 0 and (out['x'] < WIDTH).all() and (out['y'] < HEIGHT).all()
+
+
 def test_global_mode_takes_the_median_of_the_dominant_plane():
     coefficients = [(1.0, 0.0, 1.0, 0.0), (1.2, 0.0, 1.0, 0.0), (9.0, 9.0, 9.0, 9.0),
                     (1.1, 0.1, 0.9, 0.0)]

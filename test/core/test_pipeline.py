@@ -6,6 +6,7 @@ import math
 import numpy as np
 import pytest
 
+from vibes_ros.core.events import empty_events
 from vibes_ros.core.params import HasteParams, InitParams, SeedingParams, VibesParams
 from vibes_ros.core.pipeline import ACTIVE, WAITING, VibesPipeline
 
@@ -120,6 +121,25 @@ def test_unsorted_and_empty_packets(vev):
         assert stats.events_in == 2000 and np.all(np.diff(out['t']) >= 0)
     with pytest.raises(ValueError, match='sensor size'):
         VibesPipeline(PARAMS)
+
+
+def test_update_estimates_like_process_and_process_writes_into_the_given_buffer(vev):
+    params = dataclasses.replace(PARAMS, init=dataclasses.replace(PARAMS.init, background=False))
+    buffer = empty_events(100_000)
+    with VibesPipeline(params, WIDTH, HEIGHT) as compensating, \
+            VibesPipeline(params, WIDTH, HEIGHT) as estimating, \
+            VibesPipeline(params, WIDTH, HEIGHT) as fresh:
+        for packet in packets(vev.events[:len(vev.events) * 3 // 4]):
+            out, stats = compensating.process(packet, buffer)
+            estimating.update(packet)
+            want, _ = fresh.process(packet)
+            np.testing.assert_array_equal(out, want)
+            if compensating.state == ACTIVE:
+                assert np.shares_memory(out, buffer)
+        assert compensating.state == estimating.state == ACTIVE
+        assert estimating.estimate == compensating.estimate
+        assert estimating.totals.events_in == compensating.totals.events_in
+        assert estimating.totals.events_out == 0
 
 
 def run_default_pipeline(seconds, amplitude_px, frequency_hz=None):

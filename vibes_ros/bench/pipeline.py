@@ -2,7 +2,8 @@
 
 Tracking, seeding, EKF and compensation together (decoding excluded), packet by packet in 1 ms
 packets as a driver sends them, timed after a warm-up; in the same run the compensation kernel
-alone on the same events and a plain copy give the ceiling and the floor of the cost.
+alone on the same events and a plain copy into the same output buffer give the floor of the
+cost.
 """
 
 import time
@@ -25,6 +26,7 @@ def run(args):
     import numpy as np
 
     from vibes_ros.core.compensation import compensate, global_grid
+    from vibes_ros.core.events import event_buffer
     from vibes_ros.core.params import default_config_path, load_params
     from vibes_ros.core.pipeline import VibesPipeline
     from vibes_ros.core.simulation import SimulationConfig, simulate
@@ -40,24 +42,26 @@ def run(args):
                                                    1_000_000))
     packets = [events[a:b] for a, b in zip(edges[:-1], edges[1:]) if b > a]
     params = load_params(args.params or default_config_path())
+    # one output buffer for every packet, as `vibes process` runs it
+    buffer = event_buffer(max(len(packet) for packet in packets))
     with VibesPipeline(params, width, height) as warm:
         for packet in packets[:50]:
-            warm.process(packet)
+            warm.process(packet, buffer)
     with VibesPipeline(params, width, height) as pipeline:
         start = time.perf_counter()
         for packet in packets:
-            pipeline.process(packet)
+            pipeline.process(packet, buffer)
         seconds = time.perf_counter() - start
         totals, state = pipeline.totals, pipeline.state
     grid = global_grid(1.0, 0.5, -0.5, 1.0)
     compensate(events[:1000], 0, 0.0, 300.0, grid, width, height)
     start = time.perf_counter()
     for packet in packets:
-        compensate(packet, 0, 0.0, 300.0, grid, width, height)
+        compensate(packet, 0, 0.0, 300.0, grid, width, height, out=buffer)
     kernel = time.perf_counter() - start
     start = time.perf_counter()
     for packet in packets:
-        packet.copy()
+        buffer[:len(packet)] = packet
     copy = time.perf_counter() - start
     rate = len(events) / recording.ground_truth.seconds / 1e6
     print(f'pipeline, {args.scene} {width}x{height} vibrating at 50 Hz, {len(events):,} events '

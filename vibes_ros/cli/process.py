@@ -171,10 +171,11 @@ def process(input_path, output_path, params, packets, total, progress=True):
     from msg_adapters.bags import BagWriter
     from msg_adapters.event_packet import PacketWriter
     from msg_adapters.typestore import EVENT_PACKET, get_typestore, make_header
+    from vibes_ros.core.events import event_buffer
     from vibes_ros.core.pipeline import VibesPipeline
 
     types = get_typestore().types
-    pipeline = writer = None
+    pipeline = writer = buffer = None
     next_tracks = None
     elapsed = 0.0
     bar = tqdm(total=total, unit='msg', file=sys.stderr, disable=None if progress else True,
@@ -190,7 +191,8 @@ def process(input_path, output_path, params, packets, total, progress=True):
                     writer = PacketWriter(width, height, 'evt3', FRAME_ID)
                     next_tracks = t_ns
                 started = time.perf_counter()
-                out, _ = pipeline.process(events)
+                buffer = event_buffer(len(events), buffer)
+                out, _ = pipeline.process(events, buffer)
                 elapsed += time.perf_counter() - started
                 bag.write(OUT_EVENTS, t_ns, writer.pack(out, stamp_ns, record=True))
                 bag.write(OUT_MOTION, t_ns, _motion_record(types, make_header,

@@ -81,12 +81,17 @@ _Y_SHIFT = 8 * EVENT_DTYPE.fields['y'][1]
 def _shift_kernel(words, t_ref, theta_ref, omega, a_x, b_x, a_y, b_y, width, height, out):
     """Compensate one plane on raw pixels: one integer shift per distinct timestamp.
 
-    ``words`` / ``out``: flat int64 views of EVENT_DTYPE arrays (two words per event).
+    ``words`` / ``out``: flat int64 views of EVENT_DTYPE arrays (two words per event). Every
+    event is written and the output advances only over those kept: no branch per event (the
+    LUT kernel keeps its branches: there a kept flag would wait on the table's cache misses).
     """
     n_out = 0
     last_t = np.int64(-1)
     shift_x = np.int64(0)
     shift_y = np.int64(0)
+    # unsigned comparisons test 0 <= v < size at once
+    u_width = np.uint64(width)
+    u_height = np.uint64(height)
     for i in range(words.shape[0] // 2):
         word = words[2 * i]
         t = words[2 * i + 1]
@@ -100,13 +105,12 @@ def _shift_kernel(words, t_ref, theta_ref, omega, a_x, b_x, a_y, b_y, width, hei
             last_t = t
         x = word & _X_MASK
         y = (word >> _Y_SHIFT) & _X_MASK
-        new_x = x + shift_x
-        new_y = y + shift_y
-        if x < width and y < height and 0 <= new_x < width and 0 <= new_y < height:
-            # in range, so adding the shifts cannot carry into a neighbouring field
-            out[2 * n_out] = word + shift_x + (shift_y << _Y_SHIFT)
-            out[2 * n_out + 1] = t
-            n_out += 1
+        kept = ((np.uint64(x) < u_width) & (np.uint64(y) < u_height)
+                & (np.uint64(x + shift_x) < u_width) & (np.uint64(y + shift_y) < u_height))
+        # a kept event's shifts cannot carry into a neighbouring field
+        out[2 * n_out] = word + shift_x + (shift_y << _Y_SHIFT)
+        out[2 * n_out + 1] = t
+        n_out += np.int64(kept)
     return n_out
 
 

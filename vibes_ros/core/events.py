@@ -20,6 +20,8 @@ External trigger events have dtype :data:`TRIGGER_DTYPE` (``t`` ns, ``id`` chann
 
 import numpy as np
 
+from vibes_ros.core.numba_config import kernel
+
 # Aligned structs keep their padding through numpy's dtype promotion (np.concatenate etc.).
 
 #: Canonical CD event: x, y, polarity, time in ns (offsets 0, 2, 4, 8; itemsize 16).
@@ -35,6 +37,16 @@ NS_PER_US = 1000
 def empty_events(count=0):
     """Return a zeroed event array of ``count`` events."""
     return np.zeros(count, dtype=EVENT_DTYPE)
+
+
+def event_buffer(count, buffer=None):
+    """Return ``buffer`` if it holds ``count`` events, else a new EVENT_DTYPE one twice as big.
+
+    A stream reuses one output buffer: fresh memory for every packet costs page faults.
+    """
+    if buffer is not None and buffer.dtype == EVENT_DTYPE and len(buffer) >= count:
+        return buffer
+    return np.empty(2 * count, EVENT_DTYPE)
 
 
 def empty_triggers(count=0):
@@ -67,3 +79,15 @@ def as_events(array):
     if missing:
         raise ValueError(f'event array lacks fields {missing}; it has {list(names)}')
     return make_events(array['x'], array['y'], array['p'], array['t'])
+
+
+@kernel
+def first_backwards(t):
+    """Return the index of the first time earlier than its predecessor, or -1 if in order.
+
+    One pass that stops at the first disorder, where ``np.diff`` would allocate a whole array.
+    """
+    for i in range(1, t.shape[0]):
+        if t[i] < t[i - 1]:
+            return i
+    return -1

@@ -1,7 +1,8 @@
 """The streaming VibES pipeline: track, initialise, filter and compensate, packet by packet.
 
 ``VibesPipeline(params, width, height).process(events) -> (compensated, stats)`` for
-time-ordered packets. Per packet: the HASTE trackers turn events into centroid samples; the
+time-ordered packets (``update(events) -> stats`` for a consumer of the estimate alone, without
+compensating). Per packet: the HASTE trackers turn events into centroid samples; the
 seed keeper (re)starts trackers; the shared-phase EKF filters the samples; the packet is
 compensated with the estimate that includes its own samples.
 
@@ -34,12 +35,13 @@ from vibes_ros.core.estimation.depth import dominant_plane
 from vibes_ros.core.estimation.ekf import SharedPhaseEkf
 from vibes_ros.core.estimation.nufft_init import fit_coefficients, initialise
 from vibes_ros.core.estimation.refine import PlaneCorrection, refine_plane, refine_tracks
+from vibes_ros.core.events import first_backwards
 from vibes_ros.core.tracking.haste import SAMPLE_DTYPE, TRACKING, HasteTrackers
 from vibes_ros.core.tracking.seeding import SeedKeeper
 from vibes_ros.core.undistort import lut_from_params
 
-#: Seeding of new tracks, health checks, the amplitude grid and the NUFFT schedule are
-#: revisited every this many nanoseconds of sensor time, not for every packet.
+#: Lost trackers, seeding of new tracks, health checks, the amplitude grid and the NUFFT
+#: schedule are revisited every this many nanoseconds of sensor time, not for every packet.
 HOUSEKEEPING_NS = 10_000_000
 
 WAITING = 'waiting'
@@ -172,23 +174,54 @@ class VibesPipeline:
 
     # -- streaming ---------------------------------------------------------------------------
 
-    def process(self, events):
-        """Return (compensated events, PipelineStats) for the next time-ordered packet."""
+    def process(self, events, out=None):
+        """Return (compensated events, PipelineStats) for the next time-ordered packet.
+
+        ``out``: an EVENT_DTYPE buffer of at least ``len(events)`` that the compensated events
+        are written into (a stream that consumes each result before the next call reuses one);
+        the result is then a view of it.
+        """
+        events, stats = self._estimate(events)
+        if len(events) and self.state == ACTIVE:
+            if self._grid_cache is None:
+                self._grid_cache = self._grid()
+            grid, cell = self._grid_cache
+            events, stats.events_dropped = compensate(
+                events, self.ekf.t_ns, self.ekf.x[0], self.ekf.omega, grid, self.params.width,
+                self.params.height, cell, self._lut, out=out)
+        else:
+            stats.events_passed_through = len(events)
+        stats.events_out = len(events)
+        self.totals.add(stats)
+        return events, stats
+
+    def update(self, events):
+        """Track and estimate from the next time-ordered packet without compensating it.
+
+        For a consumer of the estimate alone (the tracker node); returns the PipelineStats.
+        """
+        events, stats = self._estimate(events)
+        self.totals.add(stats)
+        return stats
+
+    def _estimate(self, events):
+        """Return (the packet in time order, its stats so far) after tracking and filtering."""
         stats = PipelineStats(events_in=len(events))
         if len(events) == 0:
             return events, stats
-        if np.any(np.diff(events['t']) < 0):
+        if first_backwards(events['t']) >= 0:
             events = events[np.argsort(events['t'], kind='stable')]
         self._now_ns = int(events['t'][-1])
+        housekeeping = self._now_ns >= self._next_housekeeping_ns
         samples = self.trackers.process(events)
         stats.samples = len(samples)
-        for k in self.keeper.update(self.trackers, events, self.params.width, self.params.height):
+        for k in self.keeper.update(self.trackers, events, self.params.width, self.params.height,
+                                    check_lost=housekeeping):
             self.ekf.drop_track(k)
             self.track_corrections.pop(k, None)
             self._seeded_at[k] = self._now_ns
         self._remember(samples)
         stats.reinitialisations += self._collect_job()
-        housekeeping = self._now_ns >= self._next_housekeeping_ns
         if self.state == ACTIVE:
             self.ekf.filter(samples)
             if housekeeping:
@@ -202,20 +235,7 @@ class VibesPipeline:
         if housekeeping:
             self._next_housekeeping_ns = self._now_ns + HOUSEKEEPING_NS
             self._schedule_job()
-        if self.state == ACTIVE:
-            if self._grid_cache is None:
-                self._grid_cache = self._grid()
-            grid, cell = self._grid_cache
-            out, dropped = compensate(
-                events, self.ekf.t_ns, self.ekf.x[0], self.ekf.omega, grid, self.params.width,
-                self.params.height, cell, self._lut)
-            stats.events_dropped = dropped
-        else:
-            out = events
-            stats.events_passed_through = len(events)
-        stats.events_out = len(out)
-        self.totals.add(stats)
-        return out, stats
+        return events, stats
 
     def _remember(self, samples):
         if len(samples):

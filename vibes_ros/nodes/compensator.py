@@ -31,7 +31,7 @@ from msg_adapters.pointcloud import cdr_to_events, events_to_cdr
 from msg_adapters.typestore import (
     EVENT_PACKET, get_typestore, MessagePackageMissingError, rclpy_type)
 from vibes_ros.core.compensation import compensate, global_grid
-from vibes_ros.core.events import empty_events, EVENT_DTYPE
+from vibes_ros.core.events import EVENT_DTYPE, empty_events, event_buffer
 from vibes_ros.core.metrics.accumulation import EventsOutsideSensorError, accumulate_counts
 from vibes_ros.nodes import graph
 from vibes_ros.nodes.common import (
@@ -77,8 +77,8 @@ class CompensatorNode(Node):
                          'invalid_messages': 0, 'before_camera_info': 0}
         self._latency_s = 0.0
         self._recent = collections.deque()
-        #: Output buffer reused for every packet: fresh memory per packet costs page faults.
-        self._out = np.empty(0, EVENT_DTYPE)
+        #: Output buffer reused for every packet (event_buffer).
+        self._out = None
         self._rates = [0, 0, time.monotonic()]
         self._cloud_pub = self.create_publisher(PointCloud2, graph.COMPENSATED, EVENT_QOS)
         self._packet_pub = self._packet_writer = None
@@ -166,8 +166,7 @@ class CompensatorNode(Node):
             return events
         t_ref_ns, omega, theta, coefficients = self.motion
         width, height = self._size
-        if len(self._out) < len(events):
-            self._out = np.empty(2 * len(events), EVENT_DTYPE)
+        self._out = event_buffer(len(events), self._out)
         # events beyond the sensor or moved off it are dropped (and counted) by the kernel
         out, dropped = compensate(events, t_ref_ns, theta, omega, global_grid(*coefficients),
                                   width, height, out=self._out)

@@ -136,7 +136,7 @@ class TrackerNode(Node):
             self.counters['skipped_events'] = self._budget.skipped
             return
         started = time.perf_counter()
-        self.pipeline.process(events)
+        self.pipeline.update(events)
         self._latency_s = time.perf_counter() - started
         self.counters['events'] += len(events)
         self.counters['messages'] += 1

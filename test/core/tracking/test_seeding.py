@@ -58,6 +58,9 @@ def test_keeper_seeds_then_reseeds_a_lost_tracker():
     x0, y0 = keeper.origin[0]
     later = make_events([159], [119], 1, [int(t[-1]) + 10_000_000])
     trackers.last_event_t[1] = later['t'][0]
+    # a packet that skips the check leaves it alone; the next check releases it
+    keeper.update(trackers, later, 160, 120, check_lost=False)
+    assert trackers.status[0] == COLLECTING
     keeper.update(trackers, later, 160, 120)
     assert trackers.status[0] == FREE
     restarted = keeper.update(trackers, events, 160, 120)

@@ -6,7 +6,7 @@ import typing
 
 import numpy as np
 
-from vibes_ros.core.events import as_events
+from vibes_ros.core.events import as_events, first_backwards
 
 
 class DecodeResult(typing.NamedTuple):
@@ -134,9 +134,8 @@ def check_encodable(events, width, height):
     if events['t'][0] < 0:
         message = f'event time must be >= 0 ns, got {events["t"][0]}'
         raise ValueError(message)
-    backwards = np.flatnonzero(np.diff(events['t']) < 0)
-    if backwards.size:
-        index = backwards[0] + 1
+    index = first_backwards(events['t'])
+    if index >= 0:
         message = (f'events must be in time order: event {index} at t={events["t"][index]} ns '
                    f'follows t={events["t"][index - 1]} ns')
         raise ValueError(message)

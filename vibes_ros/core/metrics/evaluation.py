@@ -12,6 +12,7 @@ import math
 
 import numpy as np
 
+from vibes_ros.core.events import first_backwards
 from vibes_ros.core.metrics.accumulation import WindowAccumulator, checked_events
 from vibes_ros.core.metrics.edges import (EDGE_BLUR_SIGMA, EDGE_THRESHOLD,
                                           count_frame_edge_statistics)
@@ -135,7 +136,7 @@ class StreamEvaluator:
         events = checked_events(events)
         if events.size == 0:
             return
-        if np.any(np.diff(events['t']) < 0):
+        if first_backwards(events['t']) >= 0:
             self.unsorted_chunks += 1
             events = events[np.argsort(events['t'], kind='stable')]
         if self._t0_ns is None:

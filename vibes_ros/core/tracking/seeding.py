@@ -94,15 +94,19 @@ class SeedKeeper:
         self._image = None
         self._accumulated = 0
 
-    def update(self, trackers, events, width, height):
-        """Seed or re-seed trackers from ``events``; return the ids that got a new seed."""
+    def update(self, trackers, events, width, height, check_lost=True):
+        """Seed or re-seed trackers from ``events``; return the ids that got a new seed.
+
+        ``check_lost=False`` skips releasing lost trackers (a stream checks every few packets).
+        """
         params = self.params
         if self._image is None:
             self._image = np.zeros((height, width), np.float64)
         now = int(events['t'][-1]) if len(events) else 0
-        for k in np.flatnonzero(self._lost(trackers, now, width, height)):
-            trackers.release(int(k))
-            self.origin.pop(int(k), None)
+        if check_lost:
+            for k in np.flatnonzero(self._lost(trackers, now, width, height)):
+                trackers.release(int(k))
+                self.origin.pop(int(k), None)
         free = [int(k) for k in np.flatnonzero(trackers.status == FREE)]
         if not free:
             return []

@@ -1,0 +1,40 @@
+"""The event model's helpers: the time-order check against numpy and the reusable buffer."""
+
+import numpy as np
+import pytest
+
+from vibes_ros.core.events import EVENT_DTYPE, event_buffer, first_backwards, make_events
+
+
+def numpy_first_backwards(t):
+    backwards = np.flatnonzero(np.diff(t) < 0)
+    return int(backwards[0]) + 1 if backwards.size else -1
+
+
+@pytest.mark.parametrize('seed', range(4))
+def test_first_backwards_matches_numpy_on_a_strided_time_field(seed):
+    rng = np.random.default_rng(seed)
+    t = np.sort(rng.integers(0, 10_000, 500))
+    if seed:
+        # one or more late events: the first one counts
+        for index in rng.choice(np.arange(1, 500), seed, replace=False):
+            t[index] = t[index - 1] - 1
+    events = make_events(np.zeros(500), np.zeros(500), 1, t)
+    assert first_backwards(events['t']) == numpy_first_backwards(events['t'])
+    assert (first_backwards(events['t']) >= 0) == (seed > 0)
+
+
+def test_first_backwards_of_short_and_tied_times():
+    assert first_backwards(np.zeros(0, np.int64)) == -1
+    assert first_backwards(np.array([7], np.int64)) == -1
+    assert first_backwards(np.array([3, 3, 3], np.int64)) == -1
+    assert first_backwards(np.array([3, 4, 2, 1], np.int64)) == 2
+
+
+def test_event_buffer_is_kept_while_large_enough_and_grows_otherwise():
+    buffer = event_buffer(10)
+    assert buffer.dtype == EVENT_DTYPE and len(buffer) == 20
+    assert event_buffer(20, buffer) is buffer
+    grown = event_buffer(21, buffer)
+    assert grown is not buffer and len(grown) == 42
+    assert len(event_buffer(5, np.zeros(100, np.int64))) == 10
