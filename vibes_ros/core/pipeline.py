@@ -186,21 +186,22 @@ class VibesPipeline:
             if self._grid_cache is None:
                 self._grid_cache = self._grid()
             grid, cell = self._grid_cache
-            events, stats.events_dropped = compensate(
+            compensated, stats.events_dropped = compensate(
                 events, self.ekf.t_ns, self.ekf.x[0], self.ekf.omega, grid, self.params.width,
                 self.params.height, cell, self._lut, out=out)
         else:
+            compensated = events
             stats.events_passed_through = len(events)
-        stats.events_out = len(events)
+        stats.events_out = len(compensated)
         self.totals.add(stats)
-        return events, stats
+        return compensated, stats
 
     def update(self, events):
         """Track and estimate from the next time-ordered packet without compensating it.
 
         For a consumer of the estimate alone (the tracker node); returns the PipelineStats.
         """
-        events, stats = self._estimate(events)
+        _, stats = self._estimate(events)
         self.totals.add(stats)
         return stats
 
