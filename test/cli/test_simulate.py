@@ -96,3 +96,41 @@ def test_user_errors(tmp_path, capsys):
     with pytest.raises(SystemExit):
         main(['simulate', '--scene', 'checkerboard', '--resolution', '64by48',
               str(tmp_path / 'bad')])
+
+
+def test_a_photograph_as_the_scene_with_harmonics_and_a_motor_step(tmp_path, capsys):
+    from skimage import data, io
+    picture = tmp_path / 'coins.png'
+    io.imsave(picture, data.coins())
+    out = tmp_path / 'photo'
+    assert main(['simulate', '--image', str(picture), '--seconds', '0.05', '--resolution',
+                 '64x48', '--frequency', '50', '--amplitude', '1.5', '1.0', '--harmonics',
+                 '0.3', '0.2', '--harmonic-phases', '0.5', '-1.0', '--threads', '1', '--json',
+                 str(out)]) == 0
+    printed = json.loads(capsys.readouterr().out)
+    assert printed['scene'] == 'coins' and printed['stats']['events'] > 1000
+    assert printed['harmonics'] == [0.3, 0.2] and printed['harmonic_phase_rad'] == [0.5, -1.0]
+    truth = load_ground_truth(out)
+    # the truth holds the harmonics with their phase offsets: order 2 at its own phase
+    t_s = truth.sample_t_ns * 1e-9
+    angle = truth.omega_rad_s * t_s + truth.phase_rad[0]
+    want = truth.amplitude_m[0] * (np.cos(angle) + 0.3 * np.cos(2 * angle + 0.5)
+                                   + 0.2 * np.cos(3 * angle - 1.0))
+    np.testing.assert_allclose(truth.sample_displacement_m[:, 0], want, atol=1e-12)
+    stepped = tmp_path / 'step'
+    assert main(['simulate', '--image', 'skimage:camera', '--seconds', '0.3', '--resolution',
+                 '64x48', '--frequency', '40', '--frequency-step', '0.1', '55', '--threads', '1',
+                 str(stepped)]) == 0
+    omega = load_ground_truth(stepped).sample_omega_rad_s / (2 * np.pi)
+    assert omega[50] == pytest.approx(40.0, abs=0.05) and omega[-1] == pytest.approx(55, abs=0.5)
+    assert main(['simulate', '--image', str(tmp_path / 'missing.png'), str(tmp_path / 'x')]) == 2
+    assert 'cannot read the image' in capsys.readouterr().err
+
+
+def test_a_motor_at_zero_volts_leaves_the_camera_still(tmp_path, capsys):
+    out = tmp_path / 'still'
+    assert main(['simulate', '--scene', 'checkerboard', '--seconds', '0.02', '--resolution',
+                 '64x48', '--voltage', '0', '--json', str(out)]) == 0
+    printed = json.loads(capsys.readouterr().out)
+    assert printed['vibrating'] is False and printed['omega_rad_s'] == 0.0
+    assert not np.any(load_ground_truth(out).sample_displacement_m)

@@ -1,17 +1,23 @@
-"""``vibes bench accuracy``: estimation errors against simulator ground truth.
+"""``vibes bench accuracy``: estimation errors against ground truth on a broad seeded corpus.
 
-A grid of simulated scenes that the tests do not use (other seeds, scenes, frequencies 20-80 Hz,
-amplitudes 0.5-5 px on both axes, scene motion with static pauses). For each scene the pipeline
-runs over the V-EV recording in 1 ms packets; reported at the end of the run:
+The corpus (bench/corpus.py) draws cases the tests never use: every photograph scikit-image
+ships and procedural textures, 320x240 to 1280x720, 15-150 Hz, 0.5-6 px per axis, second and
+third harmonics at 0-60 % of the fundamental, with and without scene motion, and motor steps to
+another frequency. For each case the pipeline runs over the vibrating recording in 1 ms packets
+(the NUFFT in the calling thread, so runs repeat exactly) and is judged on:
 
-- frequency error (Hz), amplitude error per axis (px) and phase error per axis (rad) of the
-  global plane estimate against the reference plane's truth;
-- variance of 10 ms event-count images of the compensated stream over that of the oracle
-  stream (the true motion removed), and the same ratio for the uncompensated V-EV, over the
-  time the pipeline was compensating;
-- for two staggered planes (depth ratios 0.33 / 0.5 / 0.66), with two trackers seeded on each
-  plane as in the paper (the best-textured spots of each plane's part of the image), the
-  depth ratio from the mean amplitudes and its error.
+- frequency error (Hz) at the end of the recording (after a step: against the new speed);
+- fundamental amplitude error per axis (px) on the reference plane, and the amplitude error of
+  each harmonic order the model holds (px);
+- sharpness: the mean 10 ms count variance of the output stream (compensated while tracking,
+  passed through otherwise) over that of the oracle stream (the true motion, harmonics
+  included, removed), from when the pipeline first compensated to the end;
+- after a motor step: the same ratio from 0.3 s after the step, and the lowest ratio of output
+  to raw vibrating stream of any window in between.
+
+Printed per metric: median, 90th percentile, worst and the number of failures against the
+floors; ``--figure PNG`` plots the errors against amplitude and frequency. The two staggered-
+plane depth scenes of the earlier benchmark run too (``--no-depth`` skips them).
 """
 
 import dataclasses
@@ -19,103 +25,169 @@ import json
 import math
 import sys
 
-from vibes_ros.core.estimation.depth import depth_ratio
+import numpy as np
 
-HELP = 'estimation accuracy on simulated scenes the tests do not use (errors vs ground truth)'
+HELP = ('estimation accuracy on a broad seeded corpus of simulated scenes the tests do not use '
+        '(errors vs ground truth, with distributions and failures)')
 
-#: (scene, scene motion, frequency Hz, amplitude x/y px, phase x/y rad, seed)
-SCENES = (
-    ('logo', 'robot', 25.0, (3.0, 1.0), (0.2, 1.9), 101),
-    ('pattern', 'robot_fast', 47.0, (1.5, 2.5), (2.5, -0.7), 102),
-    ('checkerboard', 'robot', 63.0, (0.8, 0.6), (-1.2, 0.4), 103),
-    ('logo', 'static', 78.0, (2.0, 2.0), (1.0, 2.6), 104),
-    ('pattern', 'robot', 35.0, (5.0, 4.0), (0.0, 1.5), 105),
-    ('checkerboard', 'robot', 52.0, (0.5, 1.2), (2.0, -2.0), 106),
-)
 DEPTH_RATIOS = (0.33, 0.5, 0.66)
-FLOORS = {'frequency_hz': 0.02, 'amplitude_px': 0.1, 'phase_rad': 0.05, 'variance_ratio': 0.95,
-          'depth_ratio': 0.03}
+#: Floors of the estimation issue: (metric, how a case passes, share of cases that must pass).
+FREQUENCY_FLOOR_HZ = 0.02
+AMPLITUDE_FLOOR = (0.1, 0.05)        # px, relative: max of the two
+HARMONIC_FLOOR = (0.1, 0.15)
+VARIANCE_FLOOR = 0.95
+STEP_SETTLE_S = 0.3
 
 
 def configure(parser):
     """Add the benchmark's options."""
-    parser.add_argument('--resolution', default='320x240', help='sensor WxH')
-    parser.add_argument('--seconds', type=float, default=1.5, help='length of each recording')
+    parser.add_argument('--cases', type=int, default=64, help='corpus size (default 64)')
+    parser.add_argument('--steps', type=int, default=8,
+                        help='how many of the cases have a motor step (default 8)')
+    parser.add_argument('--seed', type=int, default=2026, help='corpus seed (default 2026)')
+    parser.add_argument('--only', type=int, nargs='+', default=None, metavar='INDEX',
+                        help='run these case indices only')
+    parser.add_argument('--cache', default=None,
+                        help='folder of simulated cases (default ~/.cache/vibes_ros/corpus)')
     parser.add_argument('--threads', type=int, default=2, help='simulator threads')
-    parser.add_argument('--scenes', type=int, default=len(SCENES), help='how many grid scenes')
     parser.add_argument('--no-depth', action='store_true', help='skip the depth scenes')
     parser.add_argument('--params', default=None, help='ROS parameter file')
+    parser.add_argument('--figure', default=None, metavar='PNG',
+                        help='write the errors against amplitude and frequency as a PNG')
     parser.add_argument('--json', action='store_true', help='print the rows as JSON')
 
 
+class WindowVariance:
+    """Count variance of a stream in consecutive windows from t = 0, fed packet by packet."""
+
+    def __init__(self, width, height, count, window_ns):
+        """Hold one count frame; ``count`` windows of ``window_ns``."""
+        self.frame = np.zeros((height, width), np.int32)
+        self.values = np.zeros(count)
+        self.window_ns = window_ns
+        self.current = 0
+
+    def add(self, events):
+        """Add a time-ordered packet."""
+        from vibes_ros.core.metrics.accumulation import accumulate_counts
+        while len(events):
+            window = int(events['t'][0]) // self.window_ns
+            if window >= len(self.values):
+                return
+            self._close_until(window)
+            end = np.searchsorted(events['t'], (window + 1) * self.window_ns)
+            accumulate_counts(events[:end], self.frame.shape[1], self.frame.shape[0],
+                              self.frame)
+            events = events[end:]
+
+    def _close_until(self, window):
+        while self.current < window:
+            self.values[self.current] = self.frame.var()
+            self.frame[:] = 0
+            self.current += 1
+
+    def finish(self):
+        """Return the variance of every window."""
+        self._close_until(len(self.values))
+        return self.values
+
+
 def _packets(events, step_ns=1_000_000):
-    import numpy as np
     edges = np.searchsorted(events['t'], np.arange(0, int(events['t'][-1]) + step_ns, step_ns))
     return [events[a:b] for a, b in zip(edges[:-1], edges[1:]) if b > a]
-
-
-def _variance(events, width, height, t0, t1):
-    from vibes_ros.core.metrics.accumulation import count_frames
-    from vibes_ros.core.metrics.frame_metrics import count_variance
-    chosen = events[(events['t'] >= t0) & (events['t'] < t1)]
-    _, frames = count_frames(chosen, width, height, 10_000_000, t_start_ns=t0)
-    return float(sum(count_variance(frame) for frame in frames) / max(len(frames), 1))
 
 
 def _wrap(angle):
     return abs(math.remainder(angle, 2.0 * math.pi))
 
 
-def run_scene(params, width, height, seconds, threads, scene, motion, frequency, amplitude,
-              phase, seed):
-    """Return the error row of one grid scene."""
-    import numpy as np
+def true_plane(truth, orders):
+    """Return the (K, 4) coefficients of the truth in the filter's form at theta = w t.
 
-    from vibes_ros.core.pipeline import ACTIVE, VibesPipeline
-    from vibes_ros.core.simulation import SimulationConfig, simulate
-    config = SimulationConfig(scene=scene, scene_motion=motion, recording='vev', seconds=seconds,
-                              width=width, height=height, seed=seed, frequency_hz=frequency,
-                              amplitude_px=amplitude, phase_rad=phase, threads=threads)
-    vev = simulate(config)
-    oracle = simulate(dataclasses.replace(config, recording='oracle'))
-    truth = vev.ground_truth
-    compensated = []
-    with VibesPipeline(params, width, height) as pipeline:
-        for packet in _packets(vev.events):
-            out, _ = pipeline.process(packet)
-            if pipeline.state == ACTIVE:
-                compensated.append(out)
-        estimate = pipeline.estimate
-    row = {'scene': scene, 'motion': motion, 'frequency_hz': frequency,
-           'amplitude_px': list(amplitude), 'seed': seed}
-    if estimate is None or not compensated:
-        row['error'] = 'never initialised'
-        return row
+    d = A cos(w t + phi) + r_k A cos(k (w t + phi) + psi_k); A cos(x) = A sin(x + pi / 2).
+    """
     plane = truth.planes[truth.reference_plane]
-    # truth d = A cos(w t + phi) = A sin(w (t - t_ns) + w t_ns + phi + pi/2)
-    true_phase = [truth.omega_rad_s * estimate.t_ns * 1e-9 + p + math.pi / 2
-                  for p in truth.phase_rad]
-    start = int(compensated[0]['t'][0])
-    stop = int(vev.events['t'][-1])
-    comp = np.concatenate(compensated)
-    oracle_variance = _variance(oracle.events, width, height, start, stop)
-    row.update({
-        'frequency_error_hz': abs(estimate.frequency_hz - truth.frequency_hz),
-        'amplitude_error_px': [abs(e - t) for e, t in zip(estimate.amplitude_px,
-                                                          plane.amplitude_px)],
-        'phase_error_rad': [_wrap(e - t) for e, t in zip(estimate.phase_rad, true_phase)],
-        'variance_ratio': _variance(comp, width, height, start, stop) / oracle_variance,
-        'vev_variance_ratio': _variance(vev.events, width, height, start, stop)
-        / oracle_variance,
-        'tracking_from_s': start * 1e-9,
-    })
+    out = np.zeros((orders, 4))
+    for k in range(1, orders + 1):
+        ratio = 1.0 if k == 1 else (truth.harmonics[k - 2] if k - 2 < len(truth.harmonics)
+                                    else 0.0)
+        offset = (0.0 if k == 1 or k - 2 >= len(truth.harmonic_phase_rad)
+                  else truth.harmonic_phase_rad[k - 2])
+        for axis in range(2):
+            amplitude = ratio * plane.amplitude_px[axis]
+            angle = k * truth.phase_rad[axis] + offset + math.pi / 2
+            out[k - 1, 2 * axis] = amplitude * math.cos(angle)       # sin(k w t) coefficient
+            out[k - 1, 2 * axis + 1] = amplitude * math.sin(angle)   # cos(k w t) coefficient
+    return out
+
+
+def evaluate_case(simulated, params):
+    """Return the error row of one simulated corpus case."""
+    from vibes_ros.bench.corpus import WINDOW_NS
+    from vibes_ros.core.estimation import harmonics
+    from vibes_ros.core.pipeline import ACTIVE, VibesPipeline
+
+    case, truth = simulated.case, simulated.truth
+    count = len(simulated.oracle_variance)
+    output = WindowVariance(case.width, case.height, count, WINDOW_NS)
+    first_active = None
+    with VibesPipeline(params, case.width, case.height) as pipeline:
+        for packet in _packets(simulated.events):
+            out, _ = pipeline.process(packet)
+            if pipeline.state == ACTIVE and first_active is None:
+                first_active = int(packet['t'][0])
+            output.add(out)
+        estimate = pipeline.estimate
+        totals = pipeline.totals
+    row = {'index': case.index, 'case': case.label, 'source': case.source,
+           'resolution': f'{case.width}x{case.height}', 'frequency_hz': case.frequency_hz,
+           'amplitude_px': list(case.amplitude_px), 'harmonics': list(case.harmonics),
+           'scene_motion': case.scene_motion, 'step': list(case.step) if case.step else None,
+           'events': int(len(simulated.events)), 'divergences': totals.divergences,
+           'tracks_rejected': totals.tracks_rejected}
+    variance = output.finish()
+    if estimate is None or first_active is None:
+        row['error'] = 'never compensated'
+        row['variance_ratio'] = 0.0
+        return row
+    start = first_active // WINDOW_NS + 1
+    oracle = simulated.oracle_variance
+    row['variance_ratio'] = float(variance[start:].mean() / oracle[start:].mean())
+    row['vev_variance_ratio'] = float(simulated.vev_variance[start:].mean()
+                                      / oracle[start:].mean())
+    row['tracking_from_s'] = first_active * 1e-9
+    row['state'] = estimate.state
+    true_omega = float(truth.sample_omega_rad_s[-1]) if case.step else truth.omega_rad_s
+    row['true_frequency_hz'] = true_omega / (2 * math.pi)
+    row['estimated_frequency_hz'] = estimate.frequency_hz
+    row['frequency_error_hz'] = abs(estimate.frequency_hz - true_omega / (2 * math.pi))
+    if case.step:
+        settle = int(round((case.step[0] + STEP_SETTLE_S) * 1e9)) // WINDOW_NS
+        step = int(round(case.step[0] * 1e9)) // WINDOW_NS
+        row['settled_variance_ratio'] = float(variance[settle:].mean() / oracle[settle:].mean())
+        row['worst_to_raw_during_step'] = float(
+            (variance[step:settle] / np.maximum(simulated.vev_variance[step:settle],
+                                                1e-12)).min())
+        return row
+    # amplitudes and phases against the truth at the estimate's reference time
+    plane = true_plane(truth, estimate.orders)
+    shift = estimate.t_ns * 1e-9 * truth.omega_rad_s
+    truth_amplitudes = harmonics.amplitudes(plane)
+    truth_phases = harmonics.phases(plane, shift)
+    estimated = harmonics.amplitudes(estimate.plane)
+    phases = harmonics.phases(estimate.plane, estimate.theta)
+    errors = np.abs(estimated - truth_amplitudes)
+    row['amplitude_error_px'] = [float(e) for e in errors[0]]
+    row['phase_error_rad'] = [_wrap(e - t) for e, t in zip(phases[0], truth_phases[0])]
+    row['harmonic_error_px'] = [[float(e) for e in errors[k]] for k in range(1, estimate.orders)]
+    row['harmonic_truth_px'] = [[float(t) for t in truth_amplitudes[k]]
+                                for k in range(1, estimate.orders)]
     return row
 
 
 def run_depth(params, width, height, seconds, threads, ratio, seed):
     """Return the depth-ratio row of one stagger scene (two trackers per plane, as the paper)."""
-    import numpy as np
-
+    from vibes_ros.core.estimation.depth import depth_ratio
     from vibes_ros.core.pipeline import VibesPipeline
     from vibes_ros.core.simulation import SimulationConfig, simulate
     from vibes_ros.core.tracking.seeding import choose_seeds, count_image
@@ -136,8 +208,8 @@ def run_depth(params, width, height, seconds, threads, ratio, seed):
         if len(found) < 2:
             return {'scene': 'stagger', 'true_ratio': ratio, 'seed': seed,
                     'error': 'fewer than two textured seeds on a plane'}
-    seeds = tuple(seeds)
-    params = dataclasses.replace(params, seeding=dataclasses.replace(params.seeding, seeds=seeds))
+    params = dataclasses.replace(params, seeding=dataclasses.replace(params.seeding,
+                                                                     seeds=tuple(seeds)))
     with VibesPipeline(params, width, height) as pipeline:
         for packet in _packets(vev.events):
             pipeline.process(packet)
@@ -156,55 +228,136 @@ def run_depth(params, width, height, seconds, threads, ratio, seed):
     return row
 
 
+def judge(rows):
+    """Return {metric: (values, failures, cases judged, floor text)} over the corpus rows."""
+    scenes = [row for row in rows if 'index' in row]
+    steady = [row for row in scenes if not row['step']]
+    stepped = [row for row in scenes if row['step']]
+    out = {}
+    judged = [row for row in scenes if max(row['amplitude_px']) >= 1.0]
+    values = [row.get('frequency_error_hz', math.inf) for row in judged]
+    out['frequency_error_hz'] = (values, sum(v >= FREQUENCY_FLOOR_HZ for v in values),
+                                 len(values), f'< {FREQUENCY_FLOOR_HZ} Hz in every case >= 1 px')
+    values, failures = [], 0
+    for row in steady:
+        for axis in range(2):
+            truth = row['amplitude_px'][axis]
+            if truth >= 1.5:
+                error = row.get('amplitude_error_px', [math.inf] * 2)[axis]
+                values.append(error)
+                failures += error >= max(AMPLITUDE_FLOOR[0], AMPLITUDE_FLOOR[1] * truth)
+    out['amplitude_error_px'] = (values, failures, len(values),
+                                 '< max(0.1 px, 5 %) on >= 95 % of axes >= 1.5 px')
+    values, failures = [], 0
+    for row in steady:
+        for axis in range(2):
+            if row['amplitude_px'][axis] < 1.5 or 'harmonic_error_px' not in row:
+                continue
+            for error, truth in zip(row['harmonic_error_px'], row['harmonic_truth_px']):
+                values.append(error[axis])
+                failures += error[axis] >= max(HARMONIC_FLOOR[0], HARMONIC_FLOOR[1] * truth[axis])
+    out['harmonic_error_px'] = (values, failures, len(values),
+                                '< max(0.1 px, 15 %) (axes >= 1.5 px)')
+    values = [row['variance_ratio'] for row in scenes]
+    out['variance_ratio'] = (values, sum(v < VARIANCE_FLOOR for v in values), len(values),
+                             f'>= {VARIANCE_FLOOR} of the oracle in >= 95 % of cases')
+    values = [row.get('settled_variance_ratio', 0.0) for row in stepped]
+    out['step_settled_ratio'] = (values, sum(v < VARIANCE_FLOOR for v in values), len(values),
+                                 f'>= {VARIANCE_FLOOR} of the oracle from {STEP_SETTLE_S} s '
+                                 'after the step')
+    values = [row.get('worst_to_raw_during_step', 0.0) for row in stepped]
+    out['step_worst_to_raw'] = (values, sum(v < 1.0 for v in values), len(values),
+                                '>= 1 (never below the raw stream)')
+    return out
+
+
+def _figure(rows, path):
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    scenes = [row for row in rows if 'index' in row and not row['step']]
+    figure = Figure(figsize=(12, 8), dpi=100)
+    FigureCanvasAgg(figure)
+    panels = [('frequency_error_hz', 'frequency error (Hz)', FREQUENCY_FLOOR_HZ, True),
+              ('amplitude_error_px', 'fundamental amplitude error (px)', AMPLITUDE_FLOOR[0],
+               True),
+              ('variance_ratio', 'variance / oracle', VARIANCE_FLOOR, False)]
+    for column, (key, label, floor, log) in enumerate(panels):
+        for row_index, (axis_key, axis_label) in enumerate(
+                (('amplitude', 'largest amplitude (px)'), ('frequency_hz', 'frequency (Hz)'))):
+            axes = figure.add_subplot(2, 3, 1 + column + 3 * row_index)
+            xs, ys = [], []
+            for row in scenes:
+                value = row.get(key, math.inf if key != 'variance_ratio' else 0.0)
+                value = max(value) if isinstance(value, list) else value
+                xs.append(max(row['amplitude_px']) if axis_key == 'amplitude'
+                          else row['frequency_hz'])
+                ys.append(value if math.isfinite(value) else 10.0)
+            axes.scatter(xs, ys, s=12)
+            axes.axhline(floor, color='red', linewidth=1)
+            if log:
+                axes.set_yscale('log')
+            axes.set_xlabel(axis_label)
+            axes.set_ylabel(label)
+    figure.suptitle(f'vibes bench accuracy: {len(scenes)} corpus cases (red: floor)')
+    figure.tight_layout()
+    figure.savefig(path)
+
+
 def run(args):
-    """Run the grid and print one line per scene and the worst errors beside the floors."""
+    """Run the corpus and print per metric the distribution and the failures."""
     from tqdm import tqdm
 
+    from vibes_ros.bench.corpus import default_cache, draw_cases, simulate_case
     from vibes_ros.core.params import default_config_path, load_params
-    width, height = (int(v) for v in args.resolution.split('x'))
     params = load_params(args.params or default_config_path())
     params = dataclasses.replace(params, init=dataclasses.replace(params.init, background=False))
-    jobs = [('scene', spec) for spec in SCENES[:args.scenes]]
-    if not args.no_depth:
-        jobs += [('depth', (ratio, 200 + index)) for index, ratio in enumerate(DEPTH_RATIOS)]
+    cases = draw_cases(args.cases, args.steps, args.seed)
+    if args.only:
+        cases = [cases[i] for i in args.only]
+    cache = args.cache or default_cache()
     rows = []
-    for kind, spec in tqdm(jobs, file=sys.stderr, desc='accuracy', unit='scene'):
-        if kind == 'scene':
-            rows.append(run_scene(params, width, height, args.seconds, args.threads, *spec))
-        else:
-            rows.append(run_depth(params, width, height, args.seconds, args.threads, *spec))
+    for case in tqdm(cases, file=sys.stderr, desc='accuracy', unit='case', mininterval=10):
+        rows.append(evaluate_case(simulate_case(case, cache, args.threads), params))
+    if not args.no_depth and not args.only:
+        for index, ratio in enumerate(DEPTH_RATIOS):
+            rows.append(run_depth(params, 320, 240, 1.5, args.threads, ratio, 200 + index))
+    if args.figure:
+        _figure(rows, args.figure)
     if args.json:
         print(json.dumps(rows, indent=1))
         return 0
-    print(f'accuracy at {width}x{height}, {args.seconds:g} s per recording '
-          '(errors at the end of each run):')
+    print(f'accuracy on {len(cases)} corpus cases (seed {args.seed}):')
     for row in rows:
+        if 'index' not in row:
+            continue
         if 'error' in row:
-            print(f'  {row["scene"]:<12} FAILED: {row["error"]}')
-        elif row['scene'] == 'stagger':
-            print(f'  stagger      depth ratio {row["depth_ratio"]:.3f} vs {row["true_ratio"]:.3f}'
-                  f' (error {row["depth_ratio_error"]:.3f}, {row["tracks"]} tracks)')
+            print(f'  {row["index"]:3d} {row["case"]}: FAILED ({row["error"]})')
+            continue
+        text = (f'  {row["index"]:3d} {row["case"]}: df {row["frequency_error_hz"]:.4f} Hz, '
+                f'var/oracle {row["variance_ratio"]:.3f} (V-EV {row["vev_variance_ratio"]:.3f})')
+        if row['step']:
+            text += (f', settled {row["settled_variance_ratio"]:.3f}, '
+                     f'worst/raw {row["worst_to_raw_during_step"]:.2f}')
         else:
-            print(f'  {row["scene"]:<12} {row["motion"]:<10} {row["frequency_hz"]:5.1f} Hz '
-                  f'A {row["amplitude_px"]}: df {row["frequency_error_hz"]:.4f} Hz, '
-                  f'dA {row["amplitude_error_px"][0]:.3f}/{row["amplitude_error_px"][1]:.3f} px, '
-                  f'dphi {row["phase_error_rad"][0]:.3f}/{row["phase_error_rad"][1]:.3f} rad, '
-                  f'var/oracle {row["variance_ratio"]:.3f} (V-EV {row["vev_variance_ratio"]:.3f})')
-    scenes = [row for row in rows if 'error' not in row and row['scene'] != 'stagger']
-    depths = [row for row in rows if 'error' not in row and row['scene'] == 'stagger']
-    worst = {}
-    if scenes:
-        worst['frequency_hz'] = max(row['frequency_error_hz'] for row in scenes)
-        worst['amplitude_px'] = max(max(row['amplitude_error_px']) for row in scenes)
-        worst['phase_rad'] = max(max(row['phase_error_rad']) for row in scenes)
-        worst['variance_ratio'] = min(row['variance_ratio'] for row in scenes)
-    if depths:
-        worst['depth_ratio'] = max(row['depth_ratio_error'] for row in depths)
-    print('worst over the grid (floor):')
-    for key, value in worst.items():
-        print(f'  {key:<16} {value:.4f}   ({"<" if key != "variance_ratio" else ">="} '
-              f'{FLOORS[key]})')
-    failed = len(rows) - len(scenes) - len(depths)
-    if failed:
-        print(f'  {failed} scene(s) failed to initialise')
+            text += (f', dA {row["amplitude_error_px"][0]:.3f}/{row["amplitude_error_px"][1]:.3f}'
+                     f' px, dphi {row["phase_error_rad"][0]:.3f}/{row["phase_error_rad"][1]:.3f}')
+        print(text)
+    for row in rows:
+        if row.get('scene') == 'stagger':
+            if 'error' in row:
+                print(f'  stagger FAILED: {row["error"]}')
+            else:
+                print(f'  stagger depth ratio {row["depth_ratio"]:.3f} vs {row["true_ratio"]:.3f}'
+                      f' (error {row["depth_ratio_error"]:.3f})')
+    print(f'{"metric":<22}{"median":>10}{"p90":>10}{"worst":>10}{"failures":>10}  floor')
+    for name, (values, failures, judged, floor) in judge(rows).items():
+        if not values:
+            continue
+        lower_is_worse = name in ('variance_ratio', 'step_settled_ratio', 'step_worst_to_raw')
+        values = np.array(values, np.float64)      # a case without an estimate is inf
+        worst = values.min() if lower_is_worse else values.max()
+        p90 = np.percentile(values, 10 if lower_is_worse else 90, method='nearest')
+        print(f'{name:<22}{np.median(values):>10.4g}{p90:>10.4g}{worst:>10.4g}'
+              f'{f"{failures}/{judged}":>10}  {floor}')
     return 0

@@ -1,4 +1,8 @@
-"""``vibes simulate --scene NAME OUT_BAG``: a simulated event-camera run with its ground truth.
+"""``vibes simulate (--scene NAME | --image PATH) OUT_BAG``: a simulated event-camera run.
+
+``--image`` takes any photograph (grey or colour, any format scikit-image reads, or
+``skimage:NAME`` for one it ships) as a plane filling the view; every motion option applies to
+it (``--scene-motion``, harmonics with their phases, a motor step with ``--frequency-step``).
 
 The bag (rosbag2 folder, MCAP storage) is laid out as a real run recorded from
 metavision_driver, plus ground-truth topics:
@@ -58,7 +62,10 @@ def configure(parser):
 
     parser.add_argument('out_bag', type=pathlib.Path, metavar='OUT_BAG',
                         help='rosbag2 folder to create (must not exist)')
-    parser.add_argument('--scene', required=True, choices=SCENE_NAMES)
+    source = parser.add_mutually_exclusive_group(required=True)
+    source.add_argument('--scene', choices=SCENE_NAMES)
+    source.add_argument('--image', metavar='PATH',
+                        help='a photograph as the scene (a file, or skimage:NAME)')
     parser.add_argument('--recording', default='vev', choices=RECORDINGS,
                         help='sev: static camera, vev: vibrating, oracle: vev with the true '
                              'motion removed (default vev)')
@@ -86,6 +93,10 @@ def configure(parser):
                         help='slow frequency drift (battery sag when negative)')
     parser.add_argument('--harmonics', type=float, nargs='+', default=(), metavar='R',
                         help='relative amplitudes of harmonics 2, 3, ...')
+    parser.add_argument('--harmonic-phases', type=float, nargs='+', default=(), metavar='PSI',
+                        help='phase offsets (rad) of harmonics 2, 3, ... (default 0)')
+    parser.add_argument('--frequency-step', type=float, nargs=2, metavar=('T', 'HZ'),
+                        help='step the motor at T s to the voltage that spins it at HZ')
     parser.add_argument('--contrast', type=float, default=0.25,
                         help='ON and OFF contrast threshold (log units, default 0.25)')
     parser.add_argument('--noise-hz', type=float, default=0.05,
@@ -104,15 +115,28 @@ def _config(args):
     width, height = args.resolution
     sensor = SensorConfig(contrast_on=args.contrast, contrast_off=args.contrast,
                           noise_on_hz=args.noise_hz, noise_off_hz=args.noise_hz)
+    scene, scene_motion = args.scene, args.scene_motion
+    if args.image:
+        import numpy as np
+
+        from vibes_ros.core.simulation import CameraModel, image_scene, load_image
+        camera = CameraModel.for_resolution(width, height, args.distortion)
+        rng = np.random.default_rng(np.random.SeedSequence(args.seed).spawn(1)[0])
+        scene = image_scene(load_image(args.image), camera, rng, args.seconds,
+                            scene_motion=scene_motion or 'static',
+                            name=pathlib.Path(args.image).stem.replace('skimage:', ''))
+        scene_motion = None
     return SimulationConfig(
-        scene=args.scene, recording=args.recording, seconds=args.seconds, width=width,
-        height=height, seed=args.seed, distortion=args.distortion, scene_motion=args.scene_motion,
+        scene=scene, recording=args.recording, seconds=args.seconds, width=width,
+        height=height, seed=args.seed, distortion=args.distortion, scene_motion=scene_motion,
         scene_frequency_hz=args.scene_frequency, depth_ratio=args.depth_ratio,
         voltage_v=args.voltage, frequency_hz=args.frequency,
         amplitude_px=tuple(args.amplitude) if args.amplitude else None,
         phase_rad=tuple(args.phase) if args.phase else None, startup_transient=args.transient,
-        frequency_drift_hz_s=args.drift, harmonics=tuple(args.harmonics), sensor=sensor,
-        threads=args.threads)
+        frequency_drift_hz_s=args.drift, harmonics=tuple(args.harmonics),
+        harmonic_phases=tuple(args.harmonic_phases),
+        frequency_step=tuple(args.frequency_step) if args.frequency_step else None,
+        sensor=sensor, threads=args.threads)
 
 
 def _camera_info(types, camera, stamp_ns, make_header):
@@ -268,7 +292,7 @@ def run(args):
         raise CommandError(f'{args.out_bag} exists already; choose a new bag folder')
     try:
         simulator = Simulator(_config(args))
-    except ValueError as error:
+    except ValueError as error:     # SceneError, SimulationConfigError, MotorModelError
         raise CommandError(str(error)) from error
     try:
         stats = write_simulation_bag(simulator, args.out_bag, args.start_ns)

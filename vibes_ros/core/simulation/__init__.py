@@ -16,6 +16,8 @@ API (stable)::
     simulator.ground_truth, simulator.stats, simulator.render(t_ns)   # log-intensity frame
     join_events(chunks)                   # concatenate with zeroed padding (deterministic
                                           # bytes; np.concatenate leaves padding undefined)
+    recording, oracle = simulate_with_oracle(config)   # V-EV and its oracle from one run
+    image_scene(load_image('photo.png'), config.camera_model(), rng)   # a photograph as scene
     load_ground_truth(bag_folder)         # GroundTruth of a `vibes simulate` bag
 
 ``Recording.stats`` / ``Simulator.stats`` (SimulationStats): events, signal_events,
@@ -47,7 +49,7 @@ samples_per_s.
 ``recording, scene, scene_motion, seed, seconds, camera`` (dict fx fy cx cy width height
 distortion), ``sensor`` (dict), ``vibrating, compensated, omega_rad_s, omega_rate_rad_s2,
 amplitude_m (x, y), phase_rad (x, y)`` with d_i(t) = A_i cos(omega t + rate t^2 / 2 + phi_i),
-``frequency_hz`` (property), ``harmonics, startup_transient, motor_voltage_v,
+``frequency_hz`` (property), ``harmonics, harmonic_phase_rad, startup_transient, motor_voltage_v,
 motor_voltage_slope_v_s, motor_current_a, motor_omega_rad_s, planes`` (PlaneTruth name, depth_m,
 amplitude_px (x, y) = f A / Z), ``reference_plane, scene_frequency_hz, depth_ratio,
 static_intervals_ns`` ((start, stop) where nothing in the scene moves), ``sample_rate_hz,
@@ -66,6 +68,7 @@ _EXPORTS = {
     'SensorConfig': 'sensor', 'Recording': 'simulator', 'SimulationConfig': 'simulator',
     'SimulationConfigError': 'simulator', 'SimulationStats': 'simulator',
     'Simulator': 'simulator', 'join_events': 'simulator', 'simulate': 'simulator',
+    'simulate_with_oracle': 'simulator', 'image_scene': 'scenes', 'load_image': 'scenes',
     'RECORDINGS': 'names', 'SCENE_MOTIONS': 'names', 'SCENE_NAMES': 'names',
 }
 

@@ -15,11 +15,26 @@ class MotionError(ValueError):
     """Motion parameters out of range."""
 
 
+def harmonic_terms(angle, harmonics, harmonic_phases=()):
+    """Return sum_k r_k cos(k angle + psi_k) over k = 2, 3, ... and its derivative by angle.
+
+    ``harmonics`` holds r_2, r_3, ...; ``harmonic_phases`` psi_2, psi_3, ... (missing ones 0).
+    """
+    value = np.zeros(np.shape(angle))
+    slope = np.zeros(np.shape(angle))
+    for order, ratio in enumerate(harmonics, start=2):
+        offset = harmonic_phases[order - 2] if order - 2 < len(harmonic_phases) else 0.0
+        value += ratio * np.cos(order * angle + offset)
+        slope -= ratio * order * np.sin(order * angle + offset)
+    return value, slope
+
+
 @dataclasses.dataclass(frozen=True)
 class HarmonicVibration:
-    """d_i(t) = A_i cos(theta(t) + phi_i) + sum_k r_k A_i cos(k (theta(t) + phi_i)), i = x, y.
+    """d_i(t) = A_i [cos(theta(t) + phi_i) + sum_k r_k cos(k (theta(t) + phi_i) + psi_k)].
 
-    theta(t) = omega t + omega_rate t^2 / 2 (slow drift); ``harmonics`` holds r_2, r_3, ...
+    theta(t) = omega t + omega_rate t^2 / 2 (slow drift); ``harmonics`` holds r_2, r_3, ...,
+    ``harmonic_phases`` the offsets psi_2, psi_3, ... (0 when left out).
     """
 
     omega_rad_s: float
@@ -27,6 +42,7 @@ class HarmonicVibration:
     phase_rad: tuple
     omega_rate_rad_s2: float = 0.0
     harmonics: tuple = ()
+    harmonic_phases: tuple = ()
 
     def _phase(self, t_s):
         """Return theta(t) and its rate for times ``t_s`` (s)."""
@@ -44,10 +60,8 @@ class HarmonicVibration:
         out = np.empty(theta.shape + (2,))
         for axis in range(2):
             angle = theta + self.phase_rad[axis]
-            value = np.cos(angle)
-            for order, ratio in enumerate(self.harmonics, start=2):
-                value = value + ratio * np.cos(order * angle)
-            out[..., axis] = self.amplitude_m[axis] * value
+            value, _ = harmonic_terms(angle, self.harmonics, self.harmonic_phases)
+            out[..., axis] = self.amplitude_m[axis] * (np.cos(angle) + value)
         return out
 
     def velocity(self, t_s):
@@ -56,10 +70,8 @@ class HarmonicVibration:
         out = np.empty(theta.shape + (2,))
         for axis in range(2):
             angle = theta + self.phase_rad[axis]
-            value = -np.sin(angle)
-            for order, ratio in enumerate(self.harmonics, start=2):
-                value = value - ratio * order * np.sin(order * angle)
-            out[..., axis] = self.amplitude_m[axis] * rate * value
+            _, slope = harmonic_terms(angle, self.harmonics, self.harmonic_phases)
+            out[..., axis] = self.amplitude_m[axis] * rate * (slope - np.sin(angle))
         return out
 
 
@@ -68,8 +80,8 @@ class SampledVibration:
     """Vibration integrated on a fixed grid: Hermite interpolation of position and velocity.
 
     ``states`` columns: theta, omega, x, vx, y, vy (see motor_model.integrate_vibration);
-    ``harmonics`` add r_k A_i cos(k (theta(t) + phi_i)) with the steady ``amplitude_m`` and
-    ``phase_rad`` of the fundamental.
+    ``harmonics`` add r_k A_i cos(k (theta(t) + phi_i) + psi_k) with the steady
+    ``amplitude_m`` and ``phase_rad`` of the fundamental (``harmonic_phases`` holds psi_k).
     """
 
     step_s: float
@@ -77,6 +89,7 @@ class SampledVibration:
     amplitude_m: tuple = (0.0, 0.0)
     phase_rad: tuple = (0.0, 0.0)
     harmonics: tuple = ()
+    harmonic_phases: tuple = ()
 
     def _locate(self, t_s):
         """Return grid index and fraction in [0, 1] for times ``t_s``."""
@@ -122,9 +135,9 @@ class SampledVibration:
         if self.harmonics:
             theta = self._theta(t_s)
             for axis in range(2):
-                angle = theta + self.phase_rad[axis]
-                for order, ratio in enumerate(self.harmonics, start=2):
-                    out[..., axis] += ratio * self.amplitude_m[axis] * np.cos(order * angle)
+                value, _ = harmonic_terms(theta + self.phase_rad[axis], self.harmonics,
+                                          self.harmonic_phases)
+                out[..., axis] += self.amplitude_m[axis] * value
         return out
 
     def velocity(self, t_s):
@@ -134,10 +147,9 @@ class SampledVibration:
         if self.harmonics:
             theta, rate = self._theta(t_s), self.omega(t_s)
             for axis in range(2):
-                angle = theta + self.phase_rad[axis]
-                for order, ratio in enumerate(self.harmonics, start=2):
-                    out[..., axis] -= (ratio * self.amplitude_m[axis] * order * rate
-                                       * np.sin(order * angle))
+                _, slope = harmonic_terms(theta + self.phase_rad[axis], self.harmonics,
+                                          self.harmonic_phases)
+                out[..., axis] += self.amplitude_m[axis] * rate * slope
         return out
 
 

@@ -219,6 +219,68 @@ def triangle_texture(size_px, texels_per_px=2.0, psf_px=0.6):
     return _finish(canvas, texels_per_px, psf_px)
 
 
+def noise_image(rows, cols, rng, feature_px):
+    """Return a grey picture in [0, 1] of smoothed random noise with blobs of ``feature_px``."""
+    field = ndimage.gaussian_filter(rng.standard_normal((rows, cols)), feature_px)
+    field = (field - field.mean()) / max(field.std(), 1e-12)
+    return 1.0 / (1.0 + np.exp(-2.0 * field))
+
+
+#: Prefix of an image source that names one of scikit-image's bundled photographs.
+SKIMAGE_PREFIX = 'skimage:'
+
+
+def load_image(source):
+    """Return a photograph as a float (rows, cols) grey image in [0, 1].
+
+    ``source``: a path to any image file scikit-image reads (grey, RGB or RGBA; transparent
+    parts lie on white), or ``skimage:NAME`` for a photograph bundled with scikit-image.
+    """
+    from skimage import color, data, io, util
+
+    source = str(source)
+    if source.startswith(SKIMAGE_PREFIX):
+        name = source[len(SKIMAGE_PREFIX):]
+        loader = getattr(data, name, None)
+        if loader is None or not callable(loader):
+            message = f'scikit-image ships no image named {name!r}'
+            raise SceneError(message)
+        image = loader()
+    else:
+        try:
+            image = io.imread(source)
+        except (OSError, ValueError) as error:
+            message = f'cannot read the image {source}: {error}'
+            raise SceneError(message) from error
+    image = util.img_as_float(np.asarray(image))
+    if image.ndim == 3 and image.shape[2] == 4:
+        image = color.rgba2rgb(image)
+    if image.ndim == 3 and image.shape[2] == 3:
+        image = color.rgb2gray(image)
+    if image.ndim != 2 or min(image.shape) < 8:
+        message = f'the image {source} must be a grey or colour picture, got shape {image.shape}'
+        raise SceneError(message)
+    return image
+
+
+def image_texture(image, width_px, height_px, texels_per_px=2.0, psf_px=0.6):
+    """Return ``image`` (grey, [0, 1]) scaled to cover width_px x height_px and centre-cropped.
+
+    The picture's display values are turned into linear intensity (gamma 2.2) between the
+    print's dark and bright levels.
+    """
+    from skimage.transform import resize
+
+    rows, cols = _texture_shape(width_px, height_px, texels_per_px)
+    zoom = max(rows / image.shape[0], cols / image.shape[1])
+    scaled = resize(image, (max(rows, int(math.ceil(image.shape[0] * zoom))),
+                            max(cols, int(math.ceil(image.shape[1] * zoom)))),
+                    anti_aliasing=zoom < 1.0)
+    top, left = (scaled.shape[0] - rows) // 2, (scaled.shape[1] - cols) // 2
+    linear = np.clip(scaled[top:top + rows, left:left + cols], 0.0, 1.0) ** 2.2
+    return _finish(DARK + (BRIGHT - DARK) * linear, texels_per_px, psf_px)
+
+
 # Scenes -----------------------------------------------------------------------------------------
 
 def _scene_motion(kind, seconds, rng, width):
@@ -229,6 +291,22 @@ def _scene_motion(kind, seconds, rng, width):
         return robot_arm_motion(seconds, rng, fast=kind == 'robot_fast', travel_px=0.05 * width)
     message = f'unknown scene motion {kind!r}; choose one of {", ".join(SCENE_MOTIONS)}'
     raise SceneError(message)
+
+
+def image_scene(image, camera, rng, seconds, *, scene_motion='static', texels_per_px=2.0,
+                name='image', depth_m=BOARD_DEPTH_M):
+    """Return a :class:`Scene` of one plane showing ``image`` over the whole view.
+
+    ``image``: a grey picture in [0, 1] (see :func:`load_image`), scaled to cover the view plus
+    a margin of a quarter width on every side, so the plane fills the view while it vibrates
+    and moves (``scene_motion`` as for the named scenes).
+    """
+    margin = 0.25 * camera.width
+    cover_w, cover_h = camera.width + 2 * margin, camera.height + 2 * margin
+    texture = image_texture(image, cover_w, cover_h, texels_per_px)
+    plane = Plane(name, texture, depth_m, (camera.cx, camera.cy), texels_per_px,
+                  _scene_motion(scene_motion, seconds, rng, camera.width))
+    return Scene(name, (plane,), background=0.3)
 
 
 def build_scene(name, camera, rng, seconds, *, scene_motion=None, scene_frequency_hz=10.0,

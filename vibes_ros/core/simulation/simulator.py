@@ -8,8 +8,8 @@ import time
 import numpy as np
 
 from vibes_ros.core.events import empty_events
-from vibes_ros.core.motor_model import (DcMotor, MassSpringDamper, integrate_vibration,
-                                        steady_vibration)
+from vibes_ros.core.motor_model import (DcMotor, MassSpringDamper, MotorState,
+                                        integrate_vibration, steady_vibration)
 from vibes_ros.core.simulation.camera import CameraModel
 from vibes_ros.core.simulation.motion import HarmonicVibration, NoVibration, SampledVibration
 from vibes_ros.core.simulation.names import RECORDINGS
@@ -40,7 +40,9 @@ class SimulationConfig:
     amplitude on the scene's reference plane, ``phase_rad`` (x, y) the phases; each override is
     independent. ``startup_transient`` integrates the spin-up from rest; ``frequency_drift_hz_s``
     is a slow linear drift (battery sag: a voltage ramp on the motor path); ``harmonics`` add
-    r_k of the k-th harmonic (k = 2, 3, ...).
+    r_k of the k-th harmonic (k = 2, 3, ...) with phase offsets ``harmonic_phases`` (psi_k);
+    ``frequency_step`` = (t_s, hz) steps the motor voltage at ``t_s`` to the one that spins it
+    at ``hz``: the motor model integrates the change of speed.
     """
 
     scene: object = 'checkerboard'
@@ -62,6 +64,8 @@ class SimulationConfig:
     startup_transient: bool = False
     frequency_drift_hz_s: float = 0.0
     harmonics: tuple = ()
+    harmonic_phases: tuple = ()
+    frequency_step: tuple = None
     motor: DcMotor = DcMotor()
     mount: MassSpringDamper = MassSpringDamper()
     sensor: SensorConfig = SensorConfig()
@@ -91,6 +95,14 @@ class SimulationConfig:
              'phase_rad cannot be set with startup_transient or frequency_drift_hz_s '
              '(the integrated motion fixes the phases)'),
             (self.ground_truth_rate_hz > 0, 'ground_truth_rate_hz must be positive'),
+            (len(self.harmonic_phases) <= len(self.harmonics),
+             f'harmonic_phases holds more offsets ({len(self.harmonic_phases)}) than there are '
+             f'harmonics ({len(self.harmonics)})'),
+            (self.frequency_step is None or (len(self.frequency_step) == 2
+                                             and 0 < self.frequency_step[0] < self.seconds
+                                             and self.frequency_step[1] > 0),
+             f'frequency_step needs (t_s, hz) with 0 < t_s < seconds and hz > 0, got '
+             f'{self.frequency_step}'),
         ]
         for ok, message in checks:
             if not ok:
@@ -98,8 +110,9 @@ class SimulationConfig:
 
     @property
     def integrates_motion(self):
-        """Return whether the vibration is integrated numerically (transient or drift)."""
-        return self.startup_transient or self.frequency_drift_hz_s != 0
+        """Return whether the vibration is integrated numerically (transient, drift, step)."""
+        return (self.startup_transient or self.frequency_drift_hz_s != 0
+                or self.frequency_step is not None)
 
     def camera_model(self):
         """Return the camera: ``camera`` if given, else the IMX636 model at the resolution."""
@@ -165,8 +178,15 @@ class Simulator:
                 circle_radius_px=config.circle_radius_px, depth_ratio=config.depth_ratio,
                 texels_per_px=config.texels_per_px)
             scene_motion = config.scene_motion or DEFAULT_SCENE_MOTION[config.scene]
-        self._true_vibration, steady, motor_state, slope = self._build_vibration()
-        vibrating = config.recording != 'sev'
+        # a motor that cannot turn (0 V) leaves the camera still, whatever the recording
+        spinning = (config.frequency_hz is not None
+                    or config.voltage_v > config.motor.start_voltage_v)
+        if spinning:
+            self._true_vibration, steady, motor_state, slope = self._build_vibration()
+        else:
+            self._true_vibration, steady, slope = NoVibration(), None, 0.0
+            motor_state = MotorState(float(config.voltage_v), 0.0, 0.0)
+        vibrating = config.recording != 'sev' and spinning
         self.vibration = self._true_vibration if vibrating else NoVibration()
         self.ideal_x, self.ideal_y = self.camera.ideal_pixel_map()
         pixel_count = self.ideal_x.size
@@ -210,8 +230,9 @@ class Simulator:
         omega_rate = 2 * math.pi * config.frequency_drift_hz_s
         # d omega / d V of the steady motor, to turn a frequency drift into a voltage ramp.
         slope = omega_rate * (motor.voltage_for_speed(1.0) - motor.voltage_for_speed(0.0))
+        harmonics = (tuple(config.harmonics), tuple(config.harmonic_phases))
         if not config.integrates_motion:
-            model = HarmonicVibration(omega, amplitude, phase, 0.0, tuple(config.harmonics))
+            model = HarmonicVibration(omega, amplitude, phase, 0.0, *harmonics)
             return model, (omega, amplitude, phase, 0.0), steady.motor, 0.0
         if config.startup_transient:
             initial = None
@@ -222,8 +243,18 @@ class Simulator:
                        steady.amplitude_m[1] * math.cos(steady.phase_rad[1]),
                        -steady.amplitude_m[1] * omega * math.sin(steady.phase_rad[1])]
         step_s = 1e-5
-        _, states = integrate_vibration(config.seconds + 2 * step_s, voltage, motor, mount,
-                                        slope, step_s, initial)
+        if config.frequency_step is None:
+            _, states = integrate_vibration(config.seconds + 2 * step_s, voltage, motor, mount,
+                                            slope, step_s, initial)
+        else:
+            t_step, hz = config.frequency_step
+            steps = int(round(t_step / step_s))
+            _, before = integrate_vibration(steps * step_s, voltage, motor, mount, slope,
+                                            step_s, initial)
+            stepped = motor.voltage_for_speed(2 * math.pi * hz) + slope * steps * step_s
+            _, after = integrate_vibration(config.seconds - steps * step_s + 2 * step_s, stepped,
+                                           motor, mount, slope, step_s, before[-1])
+            states = np.concatenate([before[:-1], after])
         states[:, 2:4] *= scale[0]
         states[:, 4:6] *= scale[1]
         if config.startup_transient:
@@ -232,7 +263,7 @@ class Simulator:
             shaft = states[end, 0] - omega * end * step_s - 0.5 * omega_rate * (end * step_s) ** 2
             settled = steady_vibration(voltage, motor, mount, shaft_angle_rad=shaft)
             phase = tuple(float(p) for p in settled.phase_rad)
-        model = SampledVibration(step_s, states, amplitude, phase, tuple(config.harmonics))
+        model = SampledVibration(step_s, states, amplitude, phase, *harmonics)
         return model, (omega, amplitude, phase, omega_rate), steady.motor, slope
 
     def _ground_truth(self, steady, motor_state, slope, vibrating, scene_motion):
@@ -255,6 +286,7 @@ class Simulator:
             compensated=config.recording == 'oracle', omega_rad_s=float(omega),
             omega_rate_rad_s2=float(omega_rate), amplitude_m=tuple(amplitude),
             phase_rad=tuple(phase), harmonics=tuple(config.harmonics) if vibrating else (),
+            harmonic_phase_rad=tuple(config.harmonic_phases) if vibrating else (),
             startup_transient=bool(config.startup_transient and vibrating),
             motor_voltage_v=float(motor_state.voltage_v) if vibrating else 0.0,
             motor_voltage_slope_v_s=float(slope) if vibrating else 0.0,
@@ -314,10 +346,12 @@ class Simulator:
 
     # Events -------------------------------------------------------------------------------------
 
-    def chunks(self, progress=None):
+    def chunks(self, progress=None, with_oracle=False):
         """Yield time-ordered EVENT_DTYPE arrays, one per ``chunk_ns`` window from t = 0.
 
         ``progress`` (optional) is called with the chunk's end time in ns after each chunk.
+        ``with_oracle`` yields (events, the same events with the true motion removed) instead:
+        a vibrating recording and its oracle from one run.
         """
         config = self.config
         self.stats = stats = SimulationStats()
@@ -360,11 +394,13 @@ class Simulator:
                 stats.refractory_dropped += sum(b.refractory_dropped for b in batches)
                 stats.render_samples += times.size
                 stats.chunks += 1
-                events = self._assemble(np.concatenate([pixel, noise_pixel]),
-                                        np.concatenate([t, noise_t]),
-                                        np.concatenate([p, noise_p]),
-                                        np.concatenate([plane, plane_map[noise_pixel]]))
+                crossings = (np.concatenate([pixel, noise_pixel]), np.concatenate([t, noise_t]),
+                             np.concatenate([p, noise_p]),
+                             np.concatenate([plane, plane_map[noise_pixel]]))
+                events = self._assemble(*crossings, self.config.recording == 'oracle')
                 stats.events += events.size
+                if with_oracle:
+                    events = (events, self._assemble(*crossings, True))
                 # Only time spent here counts, not the consumer's between chunks.
                 stats.wall_s += time.perf_counter() - started
                 if progress is not None:
@@ -373,13 +409,13 @@ class Simulator:
                 started = time.perf_counter()
                 t_start = t_stop
 
-    def _assemble(self, pixel, t, p, plane):
+    def _assemble(self, pixel, t, p, plane, oracle):
         """Return time-sorted, sensor-clock stamped events (oracle: true image motion removed)."""
         order = np.argsort(t, kind='stable')
         pixel, t, p, plane = pixel[order], t[order], p[order], plane[order]
         stamp = (np.floor(t / SENSOR_CLOCK_NS) * SENSOR_CLOCK_NS).astype(np.int64)
         width, height = self.camera.width, self.camera.height
-        if self.config.recording != 'oracle':
+        if not oracle:
             events = empty_events(pixel.size)
             events['x'] = pixel % width
             events['y'] = pixel // width
@@ -418,3 +454,13 @@ def simulate(config):
     simulator = Simulator(config)
     events = join_events(list(simulator.chunks()))
     return Recording(events=events, ground_truth=simulator.ground_truth, stats=simulator.stats)
+
+
+def simulate_with_oracle(config):
+    """Return (the :class:`Recording` of ``config``, its oracle events) from one run."""
+    simulator = Simulator(config)
+    pairs = list(simulator.chunks(with_oracle=True))
+    events = join_events([events for events, _ in pairs])
+    oracle = join_events([removed for _, removed in pairs])
+    return (Recording(events=events, ground_truth=simulator.ground_truth,
+                      stats=simulator.stats), oracle)

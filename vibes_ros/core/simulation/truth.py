@@ -4,7 +4,8 @@ All times are nanoseconds from the start of the recording, lengths metres, image
 angles radians. The closed-form parameters describe the steady state:
 
     d_i(t) = amplitude_m[i] cos(omega_rad_s t + omega_rate_rad_s2 t^2 / 2 + phase_rad[i])
-             (+ harmonics[k-2] amplitude_m[i] cos(k (...)) for k = 2, 3, ...),
+             (+ harmonics[k-2] amplitude_m[i] cos(k (...) + harmonic_phase_rad[k-2]),
+             k = 2, 3, ...; a missing phase offset is 0),
 
 and a plane at depth Z moves in the image by (fx d_x / Z, fy d_y / Z), so its pixel amplitude is
 ``planes[j].amplitude_px``. ``samples`` hold the exact motion at ``sample_rate_hz`` (including any
@@ -63,6 +64,7 @@ class GroundTruth:
     sample_displacement_m: np.ndarray
     sample_velocity_m_s: np.ndarray
     sample_omega_rad_s: np.ndarray
+    harmonic_phase_rad: tuple = ()
     #: The exact motion model (not serialised); ``None`` after :meth:`from_dict`.
     vibration: object = dataclasses.field(default=None, repr=False)
 
@@ -120,11 +122,12 @@ class GroundTruth:
     def from_dict(cls, data):
         """Rebuild from :meth:`to_dict` output (the exact model is replaced by the samples)."""
         names = {field.name for field in dataclasses.fields(cls)} - {'vibration'}
-        values = {name: data[name] for name in names}
+        # files written before harmonic phase offsets existed have none
+        values = {name: data[name] for name in names if name in data}
         values['planes'] = tuple(PlaneTruth(p['name'], p['depth_m'], tuple(p['amplitude_px']))
                                  for p in data['planes'])
-        for name in ('amplitude_m', 'phase_rad', 'harmonics'):
-            values[name] = tuple(values[name])
+        for name in ('amplitude_m', 'phase_rad', 'harmonics', 'harmonic_phase_rad'):
+            values[name] = tuple(values.get(name, ()))
         values['static_intervals_ns'] = tuple(tuple(i) for i in values['static_intervals_ns'])
         for name in ('sample_t_ns',):
             values[name] = np.asarray(values[name], dtype=np.int64)
