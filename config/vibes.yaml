@@ -14,27 +14,31 @@ vibes_tracker:
     seeding:
       num_trackers: 8
       seed_events: 200000
+      seed_after_s: 0.05
       min_separation: 48
       border: 24
       min_score: 0.001
       lost_after_us: 200000
       max_drift_px: 0.0
+      min_quality: 0.3
       seeds: []
     init:
       window_s: 0.25
-      min_samples: 200
+      min_samples: 100
       omega_min: 30.0
-      omega_max: 500.0
+      omega_max: 1000.0
       modes_per_bin: 4
       peak_ratio: 8.0
+      search_harmonics: 4
       min_amplitude_px: 0.2
       recheck_s: 0.5
       jump_rad_s: 3.0
       background: true
       eps: 1.0e-9
-      refine_events: 60000
+      refine_events: 20000
       refine_window_s: 0.05
-      refine_interval_s: 1.0
+      refine_interval_s: 0.5
+      recovery_window_s: 0.1
     ekf:
       p0_theta: 0.01
       p0_omega: 1.0
@@ -46,6 +50,10 @@ vibes_tracker:
       q_c: 20.0
       r: 0.1
       gate: 3.0
+      harmonics: 3
+      r_plane: 0.0001
+      divergence_window_s: 0.02
+      divergence_rejected: 0.5
     compensation:
       amplitude_mode: global
       grid_cell: 16
@@ -116,7 +124,7 @@ vibes_recorder:
   ros__parameters:
     output: vibes_out/recording
     topics: [/vibes/events, /vibes/compensated, /vibes/camera_info, /vibes/motion,
-             /vibes/tracks, /vibes/motor/state, /diagnostics]
+             /vibes/harmonics, /vibes/tracks, /vibes/motor/state, /diagnostics]
     queue_depth: 1000
     discovery_period: 0.2
 

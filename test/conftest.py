@@ -23,3 +23,16 @@ def data_dir():
 def evt3_trigger_bag():
     """The real 1280x720 EVT 3.0 recording with external triggers (rosbag2, sqlite3)."""
     return DATA_DIR / 'test_data_evt3_trigger'
+
+
+#: Real recordings and traces from other projects, beside the project (not in a user's clone).
+SHARED_DATA = pathlib.Path(__file__).resolve().parents[2] / 'shared' / 'data'
+
+
+@pytest.fixture(scope='session')
+def shared_data():
+    """The folder ../shared/data; tests that need it skip where it is absent."""
+    if not SHARED_DATA.is_dir():
+        pytest.skip(f'{SHARED_DATA} is absent: the shared real recordings are not beside this '
+                    'clone')
+    return SHARED_DATA

@@ -45,15 +45,19 @@ def test_process_writes_compensated_packets_motion_and_tracks(simulated, tmp_pat
     assert main(['process', bag.as_posix(), out.as_posix(), '--params', params.as_posix(),
                  '--json']) == 0
     summary = json.loads(capsys.readouterr().out)
-    assert set(summary) == {'frequency_hz', 'omega_rad_s', 'amplitude_px', 'phase_rad', 'tracks',
-                            'events_in', 'events_out', 'events_dropped', 'seconds', 'mev_per_s'}
+    assert set(summary) == {'frequency_hz', 'omega_rad_s', 'amplitude_px', 'phase_rad',
+                            'harmonics', 'state', 'tracks', 'events_in', 'events_out',
+                            'events_dropped', 'seconds', 'mev_per_s'}
+    # the default model holds three orders: the second and third harmonics are reported
+    assert [h['order'] for h in summary['harmonics']] == [2, 3]
+    assert all(len(h['amplitude_px']) == len(h['phase_rad']) == 2 for h in summary['harmonics'])
     truth = json.loads((bag / 'ground_truth.json').read_text())
     assert summary['frequency_hz'] == pytest.approx(45.0, abs=0.05)
     assert summary['omega_rad_s'] == pytest.approx(2 * math.pi * summary['frequency_hz'])
     np.testing.assert_allclose(summary['amplitude_px'], truth['planes'][0]['amplitude_px'],
                                atol=0.25)
     assert summary['tracks'] and set(summary['tracks'][0]) == {'x', 'y', 'amplitude_px',
-                                                               'phase_rad'}
+                                                               'phase_rad', 'quality'}
     assert summary['events_in'] == summary['events_out'] + summary['events_dropped']
 
     inputs = [(t, r.events) for t, _, _, r in iter_event_packets(bag, '/event_camera/events')]
@@ -74,8 +78,16 @@ def test_process_writes_compensated_packets_motion_and_tracks(simulated, tmp_pat
     assert motions[-1].twist.twist.angular.z == pytest.approx(summary['omega_rad_s'])
     tracks = [r for _, _, _, r in iter_messages(out, ['/vibes/tracks'])]
     assert tracks and tracks[-1].width == len(summary['tracks'])
-    points = np.frombuffer(tracks[-1].data, dtype=np.float32).reshape(tracks[-1].width, 7)
+    points = np.frombuffer(tracks[-1].data, dtype=np.float32).reshape(tracks[-1].width, 9)
     np.testing.assert_allclose(points[:, 1], [t['x'] for t in summary['tracks']], rtol=1e-6)
+    harmonics = [r for _, _, _, r in iter_messages(out, ['/vibes/harmonics'])]
+    assert len(harmonics) == len(inputs)
+    # the last cloud holds the summary's harmonics, with the motion's stamp
+    assert harmonics[-1].header.stamp == motions[-1].header.stamp
+    points = np.frombuffer(harmonics[-1].data, dtype=np.float64).reshape(2, 9)
+    assert points[:, 0].tolist() == [2.0, 3.0]
+    np.testing.assert_allclose(points[:, 5:7], [h['amplitude_px'] for h in summary['harmonics']],
+                               rtol=1e-9)
 
 
 def test_input_without_events_and_bad_paths_are_clear_errors(simulated, tmp_path, capsys):

@@ -58,9 +58,34 @@ def test_per_track_grid_matches_oracle(mode):
     tracks = [(10.0, 10.0), (50.0, 40.0), (30.0, 5.0)]
     coefficients = [(1.0, 0.0, 0.5, 0.5), (3.0, 1.0, -2.0, 0.0), (0.2, 0.1, 0.0, 1.0)]
     grid = amplitude_grid(tracks, coefficients, WIDTH, HEIGHT, 8, mode)
-    assert grid.shape == (6, 8, 4)
-    np.testing.assert_allclose(grid[1, 1], coefficients[0], atol=0.3 if mode != 'nearest' else 0)
+    assert grid.shape == (6, 8, 1, 4)
+    np.testing.assert_allclose(grid[1, 1, 0], coefficients[0],
+                               atol=0.3 if mode != 'nearest' else 0)
     assert_same(random_events(4000, 3), 0, 1.0, 250.0, grid, WIDTH, HEIGHT, cell=8)
+
+
+HARMONIC_PLANE = np.array([[2.3, -1.1, 0.7, 3.9], [0.9, 0.4, -1.2, 0.3], [0.0, -0.5, 0.4, 0.2]])
+
+
+def test_harmonics_match_the_oracle_on_every_path():
+    lut = undistortion_lut(WIDTH, HEIGHT, 60.0, 60.0, 31.5, 23.5, (-0.3, 0.1, 0.0, 0.0, 0.0))
+    tracks = [(10.0, 10.0), (50.0, 40.0)]
+    grid = amplitude_grid(tracks, [HARMONIC_PLANE, 0.5 * HARMONIC_PLANE], WIDTH, HEIGHT, 8,
+                          'interpolated')
+    assert grid.shape == (6, 8, 3, 4)
+    events = random_events(5000, 11)
+    for kwargs in ({'grid': global_grid(HARMONIC_PLANE)}, {'grid': grid, 'cell': 8},
+                   {'grid': global_grid(HARMONIC_PLANE), 'lut': lut}):
+        run_grid = kwargs.pop('grid')
+        out, dropped = assert_same(events, 3_000_000, 0.4, 314.0, run_grid, WIDTH, HEIGHT,
+                                   **kwargs)
+        assert dropped > 0 and len(out) > 0
+    # the harmonics move events: a pure sine leaves other positions
+    sine, _ = compensate(events, 3_000_000, 0.4, 314.0, global_grid(HARMONIC_PLANE[:1]), WIDTH,
+                         HEIGHT)
+    every, _ = compensate(events, 3_000_000, 0.4, 314.0, global_grid(HARMONIC_PLANE), WIDTH,
+                          HEIGHT)
+    assert len(sine) != len(every) or not np.array_equal(sine['x'], every['x'])
 
 
 def test_events_already_off_the_sensor_are_dropped_on_every_path():
@@ -82,7 +107,7 @@ def test_global_mode_takes_the_median_of_the_dominant_plane():
     coefficients = [(1.0, 0.0, 1.0, 0.0), (1.2, 0.0, 1.0, 0.0), (9.0, 9.0, 9.0, 9.0),
                     (1.1, 0.1, 0.9, 0.0)]
     grid = amplitude_grid([(0, 0)] * 4, coefficients, WIDTH, HEIGHT, 8, 'global')
-    np.testing.assert_allclose(grid[0, 0], (1.1, 0.0, 1.0, 0.0))
+    np.testing.assert_allclose(grid[0, 0, 0], (1.1, 0.0, 1.0, 0.0))
 
 
 def test_rounds_to_nearest_pixel_and_drops_events_leaving_the_sensor():

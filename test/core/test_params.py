@@ -31,7 +31,7 @@ def test_nested_and_flat_keys_and_types(tmp_path):
     ({'haste.patch_size': 30}, 'haste.patch_size'),
     ({'haste.pach_size': 31}, 'unknown parameters'),
     ({'speed': 1}, 'unknown parameters'),
-    ({'init.omega_min': 600.0}, 'omega_min'),
+    ({'init.omega_min': 1200.0}, 'omega_min'),
     ({'ekf.r': 0.0}, 'ekf.r'),
     ({'compensation.amplitude_mode': 'local'}, 'amplitude_mode'),
     ({'init.background': 'yes'}, 'true or false'),

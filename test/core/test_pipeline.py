@@ -126,6 +126,7 @@ def test_unsorted_and_empty_packets(vev):
 def test_update_estimates_like_process_and_process_writes_into_the_given_buffer(vev):
     params = dataclasses.replace(PARAMS, init=dataclasses.replace(PARAMS.init, background=False))
     buffer = empty_events(100_000)
+    compensated = 0
     with VibesPipeline(params, WIDTH, HEIGHT) as compensating, \
             VibesPipeline(params, WIDTH, HEIGHT) as estimating, \
             VibesPipeline(params, WIDTH, HEIGHT) as fresh:
@@ -134,10 +135,15 @@ def test_update_estimates_like_process_and_process_writes_into_the_given_buffer(
             estimating.update(packet)
             want, _ = fresh.process(packet)
             np.testing.assert_array_equal(out, want)
-            if compensating.state == ACTIVE:
+            # a packet is compensated (into the buffer) when the filter ran before it came
+            if out is not packet:
                 assert np.shares_memory(out, buffer)
-        assert compensating.state == estimating.state == ACTIVE
-        assert estimating.estimate == compensating.estimate
+                compensated += 1
+        assert compensating.state == estimating.state == ACTIVE and compensated > 100
+        same, other = estimating.estimate, compensating.estimate
+        assert (same.t_ns, same.omega, same.theta, same.state) == (
+            other.t_ns, other.omega, other.theta, other.state)
+        np.testing.assert_array_equal(same.plane, other.plane)
         assert estimating.totals.events_in == compensating.totals.events_in
         assert estimating.totals.events_out == 0
 
@@ -171,3 +177,77 @@ def test_demo_setting_estimates_both_axes():
     assert pipeline.state == ACTIVE
     assert pipeline.estimate.frequency_hz == pytest.approx(truth.frequency_hz, abs=0.05)
     np.testing.assert_allclose(pipeline.estimate.amplitude_px, (1.5, 1.5), atol=0.3)
+
+
+def window_variance_ratio(output, reference, t0, t1):
+    """Mean 10 ms count variance of ``output`` over that of ``reference`` in [t0, t1)."""
+    return count_variance(output, t0, t1) / count_variance(reference, t0, t1)
+
+
+def simulate_with_truth(**overrides):
+    from vibes_ros.core.simulation import SimulationConfig, simulate_with_oracle
+    config = dict(scene='checkerboard', recording='vev', seconds=1.2, width=WIDTH,
+                  height=HEIGHT, seed=7, scene_motion='static', frequency_hz=45.0,
+                  amplitude_px=(2.5, 2.0))
+    config.update(overrides)
+    return simulate_with_oracle(SimulationConfig(**config))
+
+
+def test_harmonics_are_estimated_and_removed_with_the_fundamental():
+    recording, oracle = simulate_with_truth(harmonics=(0.5, 0.3), harmonic_phases=(1.0, -0.5),
+                                            phase_rad=(0.3, 1.2))
+    truth = recording.ground_truth
+    params = dataclasses.replace(PARAMS, init=dataclasses.replace(PARAMS.init, background=False))
+    with VibesPipeline(params, WIDTH, HEIGHT) as pipeline:
+        outputs = run(pipeline, recording.events)
+        estimate = pipeline.estimate
+    assert estimate.orders == 3 and estimate.frequency_hz == pytest.approx(45.0, abs=0.02)
+    from vibes_ros.bench.accuracy import true_plane
+    from vibes_ros.core.estimation import harmonics
+    want = harmonics.amplitudes(true_plane(truth, 3))
+    got = harmonics.amplitudes(estimate.plane)
+    # a pure-sine model would report no harmonics at all: these are the second (1.25 / 1.0 px)
+    # and third (0.75 / 0.6 px) orders of the truth
+    np.testing.assert_allclose(got, want, atol=0.25)
+    compensated = np.concatenate([out for _, out, _ in outputs])
+    start = next(int(packet['t'][0]) for packet, out, _ in outputs if out is not packet)
+    end = int(recording.events['t'][-1])
+    assert window_variance_ratio(compensated, oracle, start + 200_000_000, end) > 0.95
+    assert window_variance_ratio(recording.events, oracle, start, end) < 0.7
+
+
+def test_a_motor_step_is_recovered_without_blurring_the_stream():
+    recording, oracle = simulate_with_truth(frequency_step=(0.6, 58.0), seconds=1.3)
+    params = dataclasses.replace(PARAMS, init=dataclasses.replace(PARAMS.init, background=False))
+    states = []
+    with VibesPipeline(params, WIDTH, HEIGHT) as pipeline:
+        outputs = run(pipeline, recording.events)
+        estimate = pipeline.estimate
+        totals = pipeline.totals
+    assert totals.divergences >= 1 and totals.reinitialisations >= 1
+    true_hz = recording.ground_truth.sample_omega_rad_s[-1] / (2 * math.pi)
+    assert estimate.frequency_hz == pytest.approx(true_hz, abs=0.05)
+    compensated = np.concatenate([out for _, out, _ in outputs])
+    end = int(recording.events['t'][-1])
+    # settled again 0.3 s after the step, and never blurred against the raw stream meanwhile
+    assert window_variance_ratio(compensated, oracle, 900_000_000, end) > 0.9
+    for start in range(600_000_000, 900_000_000, 10_000_000):
+        assert window_variance_ratio(compensated, recording.events, start,
+                                     start + 20_000_000) > 0.9
+    states = [state for _, _, state in outputs]
+    assert 'recovering' in states
+
+
+def test_a_motor_hint_stops_the_compensation_at_once(vev):
+    params = dataclasses.replace(PARAMS, init=dataclasses.replace(PARAMS.init, background=False))
+    with VibesPipeline(params, WIDTH, HEIGHT) as pipeline:
+        chunks = packets(vev.events)
+        for index, packet in enumerate(chunks):
+            pipeline.process(packet)
+            if pipeline.state == ACTIVE:
+                break
+        pipeline.frequency_changed()
+        assert pipeline.state == 'recovering'
+        following = chunks[index + 1]
+        out, stats = pipeline.process(following)
+        assert out is following and stats.events_passed_through == len(following)

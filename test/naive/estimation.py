@@ -5,25 +5,29 @@ import math
 import numpy as np
 
 from vibes_ros.core.events import EVENT_DTYPE
-from vibes_ros.core.estimation import ekf
 
 
 def compensate(events, t_ref_ns, theta_ref, omega, grid, width, height, cell=1, lut=None):
-    """Return (compensated events, dropped) computing sin/cos for every event, vectorised."""
+    """Return (compensated events, dropped) computing sin/cos for every event, vectorised.
+
+    ``grid``: (rows, cols, K, 4) harmonic coefficients per cell, or (rows, cols, 4) of one sine.
+    """
     theta = theta_ref + omega * (events['t'] - t_ref_ns) * 1e-9
     x = events['x'].astype(np.int64)
     y = events['y'].astype(np.int64)
-    if grid.shape[:2] == (1, 1):
-        coefficients = np.broadcast_to(grid[0, 0], (len(events), 4))
-    else:
-        rows = np.minimum(y // cell, grid.shape[0] - 1)
-        cols = np.minimum(x // cell, grid.shape[1] - 1)
-        coefficients = grid[rows, cols]
+    grid = np.asarray(grid, float)
+    grid = grid.reshape(grid.shape[0], grid.shape[1], -1, 4)
+    rows = np.minimum(y // cell, grid.shape[0] - 1) if grid.shape[0] > 1 else np.zeros_like(y)
+    cols = np.minimum(x // cell, grid.shape[1] - 1) if grid.shape[1] > 1 else np.zeros_like(x)
+    coefficients = grid[rows, cols]                     # (N, K, 4)
     pixel = np.where((x < width) & (y < height), y * width + x, 0)
     fx = x.astype(np.float64) if lut is None else lut[0].ravel()[pixel].astype(np.float64)
     fy = y.astype(np.float64) if lut is None else lut[1].ravel()[pixel].astype(np.float64)
-    dx = coefficients[:, 0] * np.sin(theta) + coefficients[:, 1] * np.cos(theta)
-    dy = coefficients[:, 2] * np.sin(theta) + coefficients[:, 3] * np.cos(theta)
+    dx, dy = np.zeros(len(events)), np.zeros(len(events))
+    for k in range(1, coefficients.shape[1] + 1):
+        sine, cosine = np.sin(k * theta), np.cos(k * theta)
+        dx += coefficients[:, k - 1, 0] * sine + coefficients[:, k - 1, 1] * cosine
+        dy += coefficients[:, k - 1, 2] * sine + coefficients[:, k - 1, 3] * cosine
     nx = np.floor(fx - dx + 0.5)
     ny = np.floor(fy - dy + 0.5)
     keep = (nx >= 0) & (ny >= 0) & (nx < width) & (ny < height) & (x < width) & (y < height)
@@ -119,25 +123,54 @@ def _parabola(minus, centre, plus):
     return min(1.0, max(-1.0, 0.5 * (minus - plus) / rise))
 
 
-def ekf_filter(x, P, t_ns, samples, slots, ekf_params, n_tracks):
-    """Run the dense textbook EKF over samples; return (x, P, t_ns, rejected)."""
+def harmonic_prediction(x, start, orders):
+    """Return sum_k x[a_k] sin(k theta) + x[b_k] cos(k theta) + x[c] of one axis block."""
+    value = x[start + 2 * orders]
+    for k in range(1, orders + 1):
+        value += (x[start + 2 * k - 2] * math.sin(k * x[0])
+                  + x[start + 2 * k - 1] * math.cos(k * x[0]))
+    return value
+
+
+def ekf_filter(x, P, t_ns, samples, slots, ekf_params, orders):
+    """Run a dense EKF of the harmonic model over samples; return (x, P, t_ns, rejected).
+
+    Written apart from the module: its own state layout arithmetic, process noise, a numerical
+    Jacobian (central differences) and the plain covariance update P = P - K S K'.
+    """
+    x, P = np.array(x, float), np.array(P, float)
+    n = len(x)
+    per_axis = 2 * orders + 1
+    rates = np.array([ekf_params.q_theta, ekf_params.q_omega]
+                     + ([ekf_params.q_ab] * (2 * orders) + [ekf_params.q_c]) * 2
+                     * ((n - 2) // (2 * per_axis)))
     rejected = 0
     for sample in np.sort(samples, order='t', kind='stable'):
         slot = slots.get(int(sample['id']), -1)
         if slot < 0:
             continue
         dt = (int(sample['t']) - t_ns) * 1e-9
-        F = np.eye(len(x))
+        F = np.eye(n)
         F[0, 1] = dt
-        x, P = ekf.predict(x, P, F, ekf.process_noise(n_tracks, dt, ekf_params))
+        x = F @ x
+        P = F @ P @ F.T + np.diag(rates * abs(dt))
         t_ns = int(sample['t'])
         for axis, z in ((0, sample['x']), (1, sample['y'])):
-            h, H = ekf.measurement(x, slot, axis)
+            start = 2 + 2 * per_axis * slot + per_axis * axis
+            h = harmonic_prediction(x, start, orders)
+            H = np.zeros(n)
+            for i in [0] + list(range(start, start + per_axis)):
+                step = np.zeros(n)
+                step[i] = 1e-6
+                H[i] = (harmonic_prediction(x + step, start, orders)
+                        - harmonic_prediction(x - step, start, orders)) / 2e-6
             S = H @ P @ H + ekf_params.r
             if (z - h) ** 2 > ekf_params.gate ** 2 * S:
                 rejected += 1
                 continue
-            x, P = ekf.update(x, P, z, ekf_params.r, H, h)
+            K = P @ H / S
+            x = x + K * (z - h)
+            P = P - S * np.outer(K, K)
     return x, P, t_ns, rejected
 
 
@@ -147,12 +180,23 @@ def direct_periodogram(t_s, values, omegas):
     return (np.abs(phase @ values.T) ** 2).sum(axis=1) / len(t_s) ** 2
 
 
+def plane_displacement(coefficients, theta):
+    """Return (d_x, d_y) of (K, 4) rows a_x, b_x, a_y, b_y per order at phases ``theta``."""
+    rows = np.reshape(coefficients, (-1, 4))
+    theta = np.asarray(theta, float)
+    dx, dy = np.zeros(theta.shape), np.zeros(theta.shape)
+    for k, (a_x, b_x, a_y, b_y) in enumerate(rows, start=1):
+        dx = dx + a_x * np.sin(k * theta) + b_x * np.cos(k * theta)
+        dy = dy + a_y * np.sin(k * theta) + b_y * np.cos(k * theta)
+    return dx, dy
+
+
 def warped_variance(events, t_ref_ns, theta_ref, omega, coefficients, width, height):
     """Return the variance of the bilinear image of events moved back by the plane motion."""
-    a_x, b_x, a_y, b_y = coefficients
     theta = theta_ref + omega * (events['t'] - t_ref_ns) * 1e-9
-    fx = events['x'] - (a_x * np.sin(theta) + b_x * np.cos(theta))
-    fy = events['y'] - (a_y * np.sin(theta) + b_y * np.cos(theta))
+    dx, dy = plane_displacement(coefficients, theta)
+    fx = events['x'] - dx
+    fy = events['y'] - dy
     x0, y0 = np.floor(fx).astype(np.int64), np.floor(fy).astype(np.int64)
     keep = (x0 >= 0) & (y0 >= 0) & (x0 + 1 < width) & (y0 + 1 < height)
     x0, y0 = x0[keep], y0[keep]
@@ -162,3 +206,19 @@ def warped_variance(events, t_ref_ns, theta_ref, omega, coefficients, width, hei
                            (1, 0, (1 - wx) * wy), (1, 1, wx * wy)):
         np.add.at(image, (y0 + dy, x0 + dx), weight)
     return float(image.var())
+
+
+def detrended(t_ns, x, y, omega_min=None):
+    """Return (2, M) x and y minus a least-squares line and, with ``omega_min``, minus the mean
+    of the samples within half a period pi / omega_min either side, sample by sample."""
+    t_s = (np.asarray(t_ns) - t_ns[0]) * 1e-9
+    out = []
+    for values in (np.asarray(x, float), np.asarray(y, float)):
+        slope, intercept = np.polyfit(t_s, values, 1)
+        values = values - (slope * t_s + intercept)
+        if omega_min is not None:
+            half = math.pi / omega_min
+            values = np.array([value - values[np.abs(t_s - t) <= half].mean()
+                               for t, value in zip(t_s, values)])
+        out.append(values)
+    return np.array(out)

@@ -15,6 +15,7 @@ SUBCOMMANDS = {
     'simulate': 'vibes_ros.cli.simulate',
     'param': 'vibes_ros.cli.param',
     'process': 'vibes_ros.cli.process',
+    'fit': 'vibes_ros.cli.fit',
     'eval': 'vibes_ros.cli.eval',
     'launch': 'vibes_ros.cli.launch',
     'demo': 'vibes_ros.cli.demo',

@@ -9,16 +9,24 @@ topic                          type                                        when
 /vibes/events_compensated      event_camera_msgs/msg/EventPacket (evt3)    one per input
                                                                            message, same
                                                                            stamps
+/vibes/harmonics               sensor_msgs/msg/PointCloud2                 one per packet,
+                                                                           before the motion
 /vibes/motion                  geometry_msgs/msg/TwistWithCovarianceStamped  one per packet
 /vibes/tracks                  sensor_msgs/msg/PointCloud2                 every 50 ms
                                                                            and at the end
 =============================  ==========================================  ==================
 
-/vibes/motion and /vibes/tracks use the tracker node's layout (vibes_ros/nodes/motion_messages):
-twist.linear = (a_x, b_x, a_y), twist.angular = (b_y, theta, omega), stamp = the time theta
-refers to; tracks carry FLOAT32 id, x, y, amplitude_x, amplitude_y, phase_x, phase_y. A .raw
-input is cut into 1 ms packets stamped with their first event's time. Until the estimator has
-initialised (and while the camera is still) events pass through unchanged.
+/vibes/motion, /vibes/harmonics and /vibes/tracks use the tracker node's layout
+(vibes_ros/nodes/motion_messages): twist.linear = (a_x, b_x, a_y), twist.angular = (b_y, theta,
+omega), stamp = the time theta refers to; the harmonics cloud carries FLOAT64 order, a_x, b_x,
+a_y, b_y, amplitude_x, amplitude_y, phase_x, phase_y of the orders 2..K with the motion's stamp;
+tracks carry FLOAT32 id, x, y, amplitude_x, amplitude_y, phase_x, phase_y, quality_x, quality_y.
+A .raw input is cut into 1 ms packets stamped with their first event's time. Until the
+estimator has initialised (and while the camera is still) events pass through unchanged.
+
+``--json`` prints frequency_hz, omega_rad_s, amplitude_px [x, y] and phase_rad [x, y] of the
+fundamental, harmonics (for each order k >= 2: order, amplitude_px [x, y], phase_rad [x, y] at
+the estimate's time), tracks (x, y, amplitude_px, phase_rad, quality) and the event counts.
 """
 
 import json
@@ -34,13 +42,13 @@ HELP = 'estimate the vibration of a bag or .raw recording and write it compensat
 
 OUT_EVENTS = '/vibes/events_compensated'
 OUT_MOTION = '/vibes/motion'
+OUT_HARMONICS = '/vibes/harmonics'
 OUT_TRACKS = '/vibes/tracks'
 DEFAULT_TOPIC = '/event_camera/events'
 FRAME_ID = 'event_camera'
 TRACKS_PERIOD_NS = 50_000_000
 RAW_CHUNK_BYTES = 1 << 20
 RAW_PACKET_NS = 1_000_000
-TRACK_FIELDS = ('id', 'x', 'y', 'amplitude_x', 'amplitude_y', 'phase_x', 'phase_y')
 
 
 def configure(parser):
@@ -115,7 +123,9 @@ def raw_packets(path):
 
 
 def _motion_record(types, make_header, estimate, t_ns):
-    a_x, b_x, a_y, b_y = estimate.coefficients if estimate else (0.0, 0.0, 0.0, 0.0)
+    from vibes_ros.core.pipeline import ACTIVE
+    tracking = estimate is not None and estimate.state == ACTIVE
+    a_x, b_x, a_y, b_y = estimate.coefficients if tracking else (0.0, 0.0, 0.0, 0.0)
     theta = estimate.theta if estimate else 0.0
     omega = estimate.omega if estimate else 0.0
     stamp = estimate.t_ns if estimate else t_ns
@@ -130,32 +140,58 @@ def _motion_record(types, make_header, estimate, t_ns):
                                                              covariance=covariance))
 
 
-def _tracks_record(types, make_header, tracks, t_ns):
+def _cloud_record(types, make_header, points, t_ns):
+    """Return the PointCloud2 record of a structured array of one float type (4 or 8 bytes)."""
     import numpy as np
-    dtype = np.dtype([(name, '<f4') for name in TRACK_FIELDS])
-    points = np.zeros(len(tracks), dtype)
-    for index, track in enumerate(tracks):
-        points[index] = (track.id, track.x, track.y, *track.amplitude_px, *track.phase_rad)
+    dtype = points.dtype
+    datatype = 7 if dtype[0].itemsize == 4 else 8          # FLOAT32 / FLOAT64
     field = types['sensor_msgs/msg/PointField']
-    fields = [field(name=name, offset=4 * index, datatype=7, count=1)   # 7 = FLOAT32
-              for index, name in enumerate(TRACK_FIELDS)]
+    fields = [field(name=name, offset=dtype.fields[name][1], datatype=datatype, count=1)
+              for name in dtype.names]
     return types['sensor_msgs/msg/PointCloud2'](
-        header=make_header(t_ns, FRAME_ID, True), height=1, width=len(tracks), fields=fields,
-        is_bigendian=False, point_step=dtype.itemsize, row_step=dtype.itemsize * len(tracks),
+        header=make_header(t_ns, FRAME_ID, True), height=1, width=len(points), fields=fields,
+        is_bigendian=False, point_step=dtype.itemsize, row_step=dtype.itemsize * len(points),
         data=points.view(np.uint8).copy(), is_dense=True)
+
+
+def _tracks_record(types, make_header, tracks, t_ns):
+    from vibes_ros.core.estimation.layouts import track_points
+    return _cloud_record(types, make_header, track_points(tracks), t_ns)
+
+
+def _harmonics_record(types, make_header, pipeline, t_ns):
+    import numpy as np
+
+    from vibes_ros.core.estimation.layouts import harmonic_points
+    from vibes_ros.core.pipeline import ACTIVE
+    estimate = pipeline.estimate
+    if estimate is None or estimate.state != ACTIVE:
+        return _cloud_record(types, make_header, harmonic_points(
+            np.zeros((pipeline.orders, 4)), 0.0), estimate.t_ns if estimate else t_ns)
+    return _cloud_record(types, make_header, harmonic_points(estimate.plane, estimate.theta),
+                         estimate.t_ns)
 
 
 def summary(pipeline, seconds):
     """Return the --json summary of a finished pipeline run."""
     estimate = pipeline.estimate
     totals = pipeline.totals
+    harmonics = []
+    if estimate:
+        harmonics = [{'order': k, 'amplitude_px': list(amplitude), 'phase_rad': list(phase)}
+                     for k, amplitude, phase in zip(range(2, estimate.orders + 1),
+                                                    estimate.harmonic_amplitude_px,
+                                                    estimate.harmonic_phase_rad)]
     return {
         'frequency_hz': estimate.frequency_hz if estimate else None,
         'omega_rad_s': estimate.omega if estimate else None,
         'amplitude_px': list(estimate.amplitude_px) if estimate else None,
         'phase_rad': list(estimate.phase_rad) if estimate else None,
+        'harmonics': harmonics,
+        'state': pipeline.state,
         'tracks': [{'x': track.x, 'y': track.y, 'amplitude_px': list(track.amplitude_px),
-                    'phase_rad': list(track.phase_rad)} for track in pipeline.tracks],
+                    'phase_rad': list(track.phase_rad), 'quality': list(track.quality)}
+                   for track in pipeline.tracks],
         'events_in': totals.events_in,
         'events_out': totals.events_out,
         'events_dropped': totals.events_dropped,
@@ -183,6 +219,7 @@ def process(input_path, output_path, params, packets, total, progress=True):
     try:
         with BagWriter(output_path) as bag:
             bag.add_topic(OUT_EVENTS, EVENT_PACKET)
+            bag.add_topic(OUT_HARMONICS, 'sensor_msgs/msg/PointCloud2')
             bag.add_topic(OUT_MOTION, 'geometry_msgs/msg/TwistWithCovarianceStamped')
             bag.add_topic(OUT_TRACKS, 'sensor_msgs/msg/PointCloud2')
             for t_ns, stamp_ns, width, height, events in packets:
@@ -195,6 +232,8 @@ def process(input_path, output_path, params, packets, total, progress=True):
                 out, _ = pipeline.process(events, buffer)
                 elapsed += time.perf_counter() - started
                 bag.write(OUT_EVENTS, t_ns, writer.pack(out, stamp_ns, record=True))
+                bag.write(OUT_HARMONICS, t_ns, _harmonics_record(types, make_header, pipeline,
+                                                                 stamp_ns))
                 bag.write(OUT_MOTION, t_ns, _motion_record(types, make_header,
                                                            pipeline.estimate, stamp_ns))
                 if t_ns >= next_tracks:

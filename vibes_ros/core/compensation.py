@@ -1,19 +1,23 @@
 """Remove the estimated vibration from every event.
 
 For an event at (x, y, t): theta = theta_ref + omega (t - t_ref), and the event moves to
-round(x - (a_x sin theta + b_x cos theta)), round(y - (a_y sin theta + b_y cos theta)) (nearest
-pixel). (a_x, b_x, a_y, b_y) come from an amplitude grid: one cell (one global plane, the
-default) or cells of ``cell`` pixels filled from the tracks (nearest or inverse-distance
-weighted) when depths differ. Events landing outside the sensor are dropped and counted. With an
-undistortion table the event's undistorted position is compensated instead of its raw pixel.
+round(x - d_x(theta)), round(y - d_y(theta)) (nearest pixel), d = sum over the harmonics k of
+a_k sin(k theta) + b_k cos(k theta) per axis (estimation/harmonics.py). The (K, 4) coefficients
+come from an amplitude grid: one cell (one global plane, the default) or cells of ``cell``
+pixels filled from the tracks (nearest or inverse-distance weighted) when depths differ. Events
+landing outside the sensor are dropped and counted. With an undistortion table the event's
+undistorted position is compensated instead of its raw pixel.
 
 Events sharing a timestamp share one displacement: it is computed once per distinct time (EVT
-3.0 data has microsecond stamps, so many events do), which makes the kernel memory-bound.
+3.0 data has microsecond stamps, so many events do), harmonics and all, so the cost per event
+does not grow with K and the kernel stays memory-bound.
 """
 
 import numpy as np
 
 from vibes_ros.core.estimation.depth import dominant_plane
+from vibes_ros.core.estimation.harmonics import (
+    _basis_kernel, _displacement_kernel, PLANE_COLUMNS)
 from vibes_ros.core.events import EVENT_DTYPE
 from vibes_ros.core.numba_config import kernel
 
@@ -23,21 +27,20 @@ def _compensate_kernel(xs, ys, ps, ts, t_ref, theta_ref, omega, grid, cell, widt
                        lut, share_timestamps, out_x, out_y, out_p, out_t):
     n_out = 0
     last_t = np.int64(-1)
-    s = 0.0
-    c = 0.0
     dx = 0.0
     dy = 0.0
+    orders = grid.shape[2]
+    basis = np.zeros(2 * orders)
     one_cell = grid.shape[0] == 1 and grid.shape[1] == 1
     use_lut = lut.shape[0] > 0
-    ax, bx, ay, by = grid[0, 0, 0], grid[0, 0, 1], grid[0, 0, 2], grid[0, 0, 3]
     for i in range(xs.shape[0]):
         t = ts[i]
         if t != last_t or not share_timestamps:
             theta = theta_ref + omega * ((t - t_ref) * 1e-9)
-            s = np.sin(theta)
-            c = np.cos(theta)
-            dx = ax * s + bx * c
-            dy = ay * s + by * c
+            if one_cell:
+                dx, dy = _displacement_kernel(grid[0, 0], np.sin(theta), np.cos(theta))
+            else:
+                _basis_kernel(theta, basis)
             last_t = t
         x = np.int64(xs[i])
         y = np.int64(ys[i])
@@ -55,8 +58,11 @@ def _compensate_kernel(xs, ys, ps, ts, t_ref, theta_ref, omega, grid, cell, widt
         else:
             row = min(y // cell, grid.shape[0] - 1)
             col = min(x // cell, grid.shape[1] - 1)
-            nx = fx - (grid[row, col, 0] * s + grid[row, col, 1] * c) + 0.5
-            ny = fy - (grid[row, col, 2] * s + grid[row, col, 3] * c) + 0.5
+            nx = fx + 0.5
+            ny = fy + 0.5
+            for k in range(orders):
+                nx -= grid[row, col, k, 0] * basis[2 * k] + grid[row, col, k, 1] * basis[2 * k + 1]
+                ny -= grid[row, col, k, 2] * basis[2 * k] + grid[row, col, k, 3] * basis[2 * k + 1]
         # int() truncates: it rounds to nearest once negatives (off the sensor) are dropped
         if nx < 0.0 or ny < 0.0:
             continue
@@ -78,8 +84,8 @@ _Y_SHIFT = 8 * EVENT_DTYPE.fields['y'][1]
 
 
 @kernel(fast=True)
-def _shift_kernel(words, t_ref, theta_ref, omega, a_x, b_x, a_y, b_y, width, height, out):
-    """Compensate one plane on raw pixels: one integer shift per distinct timestamp.
+def _shift_kernel(words, t_ref, theta_ref, omega, coefficients, width, height, out):
+    """Compensate one plane (K, 4) on raw pixels: one integer shift per distinct timestamp.
 
     ``words`` / ``out``: flat int64 views of EVENT_DTYPE arrays (two words per event). Every
     event is written and the output advances only over those kept: no branch per event (the
@@ -97,11 +103,10 @@ def _shift_kernel(words, t_ref, theta_ref, omega, a_x, b_x, a_y, b_y, width, hei
         t = words[2 * i + 1]
         if t != last_t:
             theta = theta_ref + omega * ((t - t_ref) * 1e-9)
-            s = np.sin(theta)
-            c = np.cos(theta)
+            dx, dy = _displacement_kernel(coefficients, np.sin(theta), np.cos(theta))
             # round(x - d) = x + floor(0.5 - d) for an integer pixel x
-            shift_x = np.int64(np.floor(0.5 - (a_x * s + b_x * c)))
-            shift_y = np.int64(np.floor(0.5 - (a_y * s + b_y * c)))
+            shift_x = np.int64(np.floor(0.5 - dx))
+            shift_y = np.int64(np.floor(0.5 - dy))
             last_t = t
         x = word & _X_MASK
         y = (word >> _Y_SHIFT) & _X_MASK
@@ -114,34 +119,42 @@ def _shift_kernel(words, t_ref, theta_ref, omega, a_x, b_x, a_y, b_y, width, hei
     return n_out
 
 
-def global_grid(a_x, b_x, a_y, b_y):
-    """Return the one-cell amplitude grid of a single plane."""
-    return np.array([[[a_x, b_x, a_y, b_y]]], np.float64)
+def global_grid(*coefficients):
+    """Return the one-cell amplitude grid (1, 1, K, 4) of a single plane.
+
+    One argument: the plane's (K, 4) coefficients; four: a_x, b_x, a_y, b_y of one sine.
+    """
+    values = coefficients[0] if len(coefficients) == 1 else coefficients
+    return np.asarray(values, np.float64).reshape(1, 1, -1, PLANE_COLUMNS)
 
 
 def amplitude_grid(track_xy, coefficients, width, height, cell, mode):
-    """Return the (rows, cols, 4) grid of (a_x, b_x, a_y, b_y) from tracks.
+    """Return the (rows, cols, K, 4) grid of harmonic coefficients from tracks.
 
-    ``track_xy``: (N, 2) track positions; ``coefficients``: (N, 4) a_x, b_x, a_y, b_y.
-    ``mode``: 'global' (median of the largest group of tracks moving alike, one cell),
-    'nearest' or 'interpolated' (inverse squared-distance weights) evaluated at cell centres.
+    ``track_xy``: (N, 2) track positions; ``coefficients``: (N, K, 4) rows a_x, b_x, a_y, b_y
+    per order ((N, 4) for one sine). ``mode``: 'global' (median of the largest group of tracks
+    moving alike, one cell), 'nearest' or 'interpolated' (inverse squared-distance weights)
+    evaluated at cell centres.
     """
-    coefficients = np.asarray(coefficients, np.float64).reshape(-1, 4)
+    coefficients = np.asarray(coefficients, np.float64)
+    coefficients = coefficients.reshape(len(coefficients), -1, PLANE_COLUMNS)
+    orders = coefficients.shape[1] if coefficients.size else 1
     if len(coefficients) == 0:
-        return global_grid(0.0, 0.0, 0.0, 0.0)
+        return global_grid(np.zeros((orders, PLANE_COLUMNS)))
     if mode == 'global' or len(coefficients) == 1:
-        plane = coefficients[dominant_plane(coefficients)]
-        return np.median(plane, axis=0).reshape(1, 1, 4)
+        plane = coefficients[dominant_plane(coefficients[:, 0])]
+        return global_grid(np.median(plane, axis=0))
     rows, cols = -(-height // cell), -(-width // cell)
     cy, cx = np.mgrid[0:rows, 0:cols]
     centres = np.stack([(cx + 0.5) * cell, (cy + 0.5) * cell], axis=-1).reshape(-1, 1, 2)
     distance2 = ((centres - np.asarray(track_xy, np.float64)[None]) ** 2).sum(axis=-1)
+    flat = coefficients.reshape(len(coefficients), -1)
     if mode == 'nearest':
-        values = coefficients[np.argmin(distance2, axis=1)]
+        values = flat[np.argmin(distance2, axis=1)]
     else:
         weights = 1.0 / np.maximum(distance2, 1.0)
-        values = weights @ coefficients / weights.sum(axis=1, keepdims=True)
-    return values.reshape(rows, cols, 4)
+        values = weights @ flat / weights.sum(axis=1, keepdims=True)
+    return values.reshape(rows, cols, orders, PLANE_COLUMNS)
 
 
 def interleaved_lut(undistort_lut):
@@ -156,7 +169,8 @@ def compensate(events, t_ref_ns, theta_ref, omega, grid, width, height, cell=1,
                undistort_lut=None, share_timestamps=True, out=None):
     """Return (compensated events, dropped count) for time-ordered ``events``.
 
-    ``grid``: (rows, cols, 4) amplitude grid (see amplitude_grid) with ``cell`` pixels per cell;
+    ``grid``: (rows, cols, K, 4) amplitude grid (see amplitude_grid; (rows, cols, 4) is one
+    sine) with ``cell`` pixels per cell;
     ``undistort_lut``: optional (lut_x, lut_y) of width*height undistorted positions, or the
     (width*height, 2) array of interleaved_lut (built once, as the pipeline does).
     ``share_timestamps=False`` recomputes sin/cos for every event (the reference speed).
@@ -165,8 +179,10 @@ def compensate(events, t_ref_ns, theta_ref, omega, grid, width, height, cell=1,
     one instead of faulting in fresh memory per call); the result is then a view of it.
     """
     grid = np.ascontiguousarray(grid, np.float64)
-    if grid.ndim != 3 or grid.shape[2] != 4:
-        raise ValueError(f'amplitude grid must have shape (rows, cols, 4), got {grid.shape}')
+    if grid.ndim == 3:
+        grid = grid[:, :, None, :]
+    if grid.ndim != 4 or grid.shape[3] != PLANE_COLUMNS or grid.shape[2] < 1:
+        raise ValueError(f'amplitude grid must have shape (rows, cols, K, 4), got {grid.shape}')
     if undistort_lut is None:
         lut = np.zeros((0, 2), np.float32)
     else:
@@ -176,10 +192,9 @@ def compensate(events, t_ref_ns, theta_ref, omega, grid, width, height, cell=1,
     if out is None or out.dtype != EVENT_DTYPE or len(out) < len(events):
         out = np.empty(len(events), EVENT_DTYPE)
     if grid.shape[:2] == (1, 1) and undistort_lut is None and share_timestamps:
-        a_x, b_x, a_y, b_y = (float(value) for value in grid[0, 0])
         count = _shift_kernel(
             np.ascontiguousarray(events).view(np.int64), np.int64(t_ref_ns), float(theta_ref),
-            float(omega), a_x, b_x, a_y, b_y, int(width), int(height), out.view(np.int64))
+            float(omega), grid[0, 0], int(width), int(height), out.view(np.int64))
         return out[:count], len(events) - count
     count = _compensate_kernel(
         events['x'], events['y'], events['p'], events['t'], np.int64(t_ref_ns),
@@ -189,15 +204,19 @@ def compensate(events, t_ref_ns, theta_ref, omega, grid, width, height, cell=1,
 
 
 @kernel(fast=True)
-def _warped_variance_kernel(xs, ys, ts, t_ref, theta_ref, omega, a_x, b_x, a_y, b_y, width,
-                            height, image):
+def _warped_variance_kernel(xs, ys, ts, t_ref, theta_ref, omega, coefficients, width, height,
+                            image):
     image[:, :] = 0.0
+    last_t = np.int64(-1)
+    dx = 0.0
+    dy = 0.0
     for i in range(xs.shape[0]):
-        theta = theta_ref + omega * ((ts[i] - t_ref) * 1e-9)
-        s = np.sin(theta)
-        c = np.cos(theta)
-        fx = xs[i] - (a_x * s + b_x * c)
-        fy = ys[i] - (a_y * s + b_y * c)
+        if ts[i] != last_t:
+            theta = theta_ref + omega * ((ts[i] - t_ref) * 1e-9)
+            dx, dy = _displacement_kernel(coefficients, np.sin(theta), np.cos(theta))
+            last_t = ts[i]
+        fx = xs[i] - dx
+        fy = ys[i] - dy
         x0 = int(np.floor(fx))
         y0 = int(np.floor(fy))
         if x0 < 0 or y0 < 0 or x0 + 1 >= width or y0 + 1 >= height:
@@ -223,11 +242,109 @@ def warped_variance(events, t_ref_ns, theta_ref, omega, coefficients, width, hei
                     image=None):
     """Return the variance of the bilinear image of ``events`` moved by the given plane motion.
 
-    ``coefficients`` = (a_x, b_x, a_y, b_y); sharper (higher) when they match the events' motion.
+    ``coefficients``: (K, 4) rows a_x, b_x, a_y, b_y per order ((a_x, b_x, a_y, b_y) of one
+    sine); sharper (higher) when they match the events' motion.
     """
     if image is None or image.shape != (height, width):
         image = np.zeros((height, width), np.float64)
-    a_x, b_x, a_y, b_y = (float(value) for value in coefficients)
+    coefficients = np.ascontiguousarray(coefficients, np.float64).reshape(-1, PLANE_COLUMNS)
     return float(_warped_variance_kernel(
         events['x'], events['y'], events['t'], np.int64(t_ref_ns), float(theta_ref),
-        float(omega), a_x, b_x, a_y, b_y, int(width), int(height), image))
+        float(omega), coefficients, int(width), int(height), image))
+
+
+@kernel(fast=True)
+def _warp_kernel(xs, ys, ts, t_ref, theta_ref, omega, coefficients, scale, image, positions):
+    """Vote the events moved back by the plane into ``image`` (bilinear, pixels x ``scale``).
+
+    ``positions`` (N, 2) receives where each event lands in the image (-1 when it left it:
+    a flag fastmath keeps, where it may drop NaN tests).
+    """
+    height, width = image.shape
+    image[:, :] = 0.0
+    last_t = np.int64(-1)
+    dx = 0.0
+    dy = 0.0
+    for i in range(xs.shape[0]):
+        if ts[i] != last_t:
+            theta = theta_ref + omega * ((ts[i] - t_ref) * 1e-9)
+            dx, dy = _displacement_kernel(coefficients, np.sin(theta), np.cos(theta))
+            last_t = ts[i]
+        fx = (xs[i] - dx) * scale
+        fy = (ys[i] - dy) * scale
+        x0 = int(np.floor(fx))
+        y0 = int(np.floor(fy))
+        if x0 < 0 or y0 < 0 or x0 + 1 >= width or y0 + 1 >= height:
+            positions[i, 0] = -1.0
+            continue
+        positions[i, 0] = fx
+        positions[i, 1] = fy
+        wx = fx - x0
+        wy = fy - y0
+        image[y0, x0] += (1.0 - wx) * (1.0 - wy)
+        image[y0, x0 + 1] += wx * (1.0 - wy)
+        image[y0 + 1, x0] += (1.0 - wx) * wy
+        image[y0 + 1, x0 + 1] += wx * wy
+
+
+@kernel(fast=True)
+def _warp_gradient_kernel(ts, t_ref, theta_ref, omega, orders, scale, positions, residual,
+                          basis, gradient):
+    """Accumulate d(sum_pixels residual * image) / d(coefficients) into ``gradient`` (K, 4).
+
+    An event moved by -d lands at (fx, fy) = scale (x - d); its bilinear votes change with fx
+    and fy, and d fx / d a_kx = -scale sin(k theta), d fx / d b_kx = -scale cos(k theta).
+    """
+    gradient[:, :] = 0.0
+    last_t = np.int64(-1)
+    for i in range(ts.shape[0]):
+        fx = positions[i, 0]
+        if fx < 0.0:
+            continue
+        fy = positions[i, 1]
+        x0 = int(np.floor(fx))
+        y0 = int(np.floor(fy))
+        wx = fx - x0
+        wy = fy - y0
+        r00 = residual[y0, x0]
+        r01 = residual[y0, x0 + 1]
+        r10 = residual[y0 + 1, x0]
+        r11 = residual[y0 + 1, x0 + 1]
+        # derivatives of sum residual * votes by the landing position
+        gx = scale * ((1.0 - wy) * (r01 - r00) + wy * (r11 - r10))
+        gy = scale * ((1.0 - wx) * (r10 - r00) + wx * (r11 - r01))
+        if ts[i] != last_t:
+            _basis_kernel(theta_ref + omega * ((ts[i] - t_ref) * 1e-9), basis)
+            last_t = ts[i]
+        for k in range(orders):
+            gradient[k, 0] -= gx * basis[2 * k]
+            gradient[k, 1] -= gx * basis[2 * k + 1]
+            gradient[k, 2] -= gy * basis[2 * k]
+            gradient[k, 3] -= gy * basis[2 * k + 1]
+
+
+def sharpness_and_gradient(events, t_ref_ns, theta_ref, omega, plane, width, height,
+                           scale=1.0, work=None):
+    """Return (variance of the image of warped events, its gradient by the (K, 4) plane).
+
+    The image is the bilinear vote of ``events`` moved back by the plane's displacement, at
+    ``scale`` times the sensor's resolution (0.5: pixels twice as large, a wider basin for a
+    search); ``work`` = {scale: (image, positions)} buffers to reuse.
+    """
+    plane = np.ascontiguousarray(plane, np.float64).reshape(-1, PLANE_COLUMNS)
+    orders = len(plane)
+    shape = (max(int(height * scale), 2), max(int(width * scale), 2))
+    work = {} if work is None else work
+    image, positions = work.get(scale, (None, None))
+    if image is None or image.shape != shape or len(positions) < len(events):
+        image, positions = work[scale] = (np.zeros(shape), np.zeros((len(events), 2)))
+    _warp_kernel(events['x'], events['y'], events['t'], np.int64(t_ref_ns), float(theta_ref),
+                 float(omega), plane, float(scale), image, positions)
+    residual = image - image.mean()
+    variance = float((residual ** 2).mean())
+    gradient = np.zeros((orders, PLANE_COLUMNS))
+    # d var / d image = 2 (image - mean) / pixels
+    _warp_gradient_kernel(events['t'], np.int64(t_ref_ns), float(theta_ref), float(omega),
+                          orders, float(scale), positions, residual, np.zeros(2 * orders),
+                          gradient)
+    return variance, gradient * (2.0 / image.size)

@@ -46,20 +46,26 @@ class SeedingParams:
     """Automatic choice of tracker regions."""
 
     num_trackers: int = 8             # trackers kept alive at once
-    seed_events: int = 200000         # events accumulated before choosing seeds
+    seed_events: int = 200000         # events accumulated before choosing seeds, or
+    seed_after_s: float = 0.05        # this much sensor time with a tenth of them (sparse scenes)
     min_separation: int = 48          # minimum distance between two seeds in pixels
     border: int = 24                  # seeds keep this far from the sensor edge
     min_score: float = 1e-3           # texture score below which a region is not used
     lost_after_us: int = 200000       # a tracker without events this long is re-seeded
     # re-seed a tracker this far from its seed (0: never; scene motion moves trackers too)
     max_drift_px: float = 0.0
+    # a track whose fit explains less of its motion than this on both axes is re-seeded
+    min_quality: float = 0.3
     seeds: tuple = ()                 # explicit (x, y) seeds; empty = choose automatically
 
     def validate(self):
         """Raise ParameterError when a value is out of range."""
         _check(self.num_trackers >= 1, 'seeding.num_trackers', '>= 1', self.num_trackers)
         _check(self.seed_events >= 100, 'seeding.seed_events', '>= 100', self.seed_events)
+        _check(self.seed_after_s > 0.0, 'seeding.seed_after_s', '> 0', self.seed_after_s)
         _check(self.min_separation >= 1, 'seeding.min_separation', '>= 1', self.min_separation)
+        _check(0.0 <= self.min_quality < 1.0, 'seeding.min_quality', 'in [0, 1)',
+               self.min_quality)
         for seed in self.seeds:
             _check(len(seed) == 2, 'seeding.seeds', 'a list of [x, y] pairs', seed)
 
@@ -69,19 +75,21 @@ class InitParams:
     """NUFFT initialisation and the periodic re-check that detects frequency jumps."""
 
     window_s: float = 0.25            # seconds of centroid samples used for one NUFFT
-    min_samples: int = 200            # per tracker, before the NUFFT runs
+    min_samples: int = 100            # per tracker, before the NUFFT runs
     omega_min: float = 30.0           # rad/s, lower edge of the search band
-    omega_max: float = 500.0          # rad/s, upper edge of the search band
+    omega_max: float = 1000.0         # rad/s, upper edge of the fundamental's band (159 Hz)
     modes_per_bin: int = 4            # NUFFT oversampling of the 2 pi / T frequency grid
-    peak_ratio: float = 8.0           # peak power over the spectrum's running median
+    peak_ratio: float = 8.0           # a line's power over the spectrum's running median
+    search_harmonics: int = 4         # multiples of a candidate fundamental that are scored
     min_amplitude_px: float = 0.2     # below this the camera is considered still
     recheck_s: float = 0.5            # seconds between background frequency re-checks
     jump_rad_s: float = 3.0           # re-initialise when the re-check differs by more
     background: bool = True           # run the NUFFT in a worker thread (never blocks)
     eps: float = 1e-9                 # finufft tolerance
-    refine_events: int = 60000        # events for the sharpness refinement of the plane (0: off)
+    refine_events: int = 20000        # events for the sharpness refinement of the plane (0: off)
     refine_window_s: float = 0.05     # the latest this many seconds of events are used
-    refine_interval_s: float = 1.0    # seconds between refinements
+    refine_interval_s: float = 0.5    # seconds between refinements
+    recovery_window_s: float = 0.1    # samples gathered after a lost vibration before a start
 
     def validate(self):
         """Raise ParameterError when a value is out of range."""
@@ -90,12 +98,16 @@ class InitParams:
         _check(self.window_s > 0.0, 'init.window_s', '> 0', self.window_s)
         _check(self.min_samples >= 16, 'init.min_samples', '>= 16', self.min_samples)
         _check(self.modes_per_bin >= 1, 'init.modes_per_bin', '>= 1', self.modes_per_bin)
+        _check(1 <= self.search_harmonics <= 16, 'init.search_harmonics', 'in [1, 16]',
+               self.search_harmonics)
         _check(self.refine_events >= 0, 'init.refine_events', '>= 0', self.refine_events)
         _check(self.refine_window_s > 0.0, 'init.refine_window_s', '> 0', self.refine_window_s)
         _check(self.refine_interval_s > 0.0, 'init.refine_interval_s', '> 0',
                self.refine_interval_s)
         _check(self.window_s * self.omega_min >= 2.0 * math.pi, 'init.window_s',
                'long enough for one period at omega_min', self.window_s)
+        _check(0.0 < self.recovery_window_s <= self.window_s, 'init.recovery_window_s',
+               'in (0, init.window_s]', self.recovery_window_s)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -115,6 +127,10 @@ class EkfParams:
     q_c: float = 20.0                 # the rest position follows scene motion (~100 px/s)
     r: float = 0.1
     gate: float = 3.0                 # innovations beyond this many sigmas are rejected
+    harmonics: int = 3                # K: orders of the motion model (1 = the paper's sine)
+    r_plane: float = 1e-4             # px^2: the sharpness refinement's plane, per coefficient
+    divergence_window_s: float = 0.02  # sensor time over which gated updates are counted
+    divergence_rejected: float = 0.5  # share of gated updates that means the filter is lost
 
     def validate(self):
         """Raise ParameterError when a value is out of range."""
@@ -122,6 +138,11 @@ class EkfParams:
             value = getattr(self, field.name)
             _check(value >= 0.0, f'ekf.{field.name}', '>= 0', value)
         _check(self.r > 0.0, 'ekf.r', '> 0', self.r)
+        _check(1 <= self.harmonics <= 8, 'ekf.harmonics', 'in [1, 8]', self.harmonics)
+        _check(self.divergence_window_s > 0.0, 'ekf.divergence_window_s', '> 0',
+               self.divergence_window_s)
+        _check(0.0 < self.divergence_rejected <= 1.0, 'ekf.divergence_rejected', 'in (0, 1]',
+               self.divergence_rejected)
 
 
 @dataclasses.dataclass(frozen=True)

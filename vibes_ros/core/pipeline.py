@@ -4,80 +4,150 @@
 time-ordered packets (``update(events) -> stats`` for a consumer of the estimate alone, without
 compensating). Per packet: the HASTE trackers turn events into centroid samples; the
 seed keeper (re)starts trackers; the shared-phase EKF filters the samples; the packet is
-compensated with the estimate that includes its own samples.
+compensated with the estimate that includes its own samples. The motion model has
+``ekf.harmonics`` orders (estimation/harmonics.py).
 
 States: ``waiting`` (no estimate yet), ``still`` (no vibration: motor off or amplitude under
-``init.min_amplitude_px``) and ``tracking``. Outside ``tracking`` events pass through
-unchanged: the stream is never held back. The NUFFT initialisation runs on a worker thread
+``init.min_amplitude_px``), ``tracking`` and ``recovering`` (the filter lost the vibration).
+Outside ``tracking`` events pass through unchanged: the stream is never held back and never
+compensated with a wrong frequency. The NUFFT initialisation runs on a worker thread
 (``init.background``), so ``process`` never waits for it; its result starts the EKF at its
 reference time, and the samples gathered meanwhile are filtered to catch up. Every
 ``init.recheck_s`` the same initialisation runs on the latest window. While the spectrum still
 shows a line at the filter's frequency, or no line at all stands out (scene motion swamping the
-window), the filter goes on; otherwise a peak more than ``init.jump_rad_s`` away (the motor
-voltage changed) restarts the filter from it, and a line under ``init.min_amplitude_px`` (total
-of both axes) switches to ``still``, as does the filter's own amplitude falling under it.
+window), the filter goes on; otherwise a fundamental more than ``init.jump_rad_s`` away (the
+motor voltage changed) restarts the filter from it, and a motion under
+``init.min_amplitude_px`` switches to ``still``, as does the filter's own amplitude falling
+under it.
 
-While tracking, every ``init.refine_interval_s`` the worker also refines the global plane from the
-events of the last ``init.refine_window_s`` (estimation/refine.py: the scale and phase offset
-that make the compensated events sharpest); the correction applies to the estimate and the
-compensation until the next refinement. Each track gets its own correction the same way from the
-events around it (tracks on other depths move by other amplitudes), else the global one.
+Fast recovery: when over the last ``ekf.divergence_window_s`` of sensor time more than
+``ekf.divergence_rejected`` of the filter's updates fall outside its gate, the filter has lost
+the vibration (the motor changed speed): the pipeline passes events through and starts a
+NUFFT on the samples since then as soon as ``init.recovery_window_s`` of them are in.
+``frequency_changed(t_ns)`` (a motor node that knows its command changed) starts the same
+recovery at once.
+
+Tracking in the compensated frame: while compensating, the trackers see the compensated events
+(the scene at rest, so HASTE follows any amplitude and its templates are sharp) and measure the
+residual motion; the displacement that was removed is added back to their samples, so the
+filter still measures the whole motion. The trackers' lag and their low-pass window then act on
+the residual only, which the filter drives to zero: no bias on amplitudes and harmonics. On
+entering and leaving that frame every tracker restarts on the same scene point.
+
+The output itself is watched too: over every vibration period (10 ms at least) the count
+variance of the output is compared with the input's. A filter can lose the vibration without large
+innovations (trackers in the compensated frame that cannot follow a wrong model report the
+model back); its output then blurs. When the output's sharpness over the input's falls under
+SHARPNESS_DROP of its usual value (or under SHARPNESS_FLOOR) in SHARPNESS_CHECKS checks in a
+row, the pipeline recovers as above.
+
+Robust fusion: every ``QUALITY_NS`` each track's fit is judged by the share of its recent
+samples' variance that the model explains, per axis. The global plane is the weighted mean of
+the largest group of tracks moving alike, each axis weighted by that explained share over what
+is left; a track whose fit stays under ``seeding.min_quality`` (weak texture, a slipped
+tracker) is released and its spot avoided when it is seeded again.
+
+Contrast maximisation: soon after the filter starts and then every ``init.refine_interval_s``
+the worker searches every coefficient of the global plane for the motion that makes the events
+of the last ``init.refine_window_s`` sharpest (estimation/refine.py); the result enters the
+filter as a measurement of the weighted plane (variance ``ekf.r_plane``), so the events
+themselves correct what the trackers' window and sub-pixel fit miss. Each track also gets its
+own scale and phase correction from the events around it (tracks on other depths move by other
+amplitudes).
 """
 
+import collections
 import concurrent.futures
 import dataclasses
 import math
 
 import numpy as np
 
-from vibes_ros.core.compensation import amplitude_grid, compensate, interleaved_lut
-from vibes_ros.core.estimation.depth import dominant_plane
+from vibes_ros.core.compensation import (
+    amplitude_grid, compensate, global_grid, interleaved_lut)
+from vibes_ros.core.estimation import harmonics
 from vibes_ros.core.estimation.ekf import SharedPhaseEkf
+from vibes_ros.core.estimation.fusion import fuse, fusion_weights
 from vibes_ros.core.estimation.nufft_init import fit_coefficients, initialise
-from vibes_ros.core.estimation.refine import PlaneCorrection, refine_plane, refine_tracks
-from vibes_ros.core.events import first_backwards
-from vibes_ros.core.tracking.haste import SAMPLE_DTYPE, TRACKING, HasteTrackers
+from vibes_ros.core.estimation.refine import (
+    PlaneCorrection, refine_tracks, sharpen_plane, SHARPEN_SCALES)
+from vibes_ros.core.events import event_buffer, first_backwards
+from vibes_ros.core.metrics.accumulation import RunningCountVariance
+from vibes_ros.core.tracking.haste import FREE, SAMPLE_DTYPE, TRACKING, HasteTrackers
 from vibes_ros.core.tracking.seeding import SeedKeeper
 from vibes_ros.core.undistort import lut_from_params
 
 #: Lost trackers, seeding of new tracks, health checks, the amplitude grid and the NUFFT
 #: schedule are revisited every this many nanoseconds of sensor time, not for every packet.
 HOUSEKEEPING_NS = 10_000_000
+#: Track fits are judged this often (ns of sensor time).
+QUALITY_NS = 50_000_000
+#: A track is released after this many judgements in a row under ``seeding.min_quality``,
+#: while at least MIN_CARRYING other tracks fit well.
+POOR_CHECKS = 3
+MIN_CARRYING = 3
+#: A new recovery NUFFT is tried this often while recovering (ns of sensor time).
+RECOVERY_RETRY_NS = 50_000_000
+#: The output's sharpness over the input's that means the estimate went wrong: under this
+#: share of its running value, or under the floor, in this many checks in a row.
+SHARPNESS_DROP = 0.75
+SHARPNESS_FLOOR = 0.95
+SHARPNESS_CHECKS = 2
+
+NO_CORRECTION = PlaneCorrection()
 
 WAITING = 'waiting'
 STILL = 'still'
 ACTIVE = 'tracking'
-
-
-def _phase(a, b, theta):
-    """Return phi with a sin(theta + s) + b cos(theta + s) = A sin(s + phi), wrapped."""
-    return float(math.remainder(theta + math.atan2(b, a), 2.0 * math.pi))
+RECOVERING = 'recovering'
 
 
 @dataclasses.dataclass(frozen=True)
 class Track:
-    """One tracked region: rest position, amplitude and phase per axis (see MotionEstimate)."""
+    """One tracked region: rest position, fundamental amplitude and phase per axis, all orders.
+
+    ``plane``: (K, 4) coefficients (see MotionEstimate); ``quality``: the share of the track's
+    recent sample variance its fit explains, per axis (0 until first judged).
+    """
 
     id: int
     x: float
     y: float
     amplitude_px: tuple
     phase_rad: tuple
+    plane: np.ndarray = dataclasses.field(repr=False, default=None)
+    quality: tuple = (0.0, 0.0)
+
+    @property
+    def harmonic_amplitude_px(self):
+        """Return [(A_x, A_y)] of the orders k = 2..K."""
+        return [tuple(row) for row in harmonics.amplitudes(self.plane)[1:]]
 
 
 @dataclasses.dataclass(frozen=True)
 class MotionEstimate:
-    """Displacement d_axis(t) = A_axis sin(omega (t - t_ns) + phase_axis) of the global plane.
+    """Displacement of the global plane: sum over orders k of A_k sin(k omega dt + phi_k).
 
-    ``coefficients`` (a_x, b_x, a_y, b_y) and ``theta`` give the same motion in the filter's
-    form: d_x = a_x sin(theta(t)) + b_x cos(theta(t)), theta(t) = theta + omega (t - t_ns).
+    ``plane`` (K, 4) rows (a_x, b_x, a_y, b_y) and ``theta`` give the same motion in the filter's
+    form: d_x = sum_k a_kx sin(k theta(t)) + b_kx cos(k theta(t)), theta(t) = theta + omega
+    (t - t_ns). ``coefficients`` is the fundamental's row.
     """
 
     t_ns: int
     omega: float
     theta: float
-    coefficients: tuple
+    plane: np.ndarray
     state: str
+
+    @property
+    def coefficients(self):
+        """Return the fundamental's (a_x, b_x, a_y, b_y)."""
+        return tuple(float(value) for value in self.plane[0])
+
+    @property
+    def orders(self):
+        """Return K, the number of harmonic orders."""
+        return len(self.plane)
 
     @property
     def frequency_hz(self):
@@ -86,22 +156,29 @@ class MotionEstimate:
 
     @property
     def amplitude_px(self):
-        """Return (A_x, A_y)."""
-        a_x, b_x, a_y, b_y = self.coefficients
-        return (math.hypot(a_x, b_x), math.hypot(a_y, b_y))
+        """Return the fundamental's (A_x, A_y)."""
+        return tuple(float(value) for value in harmonics.amplitudes(self.plane)[0])
 
     @property
     def phase_rad(self):
-        """Return (phase_x, phase_y) at t_ns."""
-        a_x, b_x, a_y, b_y = self.coefficients
-        return (_phase(a_x, b_x, self.theta), _phase(a_y, b_y, self.theta))
+        """Return the fundamental's (phase_x, phase_y) at t_ns."""
+        return tuple(float(value) for value in harmonics.phases(self.plane, self.theta)[0])
+
+    @property
+    def harmonic_amplitude_px(self):
+        """Return [(A_x, A_y)] of the orders k = 2..K."""
+        return [tuple(float(v) for v in row) for row in harmonics.amplitudes(self.plane)[1:]]
+
+    @property
+    def harmonic_phase_rad(self):
+        """Return [(phase_x, phase_y)] at t_ns of the orders k = 2..K (k omega dt + phi_k)."""
+        return [tuple(float(v) for v in row)
+                for row in harmonics.phases(self.plane, self.theta)[1:]]
 
     def displacement(self, t_ns):
         """Return (d_x, d_y) at times ``t_ns``."""
-        a_x, b_x, a_y, b_y = self.coefficients
         theta = self.theta + self.omega * (np.asarray(t_ns, np.int64) - self.t_ns) * 1e-9
-        s, c = np.sin(theta), np.cos(theta)
-        return a_x * s + b_x * c, a_y * s + b_y * c
+        return harmonics.displacement(self.plane, theta)
 
 
 @dataclasses.dataclass
@@ -114,6 +191,8 @@ class PipelineStats:
     events_passed_through: int = 0
     samples: int = 0
     reinitialisations: int = 0
+    divergences: int = 0
+    tracks_rejected: int = 0
 
     def add(self, other):
         """Add ``other``'s counters to this one."""
@@ -132,6 +211,7 @@ class VibesPipeline:
         if params.width <= 0 or params.height <= 0:
             raise ValueError('the pipeline needs the sensor size (width, height)')
         self.params = params
+        self.orders = params.ekf.harmonics
         capacity = (len(params.seeding.seeds) if params.seeding.seeds
                     else params.seeding.num_trackers)
         self.trackers = HasteTrackers(capacity, params.haste, params.width, params.height)
@@ -144,18 +224,40 @@ class VibesPipeline:
         self._history = []
         self._seeded_at = np.zeros(capacity, np.int64)
         self._job = None
-        self._job_is_recheck = False
+        self._job_recovers = False
         self._last_check_ns = None
         self._now_ns = None
         self._next_housekeeping_ns = -1
+        self._next_quality_ns = 0
         self._filter_started = False
         self._recent = []
         self._refine_job = None
         self._next_refine_ns = 0
-        self.correction = PlaneCorrection()
-        #: Track id -> its own PlaneCorrection (tracks without one take ``correction``).
+        #: Per track slot and axis: the share of its recent variance the fit explains.
+        self.quality = np.zeros((capacity, 2))
+        self._poor = np.zeros(capacity, np.int64)
+        self._filtered_since = 0
+        #: (sensor time ns, updates used, updates gated) of recent filter calls.
+        self._innovations = collections.deque()
+        self._diverged_at = None
+        self._next_recovery_ns = 0
+        #: Track id -> its own scale and phase PlaneCorrection from the events around it.
         self.track_corrections = {}
+        #: Gain in sharpness of the last contrast maximisation that entered the filter.
+        self.sharpened_gain = 1.0
         self._grid_cache = None
+        #: Whether the trackers see compensated events, and the compensation last applied:
+        #: (t_ref ns, theta_ref, omega, grid, cell).
+        self._compensated_frame = False
+        self._applied = None
+        self._buffer = None
+        #: Count variance of the input and of the output since the last check, the usual
+        #: ratio of the two and how many checks in a row fell short of it.
+        self._input_sharpness = RunningCountVariance(params.width, params.height)
+        self._output_sharpness = RunningCountVariance(params.width, params.height)
+        self._sharpness_ratio = None
+        self._blurred_checks = 0
+        self._sharpness_since_ns = 0
         self._executor = (concurrent.futures.ThreadPoolExecutor(1, 'vibes-init')
                           if params.init.background else None)
 
@@ -181,18 +283,7 @@ class VibesPipeline:
         are written into (a stream that consumes each result before the next call reuses one);
         the result is then a view of it.
         """
-        events, stats = self._estimate(events)
-        if len(events) and self.state == ACTIVE:
-            if self._grid_cache is None:
-                self._grid_cache = self._grid()
-            grid, cell = self._grid_cache
-            compensated, stats.events_dropped = compensate(
-                events, self.ekf.t_ns, self.ekf.x[0], self.ekf.omega, grid, self.params.width,
-                self.params.height, cell, self._lut, out=out)
-        else:
-            compensated = events
-            stats.events_passed_through = len(events)
-        stats.events_out = len(compensated)
+        compensated, stats = self._estimate(events, out)
         self.totals.add(stats)
         return compensated, stats
 
@@ -201,12 +292,28 @@ class VibesPipeline:
 
         For a consumer of the estimate alone (the tracker node); returns the PipelineStats.
         """
-        _, stats = self._estimate(events)
+        self._buffer = event_buffer(len(events), self._buffer)
+        _, stats = self._estimate(events, self._buffer)
+        # the packet compensated for the trackers stays inside: nothing went out
+        stats.events_out = stats.events_dropped = stats.events_passed_through = 0
         self.totals.add(stats)
         return stats
 
-    def _estimate(self, events):
-        """Return (the packet in time order, its stats so far) after tracking and filtering."""
+    def frequency_changed(self, t_ns=None):
+        """Say that the vibration's frequency changed at ``t_ns`` (default: the latest event).
+
+        A motor node that knows its command changed calls this: the filter stops compensating
+        at once and a new start runs on the samples that follow.
+        """
+        if self.state == ACTIVE:
+            self._diverge(self._now_ns if t_ns is None else int(t_ns))
+
+    def _estimate(self, events, out):
+        """Return (the output packet, its stats): compensate, track, filter, look after tracks.
+
+        The packet is compensated with the estimate so far (events pass through outside
+        ``tracking``); the trackers take the output, see the module docstring.
+        """
         stats = PipelineStats(events_in=len(events))
         if len(events) == 0:
             return events, stats
@@ -214,21 +321,44 @@ class VibesPipeline:
             events = events[np.argsort(events['t'], kind='stable')]
         self._now_ns = int(events['t'][-1])
         housekeeping = self._now_ns >= self._next_housekeeping_ns
-        samples = self.trackers.process(events)
+        compensating = self.state == ACTIVE
+        if compensating:
+            if self._grid_cache is None:
+                self._grid_cache = self._grid()
+            grid, cell = self._grid_cache
+            self._applied = (self.ekf.t_ns, float(self.ekf.x[0]), self.ekf.omega, grid, cell)
+            output, stats.events_dropped = compensate(
+                events, *self._applied[:4], self.params.width, self.params.height, cell,
+                self._lut, out=out)
+            self._input_sharpness.add(events)
+            self._output_sharpness.add(output)
+        else:
+            output = events
+            stats.events_passed_through = len(events)
+        stats.events_out = len(output)
+        if compensating != self._compensated_frame:
+            self._switch_frame(compensating)
+        samples = self.trackers.process(output)
+        if compensating:
+            samples = self._whole_motion(samples)
         stats.samples = len(samples)
-        for k in self.keeper.update(self.trackers, events, self.params.width, self.params.height,
+        for k in self.keeper.update(self.trackers, output, self.params.width, self.params.height,
                                     check_lost=housekeeping):
-            self.ekf.drop_track(k)
-            self.track_corrections.pop(k, None)
-            self._seeded_at[k] = self._now_ns
+            self._forget_track(k)
         self._remember(samples)
         stats.reinitialisations += self._collect_job()
         if self.state == ACTIVE:
-            self.ekf.filter(samples)
-            if housekeeping:
-                self._start_new_tracks()
-                self._check_health()
-                self._grid_cache = None
+            used = self.ekf.filter(samples)
+            stats.divergences += self._watch_innovations(used)
+        if (self.state == ACTIVE and housekeeping and compensating
+                and self._now_ns - self._sharpness_since_ns >= self._period_ns()):
+            stats.divergences += self._watch_sharpness()
+        if self.state == ACTIVE and housekeeping:
+            self._start_new_tracks()
+            if self._now_ns >= self._next_quality_ns:
+                stats.tracks_rejected += self._judge_tracks()
+            self._check_health()
+            self._grid_cache = None
         if self.state == ACTIVE and self.params.init.refine_events:
             self._keep_recent(events)
             if housekeeping:
@@ -236,7 +366,68 @@ class VibesPipeline:
         if housekeeping:
             self._next_housekeeping_ns = self._now_ns + HOUSEKEEPING_NS
             self._schedule_job()
-        return events, stats
+        return output, stats
+
+    # -- the trackers' frame -----------------------------------------------------------------
+
+    def _removed(self, t_ns, x, y):
+        """Return (d_x, d_y) the last compensation removed at times ``t_ns``, pixels (x, y)."""
+        t_ref, theta_ref, omega, grid, cell = self._applied
+        theta = theta_ref + omega * (np.asarray(t_ns, np.int64) - t_ref) * 1e-9
+        rows = np.minimum(np.asarray(y, np.int64) // cell, grid.shape[0] - 1)
+        cols = np.minimum(np.asarray(x, np.int64) // cell, grid.shape[1] - 1)
+        coefficients = grid[rows, cols]                         # (M, K, 4)
+        design = harmonics.basis(theta, grid.shape[2])          # (M, 2K)
+        return ((design[:, 0::2] * coefficients[:, :, 0]
+                 + design[:, 1::2] * coefficients[:, :, 1]).sum(axis=1),
+                (design[:, 0::2] * coefficients[:, :, 2]
+                 + design[:, 1::2] * coefficients[:, :, 3]).sum(axis=1))
+
+    def _whole_motion(self, samples):
+        """Return compensated-frame samples with the removed displacement added back."""
+        if len(samples):
+            k = samples['id']
+            dx, dy = self._removed(samples['t'], self.trackers.cx[k], self.trackers.cy[k])
+            samples['x'] += dx
+            samples['y'] += dy
+        return samples
+
+    def _switch_frame(self, compensated):
+        """Restart every tracker on its scene point in the compensated (or the raw) frame."""
+        self._compensated_frame = compensated
+        started = np.flatnonzero(self.trackers.status != FREE)
+        if not len(started) or self._applied is None:
+            return
+        x = self.trackers.cx[started].astype(np.float64)
+        y = self.trackers.cy[started].astype(np.float64)
+        dx, dy = self._removed(np.full(len(started), self._now_ns), x, y)
+        if compensated and self._lut is not None:
+            # the compensated frame is undistorted: look the pixels up before moving them
+            pixel = self.trackers.cy[started] * self.params.width + self.trackers.cx[started]
+            x, y = self._lut[pixel, 0].astype(np.float64), self._lut[pixel, 1].astype(np.float64)
+        sign = -1.0 if compensated else 1.0
+        for k, new_x, new_y in zip(started, x + sign * dx, y + sign * dy):
+            k = int(k)
+            if not compensated and self._lut is not None:
+                self.trackers.release(k)        # no inverse table: the keeper seeds it anew
+                self.keeper.origin.pop(k, None)
+                continue
+            new_x = min(max(int(round(new_x)), 0), self.params.width - 1)
+            new_y = min(max(int(round(new_y)), 0), self.params.height - 1)
+            self.trackers.seed(k, new_x, new_y, self._now_ns)
+            self.keeper.origin[k] = (new_x, new_y)
+            if compensated and self.ekf.active[k]:
+                self.ekf.move_rest(k, new_x, new_y)
+            if self._lut is not None:
+                self._seeded_at[k] = self._now_ns      # older samples lie in the other frame
+
+    def _forget_track(self, k):
+        """Tracker ``k`` starts on a new region: drop its filter block and history."""
+        self.ekf.drop_track(k)
+        self.track_corrections.pop(k, None)
+        self._seeded_at[k] = self._now_ns
+        self.quality[k] = 0.0
+        self._poor[k] = 0
 
     def _remember(self, samples):
         if len(samples):
@@ -245,22 +436,104 @@ class VibesPipeline:
         while self._history and int(self._history[0]['t'][-1]) < horizon:
             self._history.pop(0)
 
-    def _window(self, seconds):
+    def _window(self, seconds, since_ns=None):
         if not self._history:
             return np.zeros(0, SAMPLE_DTYPE)
         # concatenating the raw bytes avoids numpy's slow structured-dtype promotion
         samples = np.concatenate([chunk.view(np.uint8) for chunk in self._history]).view(
             SAMPLE_DTYPE)
+        start = self._now_ns - int(seconds * 1e9)
+        if since_ns is not None:
+            start = max(start, since_ns)
         # a re-seeded tracker id starts a new region: its older samples belong to another one
-        recent = samples['t'] >= np.maximum(self._now_ns - int(seconds * 1e9),
-                                            self._seeded_at[samples['id']])
+        recent = samples['t'] >= np.maximum(start, self._seeded_at[samples['id']])
         return samples[recent]
 
+    # -- divergence and recovery -------------------------------------------------------------
+
+    def _watch_innovations(self, used):
+        """Return 1 when the gated share of recent updates says the filter lost the vibration."""
+        ekf_params = self.params.ekf
+        self._innovations.append((self._now_ns, used, self.ekf.last_gated))
+        horizon = self._now_ns - int(ekf_params.divergence_window_s * 1e9)
+        while self._innovations[0][0] < horizon:
+            self._innovations.popleft()
+        total_used = sum(entry[1] for entry in self._innovations)
+        total_gated = sum(entry[2] for entry in self._innovations)
+        # enough updates to judge: a few per active track and axis
+        if total_used + total_gated < 4 * max(int(self.ekf.active.sum()), 1):
+            return 0
+        if total_gated > ekf_params.divergence_rejected * (total_used + total_gated):
+            self._diverge(self._innovations[0][0])
+            return 1
+        return 0
+
+    def _period_ns(self):
+        """Return how much output a sharpness check takes: one vibration period, 10 ms or more.
+
+        A shorter stretch would be sharp or blurred by where in the swing it falls.
+        """
+        return max(HOUSEKEEPING_NS, int(2e9 * math.pi / max(self.ekf.omega, 1.0)))
+
+    def _watch_sharpness(self):
+        """Return 1 when the output blurred against the input: the estimate went wrong."""
+        self._sharpness_since_ns = self._now_ns
+        before, after = self._input_sharpness.take(), self._output_sharpness.take()
+        if before <= 0.0:
+            return 0
+        ratio = after / before
+        usual = 1.0 if self._sharpness_ratio is None else self._sharpness_ratio
+        if ratio < max(SHARPNESS_FLOOR * min(usual, 1.0), SHARPNESS_DROP * usual):
+            self._blurred_checks += 1
+            if self._blurred_checks >= SHARPNESS_CHECKS:
+                self._diverge(self._now_ns - SHARPNESS_CHECKS * self._period_ns())
+                return 1
+            return 0
+        self._blurred_checks = 0
+        self._sharpness_ratio = ratio if self._sharpness_ratio is None else (
+            0.8 * self._sharpness_ratio + 0.2 * ratio)
+        return 0
+
+    def _diverge(self, t_ns):
+        """Stop compensating; a recovery start follows on the samples from ``t_ns``."""
+        self.state = RECOVERING
+        self._diverged_at = int(t_ns)
+        self._next_recovery_ns = 0
+        self._innovations.clear()
+        self._grid_cache = None
+        self._sharpness_ratio = None
+        self._blurred_checks = 0
+
+    def _schedule_recovery(self):
+        init = self.params.init
+        since = self._diverged_at
+        if (self._now_ns - since < init.recovery_window_s * 1e9
+                or self._now_ns < self._next_recovery_ns):
+            return
+        self._next_recovery_ns = self._now_ns + RECOVERY_RETRY_NS
+        window = self._window(init.window_s, since_ns=since)
+        seconds = min((self._now_ns - since) * 1e-9, init.window_s)
+        # fewer samples per track in a shorter window; the band's lowest period must fit
+        params = dataclasses.replace(
+            init, min_samples=max(16, int(init.min_samples * seconds / init.window_s)))
+        self._submit(initialise, window, params, None, self.orders)
+
     # -- initialisation ----------------------------------------------------------------------
+
+    def _submit(self, function, *args):
+        self._last_check_ns = self._now_ns
+        self._job_recovers = self.state == RECOVERING
+        if self._executor is None:
+            self._job = _Done(function(*args))
+        else:
+            self._job = self._executor.submit(function, *args)
 
     def _schedule_job(self):
         init = self.params.init
         if self._job is not None:
+            return
+        if self.state == RECOVERING:
+            self._schedule_recovery()
             return
         recheck = self.state != WAITING
         if recheck and self._now_ns - self._last_check_ns < init.recheck_s * 1e9:
@@ -268,14 +541,8 @@ class VibesPipeline:
         if not self._history or (self._now_ns - int(self._history[0]['t'][0])
                                  < 0.9 * init.window_s * 1e9):
             return
-        window = self._window(init.window_s)
-        self._last_check_ns = self._now_ns
-        self._job_is_recheck = recheck
         reference = self.ekf.omega if self.state == ACTIVE else None
-        if self._executor is None:
-            self._job = _Done(initialise(window, init, reference))
-        else:
-            self._job = self._executor.submit(initialise, window, init, reference)
+        self._submit(initialise, self._window(init.window_s), init, reference, self.orders)
 
     def _collect_job(self):
         if self._job is None or not self._job.done():
@@ -283,6 +550,8 @@ class VibesPipeline:
         result = self._job.result()
         self._job = None
         init = self.params.init
+        if self.state == RECOVERING and not self._job_recovers:
+            return 0        # its window began before the filter lost the vibration
         if self.state == ACTIVE and (result.reference_prominence >= init.peak_ratio
                                      or abs(result.omega - self.ekf.omega) <= init.jump_rad_s
                                      or result.peak_ratio < init.peak_ratio):
@@ -291,25 +560,102 @@ class VibesPipeline:
             # catches the filter's amplitude falling under the floor): keep the filter
             return 0
         if not result.vibrating:
-            self.state = STILL
+            if self.state != RECOVERING or 'amplitude' in result.reason:
+                self.state = STILL
             return 0
-        restarted = int(self.state == ACTIVE)
+        restarted = int(self.state in (ACTIVE, RECOVERING))
         self._start_filter(result)
         return restarted
 
     def _start_filter(self, result):
         self._grid_cache = None
         self._filter_started = True
-        # the first refinement waits for the filter to settle: the correction is relative to it
-        self._next_refine_ns = self._now_ns + int(self.params.init.recheck_s * 1e9)
+        # the first refinement waits for a window of events compensated by the new filter
+        self._next_refine_ns = self._now_ns + int(2e9 * self.params.init.refine_window_s)
         self.track_corrections = {}
+        self.sharpened_gain = 1.0
         self.ekf.start(result.omega, result.t_ref_ns, result.track_ids, result.coefficients)
+        # the start's own fit judges the tracks until the filter has run for a window
+        self.quality[:] = 0.0
+        self.quality[result.track_ids] = result.shares
+        self._poor[:] = 0
         for k in result.track_ids:
             if self.trackers.status[k] != TRACKING:
                 self.ekf.drop_track(int(k))
         self.state = ACTIVE
-        catch_up = self._window(2.0 * self.params.init.window_s)
+        self._filtered_since = self._now_ns
+        self._innovations.clear()
+        self._next_quality_ns = 0
+        self._input_sharpness.take()
+        self._output_sharpness.take()
+        self._sharpness_since_ns = self._now_ns
+        self._sharpness_ratio = None
+        self._blurred_checks = 0
+        catch_up = self._window(2.0 * self.params.init.window_s, since_ns=self._diverged_at)
+        self._diverged_at = None
         self.ekf.filter(catch_up[catch_up['t'] > result.t_ref_ns])
+
+    # -- track quality and the global plane ---------------------------------------------------
+
+    def _judge_tracks(self):
+        """Update each active track's explained share; release those that stay poor.
+
+        A track is judged once it has been filtered for a window; it is released only while
+        MIN_CARRYING other tracks fit well, so a weak scene keeps the tracks it has.
+        """
+        self._next_quality_ns = self._now_ns + QUALITY_NS
+        ids, blocks = self.ekf.blocks()
+        if not len(ids):
+            return 0
+        init, floor = self.params.init, self.params.seeding.min_quality
+        window = self._window(init.window_s)
+        coefficients, _ = harmonics.split_blocks(blocks, self.orders)
+        settled = self._now_ns - int(init.window_s * 1e9)
+        for k, plane in zip(ids, coefficients):
+            chosen = window[window['id'] == k]
+            if (len(chosen) >= init.min_samples and self._seeded_at[k] <= settled
+                    and self._filtered_since <= settled):
+                self.quality[k] = explained_share(chosen, self.ekf, plane)
+                self._poor[k] = self._poor[k] + 1 if self.quality[k].max() < floor else 0
+        rejected = 0
+        for k in ids:
+            carrying = int((self.quality[ids].max(axis=1) >= floor).sum())
+            if self._poor[k] >= POOR_CHECKS and carrying >= MIN_CARRYING:
+                self.keeper.reject(self.trackers, int(k), self._now_ns)
+                self._forget_track(int(k))
+                rejected += 1
+        return rejected
+
+    def _plane(self, ids, coefficients):
+        """Return the uncorrected (K, 4) coefficients of the global plane."""
+        if not len(ids):
+            return np.zeros((self.orders, harmonics.PLANE_COLUMNS))
+        return fuse(coefficients, self.quality[ids])
+
+    def _start_new_tracks(self):
+        """Fit a block of tracks seeded after the filter started once they have enough samples."""
+        min_samples = self.params.init.min_samples
+        pending = [k for k in range(self.ekf.capacity)
+                   if not self.ekf.active[k] and self.trackers.status[k] == TRACKING]
+        if not pending:
+            return
+        window = self._window(2.0 * self.params.init.window_s)
+        for k in pending:
+            chosen = window[window['id'] == k]
+            if len(chosen) >= min_samples:
+                values = fit_coefficients(chosen, self.ekf.omega, self.ekf.x[0], self.ekf.t_ns,
+                                          self.orders)
+                self.ekf.reset_track(k, values)
+
+    def _check_health(self):
+        init = self.params.init
+        if not init.omega_min <= self.ekf.omega <= init.omega_max:
+            self.state = WAITING
+        elif (self.ekf.active.any()
+              and math.sqrt((self.estimate.plane ** 2).sum()) < init.min_amplitude_px):
+            self.state = STILL
+
+    # -- refinement --------------------------------------------------------------------------
 
     def _keep_recent(self, events):
         self._recent.append(events)
@@ -322,10 +668,14 @@ class VibesPipeline:
         if self._refine_job is not None:
             if not self._refine_job.done():
                 return
-            correction, per_track = self._refine_job.result()
+            (plane, gain), per_track = self._refine_job.result()
             self._refine_job = None
-            if correction.gain >= 1.0 and correction.inside:
-                self.correction = correction
+            ids, blocks = self.ekf.blocks()
+            if gain > 1.0 and len(ids) and self.state == ACTIVE:
+                coefficients, _ = harmonics.split_blocks(blocks, self.orders)
+                self.ekf.update_plane(ids, fusion_weights(coefficients, self.quality[ids]),
+                                      plane, self.params.ekf.r_plane)
+                self.sharpened_gain = gain
             self.track_corrections = {k: value for k, value in per_track.items()
                                       if value.gain > 1.0 and value.inside
                                       and self.ekf.active[k]}
@@ -336,55 +686,30 @@ class VibesPipeline:
         events = np.concatenate([chunk.view(np.uint8) for chunk in self._recent]).view(
             self._recent[0].dtype)
         stride = max(len(events) // self.params.init.refine_events, 1)
-        ids, blocks = self.ekf.coefficients()
+        ids, blocks = self.ekf.blocks()
         if not len(ids):
             return
-        tracks = [(int(k), block[2], block[5], tuple(block[[0, 1, 3, 4]]))
-                  for k, block in zip(ids, blocks)]
+        coefficients, rest = harmonics.split_blocks(blocks, self.orders)
+        tracks = [(int(k), xy[0], xy[1], plane) for k, xy, plane in zip(ids, rest, coefficients)]
+        # the first search after a start may begin far from the motion: coarse images first
+        scales = SHARPEN_SCALES if self.sharpened_gain == 1.0 else SHARPEN_SCALES[-1:]
         job = (_refinement, events, stride, self.ekf.t_ns, float(self.ekf.x[0]),
-               self.ekf.omega, self._plane(blocks), tracks, self.params.haste.patch_size // 2,
-               self.params.width, self.params.height)
+               self.ekf.omega, self._plane(ids, coefficients), scales, tracks,
+               self.params.haste.patch_size // 2, self.params.width, self.params.height)
         self._refine_job = (_Done(job[0](*job[1:])) if self._executor is None
                             else self._executor.submit(*job))
 
-    def _plane(self, blocks):
-        """Return the uncorrected (a_x, b_x, a_y, b_y) of the global plane."""
-        if not len(blocks):
-            return (0.0, 0.0, 0.0, 0.0)
-        # the median of the largest group of tracks moving alike, so tracks on other depths or
-        # slid off their feature do not skew it
-        plane = np.median(blocks[dominant_plane(blocks[:, [0, 1, 3, 4]])], axis=0)
-        return tuple(float(plane[i]) for i in (0, 1, 3, 4))
-
-    def _start_new_tracks(self):
-        """Fit a,b,c of tracks seeded after the filter started once they have enough samples."""
-        min_samples = self.params.init.min_samples
-        pending = [k for k in range(self.ekf.capacity)
-                   if not self.ekf.active[k] and self.trackers.status[k] == TRACKING]
-        if not pending:
-            return
-        window = self._window(2.0 * self.params.init.window_s)
-        for k in pending:
-            chosen = window[window['id'] == k]
-            if len(chosen) >= min_samples:
-                values = fit_coefficients(chosen, self.ekf.omega, self.ekf.x[0], self.ekf.t_ns)
-                self.ekf.reset_track(k, values)
-
-    def _check_health(self):
-        init = self.params.init
-        if not init.omega_min <= self.ekf.omega <= init.omega_max:
-            self.state = WAITING
-        elif (self.ekf.active.any()
-              and math.hypot(*self.estimate.amplitude_px) < init.min_amplitude_px):
-            self.state = STILL
-
     def _grid(self):
-        ids, blocks = self.ekf.coefficients()
+        ids, blocks = self.ekf.blocks()
         p = self.params.compensation
-        coefficients = np.array([self._correction_of(k).apply(row)
-                                 for k, row in zip(ids, blocks[:, [0, 1, 3, 4]])])
-        grid = amplitude_grid(blocks[:, [2, 5]], coefficients, self.params.width,
-                              self.params.height, p.grid_cell, p.amplitude_mode)
+        coefficients, rest = harmonics.split_blocks(blocks, self.orders)
+        if p.amplitude_mode == 'global':
+            grid = global_grid(self.estimate.plane)
+        else:
+            corrected = np.array([self._correction_of(k).apply(plane)
+                                  for k, plane in zip(ids, coefficients)])
+            grid = amplitude_grid(rest, corrected, self.params.width, self.params.height,
+                                  p.grid_cell, p.amplitude_mode)
         return grid, (1 if grid.shape[:2] == (1, 1) else p.grid_cell)
 
     # -- results -----------------------------------------------------------------------------
@@ -397,25 +722,28 @@ class VibesPipeline:
         """
         if not self._filter_started:
             return None
-        ids, blocks = self.ekf.coefficients()
+        ids, blocks = self.ekf.blocks()
+        coefficients, _ = harmonics.split_blocks(blocks, self.orders)
         return MotionEstimate(self.ekf.t_ns, self.ekf.omega, float(self.ekf.x[0]),
-                              self.correction.apply(self._plane(blocks)), self.state)
+                              self._plane(ids, coefficients), self.state)
 
     @property
     def tracks(self):
         """Return every filtered Track: rest position, amplitude and phase per axis."""
-        ids, blocks = self.ekf.coefficients()
+        ids, blocks = self.ekf.blocks()
+        coefficients, rest = harmonics.split_blocks(blocks, self.orders)
         theta = float(self.ekf.x[0])
         tracks = []
-        for k, block in zip(ids, blocks):
-            a_x, b_x, a_y, b_y = self._correction_of(k).apply(block[[0, 1, 3, 4]])
-            tracks.append(Track(int(k), float(block[2]), float(block[5]),
-                                (math.hypot(a_x, b_x), math.hypot(a_y, b_y)),
-                                (_phase(a_x, b_x, theta), _phase(a_y, b_y, theta))))
+        for k, plane, (x, y) in zip(ids, coefficients, rest):
+            plane = self._correction_of(k).apply(plane)
+            tracks.append(Track(int(k), float(x), float(y),
+                                tuple(float(v) for v in harmonics.amplitudes(plane)[0]),
+                                tuple(float(v) for v in harmonics.phases(plane, theta)[0]),
+                                plane, tuple(float(v) for v in self.quality[k])))
         return tracks
 
     def _correction_of(self, k):
-        return self.track_corrections.get(int(k), self.correction)
+        return self.track_corrections.get(int(k), NO_CORRECTION)
 
     def wait_for_initialisation(self, timeout=None):
         """Block until a running initialisation finishes (tests and offline tools only)."""
@@ -423,10 +751,31 @@ class VibesPipeline:
             concurrent.futures.wait([self._job], timeout)
 
 
-def _refinement(events, stride, t_ref_ns, theta_ref, omega, plane, tracks, radius, width,
-                height):
-    """Return the global plane's correction (every stride-th event) and each track's own."""
-    return (refine_plane(events[::stride], t_ref_ns, theta_ref, omega, plane, width, height),
+def explained_share(samples, ekf, plane):
+    """Return per axis the share of one track's sample variance that its fit ``plane`` explains.
+
+    The filter's phase is extrapolated back over the samples; their rest position may drift
+    (scene motion), so a straight line is removed from the samples and from the residuals.
+    """
+    t_s = (samples['t'] - ekf.t_ns) * 1e-9
+    design = np.stack([np.ones_like(t_s), t_s], axis=1)
+
+    def variance_about_a_line(series):
+        solution, *_ = np.linalg.lstsq(design, series, rcond=None)
+        return (series - design @ solution).var(axis=0)
+
+    model = np.stack(harmonics.displacement(plane, ekf.x[0] + ekf.omega * t_s), axis=1)
+    values = np.stack([samples['x'], samples['y']], axis=1)
+    total = variance_about_a_line(values)
+    residual = variance_about_a_line(values - model)
+    return np.clip(1.0 - residual / np.maximum(total, 1e-300), 0.0, 1.0)
+
+
+def _refinement(events, stride, t_ref_ns, theta_ref, omega, plane, scales, tracks, radius,
+                width, height):
+    """Return the sharpest global plane (every stride-th event) and each track's correction."""
+    return (sharpen_plane(events[::stride], t_ref_ns, theta_ref, omega, plane, width, height,
+                          scales),
             refine_tracks(events, t_ref_ns, theta_ref, omega, tracks, radius, width, height))
 
 

@@ -1,8 +1,8 @@
 """Compensator node: remove the estimated vibration from every event and publish the result.
 
-Consumes ``/vibes/events`` and the latest ``/vibes/motion`` estimate (its sinusoid is valid
-before and after its stamp, so packets are compensated on arrival, never held back) and
-publishes
+Consumes ``/vibes/events``, the latest ``/vibes/motion`` estimate and its ``/vibes/harmonics``
+(the harmonics apply when their stamp equals the estimate's; the model is valid before and after
+its stamp, so packets are compensated on arrival, never held back) and publishes
 
 * ``/vibes/compensated``: PointCloud2 in the event layout (events moved off the sensor are
   dropped and counted);
@@ -36,7 +36,7 @@ from vibes_ros.core.metrics.accumulation import EventsOutsideSensorError, accumu
 from vibes_ros.nodes import graph
 from vibes_ros.nodes.common import (
     diagnostics, EVENT_QOS, LATCHED_QOS, PREVIEW_QOS, STATE_QOS, spin_node)
-from vibes_ros.nodes.motion_messages import message_to_motion
+from vibes_ros.nodes.motion_messages import message_to_harmonics, message_to_motion
 from vibes_ros.nodes.parameters import ParameterSet, Spec
 
 NODE_NAME = 'vibes_compensator'
@@ -71,6 +71,8 @@ class CompensatorNode(Node):
         self._frame_id = ''
         #: Latest (t_ref_ns, omega, theta, coefficients) from the tracker.
         self.motion = None
+        #: Latest (t_ref_ns, (K - 1, 4) coefficients of the orders 2..K).
+        self.harmonics = None
         self._motion_received = None
         #: Counters for the diagnostics.
         self.counters = {'messages': 0, 'events_in': 0, 'events_out': 0, 'dropped_off_sensor': 0,
@@ -97,6 +99,7 @@ class CompensatorNode(Node):
                                  LATCHED_QOS)
         self.create_subscription(TwistWithCovarianceStamped, graph.MOTION, self._on_motion,
                                  STATE_QOS)
+        self.create_subscription(PointCloud2, graph.HARMONICS, self._on_harmonics, STATE_QOS)
         self.create_subscription(PointCloud2, graph.EVENTS, self._on_events, EVENT_QOS,
                                  raw=True)
         self.create_timer(1.0, self._publish_diagnostics)
@@ -124,6 +127,14 @@ class CompensatorNode(Node):
             if self._packet_pub is not None:
                 from msg_adapters.event_packet import PacketWriter
                 self._packet_writer = PacketWriter(*size, 'evt3', self._frame_id)
+
+    def _on_harmonics(self, message):
+        """Keep the newest harmonics (they come just before the estimate they belong to)."""
+        try:
+            self.harmonics = message_to_harmonics(message)
+        except ValueError as error:
+            self.counters['invalid_messages'] += 1
+            self.get_logger().warning(f'dropped harmonics: {error}', throttle_duration_sec=2.0)
 
     def _on_motion(self, message):
         """Keep the newest estimate."""
@@ -165,10 +176,13 @@ class CompensatorNode(Node):
                 or len(events) == 0):
             return events
         t_ref_ns, omega, theta, coefficients = self.motion
+        plane = [coefficients]
+        if self.harmonics is not None and self.harmonics[0] == t_ref_ns:
+            plane = np.vstack([plane, self.harmonics[1]])
         width, height = self._size
         self._out = event_buffer(len(events), self._out)
         # events beyond the sensor or moved off it are dropped (and counted) by the kernel
-        out, dropped = compensate(events, t_ref_ns, theta, omega, global_grid(*coefficients),
+        out, dropped = compensate(events, t_ref_ns, theta, omega, global_grid(plane),
                                   width, height, out=self._out)
         self.counters['dropped_off_sensor'] += int(dropped)
         return out

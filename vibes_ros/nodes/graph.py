@@ -11,6 +11,7 @@ topic                       type                                    publisher
 /vibes/camera_info          sensor_msgs/CameraInfo (latched)        vibes_ingest
 /vibes/ingest/rate          std_msgs/Float32 (events/s, 10 Hz)      vibes_ingest
 /vibes/motion               geometry_msgs/TwistWithCovarianceStamped vibes_tracker
+/vibes/harmonics            sensor_msgs/PointCloud2 (orders >= 2)   vibes_tracker
 /vibes/tracks               sensor_msgs/PointCloud2 (track layout)  vibes_tracker
 /vibes/compensated          sensor_msgs/PointCloud2 (event layout)  vibes_compensator
 /vibes/compensated_packets  event_camera_msgs/EventPacket (evt3)    vibes_compensator
@@ -28,6 +29,7 @@ EVENTS_SAMPLED = '/vibes/events_sampled'
 CAMERA_INFO = '/vibes/camera_info'
 INGEST_RATE = '/vibes/ingest/rate'
 MOTION = '/vibes/motion'
+HARMONICS = '/vibes/harmonics'
 TRACKS = '/vibes/tracks'
 COMPENSATED = '/vibes/compensated'
 COMPENSATED_PACKETS = '/vibes/compensated_packets'

@@ -2,11 +2,14 @@
 
 Consumes ``/vibes/events`` (canonical PointCloud2; the sensor size from the latched
 ``/vibes/camera_info``), or the ingest's sampled copy ``/vibes/events_sampled`` (``events_topic``),
-and publishes the motion estimate on ``/vibes/motion`` and the tracks on ``/vibes/tracks`` (mapping
-in :mod:`vibes_ros.nodes.motion_messages`) after every ``publish_period_s`` of events, plus
-``/diagnostics`` (state, frequency, amplitude, EKF health, latency). Every estimation parameter of
-config/vibes.yaml's ``vibes_tracker`` section is declared; a live change is validated by the core's
-checks and restarts the estimator with the new values (it re-initialises within a NUFFT window).
+and publishes the motion estimate on ``/vibes/motion``, its harmonics on ``/vibes/harmonics``
+and the tracks on ``/vibes/tracks`` (mapping in :mod:`vibes_ros.nodes.motion_messages`) after
+every ``publish_period_s`` of events, plus ``/diagnostics`` (state, frequency, amplitude, EKF
+health, latency). Every estimation parameter of config/vibes.yaml's ``vibes_tracker`` section is
+declared; a live change is validated by the core's checks and restarts the estimator with the
+new values (it re-initialises within a NUFFT window). The motor state (``/vibes/motor/state``)
+is a hint: a voltage step that changes the motor's speed by more than ``init.jump_rad_s`` stops
+the compensation at once and re-initialises on the samples that follow.
 """
 
 import time
@@ -17,16 +20,19 @@ from geometry_msgs.msg import TwistWithCovarianceStamped
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import CameraInfo, PointCloud2
+from std_msgs.msg import Float64MultiArray
 
 from msg_adapters.pointcloud import cdr_to_events
 from vibes_ros.core.budget import EventBudget
-from vibes_ros.core.estimation.ekf import PER_TRACK, TRACK_BASE
+from vibes_ros.core.estimation import harmonics
+from vibes_ros.core.motor_model import DcMotor
 from vibes_ros.core.params import params_from_dict, params_to_dict, VibesParams
 from vibes_ros.core.pipeline import ACTIVE, VibesPipeline
 from vibes_ros.nodes import graph
 from vibes_ros.nodes.common import (
     diagnostics, LATCHED_QOS, SAMPLED_EVENT_QOS, STATE_QOS, spin_node)
-from vibes_ros.nodes.motion_messages import motion_to_message, tracks_to_message
+from vibes_ros.nodes.motion_messages import (
+    harmonics_to_message, motion_to_message, tracks_to_message)
 from vibes_ros.nodes.parameters import ParameterSet, Spec
 
 NODE_NAME = 'vibes_tracker'
@@ -84,17 +90,22 @@ class TrackerNode(Node):
         self._next_publish_ns = None
         #: Counters for the diagnostics.
         self.counters = {'events': 0, 'messages': 0, 'invalid_messages': 0, 'restarts': 0,
-                         'skipped_events': 0}
+                         'skipped_events': 0, 'motor_hints': 0}
         self._budget = EventBudget()
         self._latency_s = 0.0
         self._motion_pub = self.create_publisher(
             TwistWithCovarianceStamped, graph.MOTION, STATE_QOS)
+        self._harmonics_pub = self.create_publisher(PointCloud2, graph.HARMONICS, STATE_QOS)
         self._tracks_pub = self.create_publisher(PointCloud2, graph.TRACKS, STATE_QOS)
         self._diag_pub = self.create_publisher(DiagnosticArray, graph.DIAGNOSTICS, STATE_QOS)
         self.create_subscription(CameraInfo, graph.CAMERA_INFO, self._on_camera_info,
                                  LATCHED_QOS)
         self.create_subscription(PointCloud2, self.params.config[0]['events_topic'],
                                  self._on_events, SAMPLED_EVENT_QOS, raw=True)
+        self._motor = DcMotor()
+        self._motor_voltage = None
+        self.create_subscription(Float64MultiArray, graph.MOTOR_STATE, self._on_motor_state,
+                                 STATE_QOS)
         self.create_timer(1.0, self._publish_diagnostics)
 
     def _on_camera_info(self, message):
@@ -103,6 +114,20 @@ class TrackerNode(Node):
         if size != self._size:
             self._size = size
             self._restart()
+
+    def _on_motor_state(self, message):
+        """Take a voltage step that changes the motor's speed as a frequency-change hint."""
+        if not message.data:
+            return
+        voltage = float(message.data[0])
+        previous, self._motor_voltage = self._motor_voltage, voltage
+        if previous is None or self.pipeline is None:
+            return
+        speeds = [self._motor.steady_state(v).omega_rad_s
+                  if v > self._motor.start_voltage_v else 0.0 for v in (previous, voltage)]
+        if abs(speeds[1] - speeds[0]) > self.pipeline.params.init.jump_rad_s:
+            self.counters['motor_hints'] += 1
+            self.pipeline.frequency_changed()
 
     def _reconfigure(self, config):
         """Apply changed estimation parameters by restarting the estimator."""
@@ -154,19 +179,22 @@ class TrackerNode(Node):
         if estimate is None or estimate.state != ACTIVE:
             omega = 0.0 if estimate is None else estimate.omega
             return ekf.t_ns, (0.0, 0.0, 0.0, 0.0, 0.0, omega), np.zeros(6)
-        active = np.flatnonzero(ekf.active)
-        variance = np.diag(ekf.P)
-        blocks = variance[TRACK_BASE:].reshape(ekf.capacity, PER_TRACK)[active]
-        # Variance of the mean over tracks of (a_x, b_x, a_y, b_y).
-        coefficient_variance = blocks[:, [0, 1, 3, 4]].sum(axis=0) / max(len(active), 1) ** 2
+        ids, variances = ekf.block_variances()
+        fundamental = harmonics.split_blocks(variances, ekf.orders)[0][:, 0]
+        # Variance of the mean over tracks of the fundamental's (a_x, b_x, a_y, b_y).
+        coefficient_variance = fundamental.sum(axis=0) / max(len(ids), 1) ** 2
         values = (*estimate.coefficients, estimate.theta, estimate.omega)
-        variances = (*coefficient_variance, variance[0], variance[1])
+        variances = (*coefficient_variance, ekf.P[0, 0], ekf.P[1, 1])
         return estimate.t_ns, values, variances
 
     def _publish_estimate(self, t_last):
-        """Publish the motion estimate and the tracks."""
+        """Publish the harmonics, then the motion estimate with the same stamp, and the tracks."""
         frame_id = self.params.config[0]['frame_id']
         t_ns, values, variances = self.motion_values()
+        estimate = self.pipeline.estimate
+        plane = (estimate.plane if estimate is not None and estimate.state == ACTIVE
+                 else np.zeros((self.pipeline.orders, harmonics.PLANE_COLUMNS)))
+        self._harmonics_pub.publish(harmonics_to_message(t_ns, plane, values[4], frame_id))
         self._motion_pub.publish(motion_to_message(t_ns, values, variances, frame_id))
         self._tracks_pub.publish(tracks_to_message(self.pipeline.tracks, t_last, frame_id))
 

@@ -36,7 +36,7 @@ def test_events_are_sharpest_under_their_true_motion(events):
 def test_refinement_undoes_a_scaled_and_shifted_plane(events, scale, phase):
     biased = PlaneCorrection(scale, phase).apply(TRUTH)
     correction = refine_plane(events, 0, 0.0, 300.0, biased, 80, 64)
-    fixed = correction.apply(biased)
+    fixed = correction.apply(biased).ravel()
     assert correction.gain > 1.0 and correction.inside
     assert math.hypot(fixed[0], fixed[1]) == pytest.approx(math.hypot(2.0, 1.0), abs=0.06)
     assert math.hypot(fixed[2], fixed[3]) == pytest.approx(math.hypot(1.0, 1.5), abs=0.06)
@@ -49,8 +49,11 @@ def test_an_optimum_beyond_the_search_range_is_flagged(events):
 
 
 def test_correction_rotates_and_scales_both_axes():
-    a_x, b_x, a_y, b_y = PlaneCorrection(2.0, math.pi / 2).apply((1.0, 0.0, 0.0, 1.0))
+    a_x, b_x, a_y, b_y = PlaneCorrection(2.0, math.pi / 2).apply((1.0, 0.0, 0.0, 1.0))[0]
     np.testing.assert_allclose((a_x, b_x, a_y, b_y), (0.0, 2.0, -2.0, 0.0), atol=1e-12)
+    # order k turns by k times the offset: the same shift of theta for every harmonic
+    second = PlaneCorrection(1.0, math.pi / 4).apply([[0, 0, 0, 0], [1.0, 0.0, 0.0, 1.0]])
+    np.testing.assert_allclose(second[1], (0.0, 1.0, -1.0, 0.0), atol=1e-12)
     assert refine_plane(np.zeros(0, dtype=[('x', 'u2'), ('y', 'u2'), ('t', 'i8')]), 0, 0.0,
                         1.0, TRUTH, 8, 8) == PlaneCorrection()
 
@@ -70,5 +73,34 @@ def test_each_track_is_refined_on_its_own_depth():
                                 15, 128, 64)
     for k, biased, factor in ((0, near, 1.0), (1, far, 0.5)):
         assert corrections[k].gain > 1.0 and corrections[k].inside
-        np.testing.assert_allclose(corrections[k].apply(biased), np.multiply(truth, factor),
-                                   atol=0.12 * factor)
+        np.testing.assert_allclose(corrections[k].apply(biased).ravel(),
+                                   np.multiply(truth, factor), atol=0.12 * factor)
+
+
+def test_sharpness_gradient_is_the_derivative_of_the_sharpness(events):
+    from vibes_ros.core.compensation import sharpness_and_gradient
+    plane = np.array([[1.8, 1.1, -0.9, 1.3], [0.2, -0.1, 0.1, 0.05]])
+    for scale in (1.0, 0.5):
+        variance, gradient = sharpness_and_gradient(events, 0, 0.0, 300.0, plane, 80, 64, scale)
+        for index in np.ndindex(plane.shape):
+            step = np.zeros_like(plane)
+            step[index] = 1e-5
+            up = sharpness_and_gradient(events, 0, 0.0, 300.0, plane + step, 80, 64, scale)[0]
+            down = sharpness_and_gradient(events, 0, 0.0, 300.0, plane - step, 80, 64, scale)[0]
+            assert gradient[index] == pytest.approx((up - down) / 2e-5, rel=2e-3, abs=0.05)
+    # the sensor-scale image is the plain warped image of the refinement
+    assert sharpness_and_gradient(events, 0, 0.0, 300.0, plane[:1], 80, 64)[0] == pytest.approx(
+        naive.warped_variance(events, 0, 0.0, 300.0, plane[:1], 80, 64), rel=1e-9)
+
+
+@pytest.mark.parametrize('start', [0.5, 0.1])
+def test_sharpening_finds_the_motion_from_far_below_it(events, start):
+    from vibes_ros.core.estimation.refine import sharpen_plane
+    truth = np.array([TRUTH, (0.0, 0.0, 0.0, 0.0)])
+    plane, gain = sharpen_plane(events, 0, 0.0, 300.0, start * truth, 80, 64)
+    assert gain > 1.2
+    np.testing.assert_allclose(plane[0], TRUTH, atol=0.15)
+    assert np.abs(plane[1]).max() < 0.1          # no second harmonic in these events
+    # from the motion itself nothing sharper is found far from it
+    again, _ = sharpen_plane(events, 0, 0.0, 300.0, plane, 80, 64)
+    np.testing.assert_allclose(again, plane, atol=0.05)

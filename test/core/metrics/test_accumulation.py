@@ -70,3 +70,18 @@ def test_events_outside_the_sensor_are_an_error():
         accumulate_counts(np.zeros(3), 4, 4)
     with pytest.raises(ValueError, match='window must be positive'):
         WindowAccumulator(4, 4, 0)
+
+
+def test_running_count_variance_is_the_variance_of_each_frame():
+    from vibes_ros.core.metrics.accumulation import RunningCountVariance
+    rng = np.random.default_rng(4)
+    running = RunningCountVariance(40, 30)
+    for count in (0, 1, 500, 5000):
+        events = make_events(rng.integers(0, 44, count), rng.integers(0, 33, count),
+                             np.zeros(count), np.zeros(count))
+        running.add(events[:count // 2])
+        running.add(events[count // 2:])
+        inside = events[(events['x'] < 40) & (events['y'] < 30)]
+        frame = np.zeros((30, 40))
+        np.add.at(frame, (inside['y'].astype(int), inside['x'].astype(int)), 1)
+        assert running.take() == pytest.approx(frame.var(), abs=1e-12)

@@ -48,11 +48,12 @@ def cluster_depth_ratio(coefficients):
     return depth_ratio(amplitudes[split:].mean(), amplitudes[:split].mean())
 
 
-def dominant_plane(coefficients, tolerance=0.2):
+def dominant_plane(coefficients, tolerance=0.2, weights=None):
     """Return the indices of the largest group of tracks that move alike (one depth plane).
 
     Two tracks are alike when their (a_x, b_x, a_y, b_y) differ by less than ``tolerance``
-    times the larger planar amplitude; the group of the track with the most alike others wins.
+    times the larger planar amplitude; the group of the track with the most alike others wins,
+    counted by ``weights`` (one per track, default 1 each) when given.
     """
     coefficients = np.asarray(coefficients, np.float64).reshape(-1, 4)
     if len(coefficients) == 0:
@@ -60,4 +61,5 @@ def dominant_plane(coefficients, tolerance=0.2):
     scale = amplitude(coefficients)
     distance = np.sqrt(((coefficients[:, None] - coefficients[None]) ** 2).sum(axis=2))
     alike = distance <= tolerance * np.maximum(scale[:, None], scale[None])
-    return np.flatnonzero(alike[int(np.argmax(alike.sum(axis=1)))])
+    weights = np.ones(len(coefficients)) if weights is None else np.asarray(weights, float)
+    return np.flatnonzero(alike[int(np.argmax(alike @ weights))])

@@ -1,10 +1,17 @@
-"""Refine the global plane's amplitude and phase by the sharpness of the compensated events.
+"""Refine the motion by the sharpness of the compensated events (contrast maximisation).
+
+``sharpen_plane`` searches every coefficient of the global plane's harmonic model at once: with
+frequency and phase from the filter, the events moved back by the true motion form the
+sharpest image (highest variance), so a quasi-Newton ascent of that variance, with its exact
+gradient, from the filter's plane finds the motion the events themselves show, every order and
+axis apart (first on an image of pixels twice as large, for a wide basin, then on the sensor's).
 
 The trackers measure the vibration through template alignment, which can scale the amplitude
 by a few percent. With frequency and phase from the filter, the events themselves say how far
-they moved: the image of events moved back by s * (a sin(theta + d) + b cos(theta + d)) is
-sharpest (highest variance) for the true scale s and phase offset d. A grid search over (s, d)
-and a parabola through the best neighbours on each axis give the correction.
+they moved: the image of events moved back by s * d(theta + delta) (every harmonic of the
+motion, estimation/harmonics.py) is sharpest (highest variance) for the true scale s and phase
+offset delta. A grid search over (s, delta) and a parabola through the best neighbours on each
+axis give the correction.
 
 Tracks on other depths move by other amplitudes, so each track also gets its own correction from
 the events around it (``refine_tracks``): one global scale would pull them all to one plane.
@@ -15,12 +22,51 @@ import math
 
 import numpy as np
 
-from vibes_ros.core.compensation import warped_variance
+from vibes_ros.core.compensation import sharpness_and_gradient, warped_variance
+from vibes_ros.core.estimation import harmonics
+
+#: Image resolution over the sensor's at each stage of the ascent: wide basin first.
+SHARPEN_SCALES = (0.25, 0.5, 1.0)
+#: Evaluations of the variance and its gradient allowed per stage.
+SHARPEN_EVALUATIONS = 20
+
+
+def sharpen_plane(events, t_ref_ns, theta_ref, omega, plane, width, height,
+                  scales=SHARPEN_SCALES):
+    """Return (the (K, 4) plane that makes ``events`` sharpest near ``plane``, gain).
+
+    ``scales``: the image resolutions of the stages (a plane already near the motion needs
+    the sensor's alone); ``gain`` is the sharp image's variance after over before, 1 when
+    nothing sharper was found.
+    """
+    from scipy.optimize import minimize
+
+    plane = np.asarray(plane, np.float64).reshape(-1, harmonics.PLANE_COLUMNS)
+    if len(events) == 0:
+        return plane, 1.0
+    work = {}
+
+    def negative(values, scale):
+        variance, gradient = sharpness_and_gradient(events, t_ref_ns, theta_ref, omega,
+                                                    values.reshape(plane.shape), width,
+                                                    height, scale, work)
+        return -variance, -gradient.ravel()
+
+    before = -negative(plane.ravel(), 1.0)[0]
+    best = plane.ravel()
+    for scale in scales:
+        found = minimize(negative, best, args=(scale,), jac=True, method='L-BFGS-B',
+                         options={'maxfun': SHARPEN_EVALUATIONS})
+        best = found.x
+    after = -negative(best, 1.0)[0]
+    if not before > 0.0 or after <= before:
+        return plane, 1.0
+    return best.reshape(plane.shape), after / before
 
 
 @dataclasses.dataclass(frozen=True)
 class PlaneCorrection:
-    """Scale and phase offset to apply to the global plane's (a, b) of both axes."""
+    """Scale and phase offset (of theta) to apply to a plane's coefficients of both axes."""
 
     scale: float = 1.0
     phase: float = 0.0
@@ -28,11 +74,8 @@ class PlaneCorrection:
     inside: bool = True      # the optimum lies inside the searched range, not on its edge
 
     def apply(self, coefficients):
-        """Return (a_x, b_x, a_y, b_y) corrected: s * (a, b) rotated by the phase offset."""
-        a_x, b_x, a_y, b_y = coefficients
-        c, s = math.cos(self.phase), math.sin(self.phase)
-        return tuple(self.scale * value for value in (a_x * c - b_x * s, a_x * s + b_x * c,
-                                                      a_y * c - b_y * s, a_y * s + b_y * c))
+        """Return the (K, 4) coefficients corrected: scaled, order k rotated by k phase."""
+        return harmonics.rotated(coefficients, self.scale, self.phase)
 
 
 def _vertex(values, grid):
@@ -48,7 +91,7 @@ def _vertex(values, grid):
 def refine_plane(events, t_ref_ns, theta_ref, omega, coefficients, width, height,
                  max_scale_error=0.15, max_phase_error=0.3, steps=9):
     """Return the PlaneCorrection that makes ``events`` sharpest (see the module docstring)."""
-    if len(events) == 0 or not any(coefficients):
+    if len(events) == 0 or not np.any(coefficients):
         return PlaneCorrection()
     image = np.zeros((height, width), np.float64)
     scales = 1.0 + np.linspace(-max_scale_error, max_scale_error, steps)
@@ -70,13 +113,12 @@ def refine_plane(events, t_ref_ns, theta_ref, omega, coefficients, width, height
 def refine_tracks(events, t_ref_ns, theta_ref, omega, tracks, radius, width, height):
     """Return ``{track id: PlaneCorrection}`` from the events around each track.
 
-    ``tracks``: ``(id, x, y, (a_x, b_x, a_y, b_y))`` of each track; the events within ``radius``
-    pixels (plus the track's amplitude) of its rest position are refined in a local image.
+    ``tracks``: ``(id, x, y, (K, 4) coefficients)`` of each track; the events within ``radius``
+    pixels (plus the track's amplitudes) of its rest position are refined in a local image.
     """
     corrections = {}
     for k, x, y, coefficients in tracks:
-        reach = radius + int(math.ceil(math.hypot(*coefficients[:2]) + math.hypot(
-            *coefficients[2:]))) + 1
+        reach = radius + int(math.ceil(harmonics.amplitudes(coefficients).sum())) + 1
         x0, y0 = max(int(round(x)) - reach, 0), max(int(round(y)) - reach, 0)
         x1, y1 = min(int(round(x)) + reach, width - 1), min(int(round(y)) + reach, height - 1)
         inside = ((events['x'] >= x0) & (events['x'] <= x1)

@@ -121,3 +121,52 @@ def count_frames(events, width, height, window_ns, t_start_ns=None):
     for index, (_, counts) in enumerate(completed):
         frames[index] = counts
     return np.array([start for start, _ in completed], dtype=np.int64), frames
+
+
+@kernel
+def _running_counts_kernel(x, y, width, height, generation, stamps, counts, totals):
+    """Add events to counts of the current generation; keep (events, sum of squared counts).
+
+    A pixel last touched in another generation starts from zero, so nothing is ever cleared.
+    """
+    for i in range(x.size):
+        column, row = np.int64(x[i]), np.int64(y[i])
+        if column >= width or row >= height:
+            continue
+        pixel = row * width + column
+        if stamps[pixel] != generation:
+            stamps[pixel] = generation
+            counts[pixel] = 0
+        totals[1] += 2 * counts[pixel] + 1          # (c + 1)^2 - c^2
+        counts[pixel] += 1
+        totals[0] += 1
+
+
+class RunningCountVariance:
+    """The variance of one count frame built event by event, read and restarted in O(1).
+
+    ``add(events)`` counts events inside the sensor; ``take()`` returns the variance of the
+    counts since the last ``take()`` over all ``width`` x ``height`` pixels and starts anew.
+    The cost is one pass over the events: the frame is never cleared nor scanned.
+    """
+
+    def __init__(self, width, height):
+        """Prepare a frame of ``width`` x ``height`` pixels."""
+        self.width, self.height = int(width), int(height)
+        self._stamps = np.zeros(self.width * self.height, np.int64)
+        self._counts = np.zeros(self.width * self.height, np.int64)
+        self._totals = np.zeros(2, np.int64)
+        self._generation = 1
+
+    def add(self, events):
+        """Count ``events`` (EVENT_DTYPE) into the frame."""
+        _running_counts_kernel(events['x'], events['y'], self.width, self.height,
+                               self._generation, self._stamps, self._counts, self._totals)
+
+    def take(self):
+        """Return the frame's count variance and start an empty frame."""
+        pixels = self.width * self.height
+        events, squares = (float(value) for value in self._totals)
+        self._totals[:] = 0
+        self._generation += 1
+        return squares / pixels - (events / pixels) ** 2

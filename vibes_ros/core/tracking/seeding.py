@@ -76,13 +76,20 @@ def choose_seeds(image, count, patch_size, min_separation, border, min_score, ex
     return seeds
 
 
+#: A spot whose tracker was rejected is not seeded again for this long (ns of sensor time).
+REJECTED_SPOT_NS = 2_000_000_000
+
+
 class SeedKeeper:
     """Seed a HasteTrackers bank automatically (or from explicit seeds) and re-seed lost ones.
 
     ``update(trackers, events, width, height) -> list of re-seeded tracker ids``: call it after
     each packet has been tracked; it accumulates a count image, seeds once ``seed_events``
-    arrived, and re-seeds trackers that saw no event for ``lost_after_us``, drifted more than
-    ``max_drift_px`` from their seed, or reached the sensor border.
+    arrived (or a tenth of them over ``seed_after_s``: a sparse scene), and re-seeds trackers
+    that saw no event for ``lost_after_us``, drifted more than ``max_drift_px`` from their
+    seed, or reached the sensor border. ``reject(trackers, k,
+    t_ns)`` frees a tracker whose measurements disagree (weak texture, a slipped tracker); its
+    spot is avoided for REJECTED_SPOT_NS.
     """
 
     def __init__(self, seeding_params, patch_size):
@@ -93,6 +100,8 @@ class SeedKeeper:
         self.origin = {}
         self._image = None
         self._accumulated = 0
+        self._accumulating_since = None
+        self._rejected = []         # (x, y, until ns)
 
     def update(self, trackers, events, width, height, check_lost=True):
         """Seed or re-seed trackers from ``events``; return the ids that got a new seed.
@@ -114,25 +123,40 @@ class SeedKeeper:
             # the count image is only needed while a tracker waits for a seed
             self._image += count_image(events, width, height)
             self._accumulated += len(events)
+            if self._accumulating_since is None:
+                self._accumulating_since = int(events['t'][0])
         if params.seeds:
             # explicit seeds: tracker k always restarts at seed k
             free = [k for k in free if k < len(params.seeds)]
             seeds = [tuple(params.seeds[k]) for k in free]
         else:
-            if self._accumulated < params.seed_events:
+            waited = now - (self._accumulating_since or now) >= params.seed_after_s * 1e9
+            if self._accumulated < params.seed_events and not (
+                    waited and self._accumulated >= params.seed_events // 10):
                 return []
+            self._rejected = [spot for spot in self._rejected if spot[2] > now]
             exclude = [(int(trackers.cx[k]), int(trackers.cy[k]))
                        for k in range(trackers.capacity) if trackers.status[k] != FREE]
+            exclude += [(x, y) for x, y, _ in self._rejected]
             seeds = choose_seeds(self._image, len(free), self.patch_size, params.min_separation,
                                  params.border, params.min_score, exclude)
             self._image[:] = 0.0
             self._accumulated = 0
+            self._accumulating_since = None
         started = []
         for k, (x, y) in zip(free, seeds):
             trackers.seed(k, x, y, now)
             self.origin[k] = (x, y)
             started.append(k)
         return started
+
+    def reject(self, trackers, k, t_ns):
+        """Free tracker ``k`` and avoid its spot for a while (explicit seeds restart there)."""
+        if not self.params.seeds:
+            self._rejected.append((int(trackers.cx[k]), int(trackers.cy[k]),
+                                   int(t_ns) + REJECTED_SPOT_NS))
+        trackers.release(k)
+        self.origin.pop(k, None)
 
     def _lost(self, trackers, now, width, height):
         """Return the mask of started trackers that are silent, drifted or at the border."""
