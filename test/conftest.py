@@ -2,6 +2,7 @@
 
 import os
 import pathlib
+import sys
 
 import pytest
 
@@ -36,3 +37,15 @@ def shared_data():
         pytest.skip(f'{SHARED_DATA} is absent: the shared real recordings are not beside this '
                     'clone')
     return SHARED_DATA
+
+
+@pytest.fixture
+def hide_package(monkeypatch):
+    """Return ``hide(package)``: for this test, importing ``package`` fails as if not installed."""
+    def hide(package):
+        loaded = [name for name in sys.modules
+                  if name == package or name.startswith(f'{package}.')]
+        # None in sys.modules makes every import of that name raise ModuleNotFoundError
+        for name in {*loaded, package, f'{package}.msg'}:
+            monkeypatch.setitem(sys.modules, name, None)
+    return hide

@@ -2,9 +2,11 @@
 
 import numpy as np
 import pytest
-from naive import estimation as naive
+from naive import compensation as naive
+from naive import estimation as naive_estimation
 
-from vibes_ros.core.compensation import amplitude_grid, compensate, global_grid
+from vibes_ros.core.compensation import (amplitude_grid, compensate, global_grid,
+                                         interleaved_lut, warped_variance)
 from vibes_ros.core.events import empty_events, make_events
 from vibes_ros.core.undistort import distort_points, undistortion_lut
 
@@ -43,6 +45,33 @@ def test_reused_output_buffer_gives_the_fresh_result_as_a_view_of_it():
     reused, dropped = compensate(events, 0, 0.2, 250.0, grid, WIDTH, HEIGHT, out=buffer)
     np.testing.assert_array_equal(reused, fresh)
     assert dropped == fresh_dropped and np.shares_memory(reused, buffer)
+
+
+def test_an_output_buffer_of_exactly_the_size_is_reused_and_a_short_one_is_not():
+    events = random_events(3000, 15)
+    grid = global_grid(0.9, 0.3, -0.6, 1.1)
+    fresh, _ = compensate(events, 0, 0.1, 230.0, grid, WIDTH, HEIGHT)
+    exact = empty_events(len(events))
+    out, _ = compensate(events, 0, 0.1, 230.0, grid, WIDTH, HEIGHT, out=exact)
+    np.testing.assert_array_equal(out, fresh)
+    assert np.shares_memory(out, exact)
+    short = empty_events(len(events) - 1)
+    out, _ = compensate(events, 0, 0.1, 230.0, grid, WIDTH, HEIGHT, out=short)
+    np.testing.assert_array_equal(out, fresh)
+    assert not np.shares_memory(out, short)
+
+
+def test_warped_variance_matches_its_twin_at_any_reference_time():
+    events = random_events(3000, 16)
+    coefficients = (1.2, -0.4, 0.8, 0.6)
+    for t_ref in (0, 9_876_543):
+        want = naive_estimation.warped_variance(events, t_ref, 0.7, 260.0, coefficients, WIDTH, HEIGHT)
+        assert warped_variance(events, t_ref, 0.7, 260.0, coefficients, WIDTH,
+                               HEIGHT) == pytest.approx(want, rel=1e-9)
+        # a scratch image of the wrong shape is replaced, one of the right shape reused
+        for image in (np.full((HEIGHT, WIDTH), 7.0), np.zeros((3, 3))):
+            assert warped_variance(events, t_ref, 0.7, 260.0, coefficients, WIDTH, HEIGHT,
+                                   image) == pytest.approx(want, rel=1e-9)
 
 
 def test_sharing_a_timestamp_gives_the_per_event_result():
@@ -88,6 +117,35 @@ def test_harmonics_match_the_oracle_on_every_path():
     assert len(sine) != len(every) or not np.array_equal(sine['x'], every['x'])
 
 
+def test_interpolated_grid_weights_tracks_by_inverse_squared_distance():
+    # 1 and 3 px from the centre (4, 4) of the first 8-pixel cell: weights 1 and 1/9
+    tracks = [(5.0, 4.0), (4.0, 7.0)]
+    coefficients = [(1.0, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 2.0)]
+    grid = amplitude_grid(tracks, coefficients, 16, 8, 8, 'interpolated')
+    # 1/d would give (0.75, 0, 0, 0.5)
+    np.testing.assert_allclose(grid[0, 0, 0], (0.9, 0.0, 0.0, 0.2))
+    # nearer than a pixel weighs as at one pixel: no division by zero on a cell centre
+    grid = amplitude_grid([(4.0, 4.0), (4.5, 4.0), (12.0, 4.0)], [(1.0, 0, 0, 0), (3.0, 0, 0, 0),
+                                                                  (5.0, 0, 0, 0)],
+                          16, 8, 8, 'interpolated')
+    first = (1 + 3 + 5 / 64) / (2 + 1 / 64)
+    second = (1 / 64 + 3 / 56.25 + 5) / (1 / 64 + 1 / 56.25 + 1)
+    np.testing.assert_allclose(grid[0, :, 0, 0], (first, second))
+
+
+@pytest.mark.parametrize('mode', ['nearest', 'interpolated'])
+@pytest.mark.parametrize('seed', [0, 1])
+def test_per_track_grid_matches_its_twin_on_random_tracks(mode, seed):
+    rng = np.random.default_rng(seed)
+    tracks = rng.uniform(0, [WIDTH, HEIGHT], (7, 2))
+    coefficients = rng.normal(0, 2, (7, 4))
+    np.testing.assert_allclose(
+        amplitude_grid(tracks, coefficients, WIDTH, HEIGHT, 6, mode)[:, :, 0],
+        naive.amplitude_grid(tracks, coefficients, WIDTH, HEIGHT, 6, mode), atol=1e-12)
+    # a cell size that does not divide the sensor: the last row and column are partial
+    assert amplitude_grid(tracks, coefficients, 20, 10, 6, mode).shape == (2, 4, 1, 4)
+
+
 def test_events_already_off_the_sensor_are_dropped_on_every_path():
     wide = random_events(3000, 8, WIDTH + 12, HEIGHT + 6)
     lut = undistortion_lut(WIDTH, HEIGHT, 60.0, 60.0, 31.5, 23.5, (-0.3, 0.1, 0.0, 0.0, 0.0))
@@ -95,6 +153,7 @@ def test_events_already_off_the_sensor_are_dropped_on_every_path():
                                                          (2.0, 1.0, -1.0, 0.0)],
                           WIDTH, HEIGHT, 8, 'nearest')
     for kwargs in ({'grid': global_grid(0.4, 0.2, -0.3, 0.1)},
+                   {'grid': global_grid(1.4, 0.3, -1.2, 0.2)},   # shifts back onto the sensor
                    {'grid': grid, 'cell': 8},
                    {'grid': global_grid(0.4, 0.2, -0.3, 0.1), 'lut': lut}):
         grid_of_run = kwargs.pop('grid')
@@ -122,11 +181,96 @@ def test_rounds_to_nearest_pixel_and_drops_events_leaving_the_sensor():
     assert out['p'].tolist() == [0, 1, 0]
 
 
-def test_half_pixel_rounds_up():
-    events = make_events([5], [5], [1], [0])
-    out, _ = compensate(events, 0, np.pi / 2, 0.0, global_grid(-0.5, 0.0, 0.5, 0.0), WIDTH,
-                        HEIGHT)
-    assert (int(out['x'][0]), int(out['y'][0])) == (6, 5)
+@pytest.mark.parametrize('share_timestamps', [True, False])
+def test_half_pixel_rounds_up(share_timestamps):
+    # x 5 + 0.5 -> 6, y 5 - 0.5 -> 5; at the border 0 - 0.5 rounds up to 0 and stays
+    events = make_events([5, 0], [5, 0], [1, 1], [0, 0])
+    out, dropped = compensate(events, 0, np.pi / 2, 0.0, global_grid(-0.5, 0.0, 0.5, 0.0),
+                              WIDTH, HEIGHT, share_timestamps=share_timestamps)
+    assert out['x'].tolist() == [6, 1] and out['y'].tolist() == [5, 0] and dropped == 0
+    out, dropped = compensate(events, 0, np.pi / 2, 0.0, global_grid(0.5, 0.0, 0.5, 0.0),
+                              WIDTH, HEIGHT, share_timestamps=share_timestamps)
+    assert out['x'].tolist() == [5, 0] and out['y'].tolist() == [5, 0] and dropped == 0
+
+
+@pytest.mark.parametrize('path', ['plane', 'grid', 'one row', 'one column', 'lut',
+                                  'each event'])
+def test_every_path_matches_the_oracle_from_the_first_event_at_any_time(path):
+    # the first event's time is whatever the stream gives: -1, 0 or 1 ns included
+    events = random_events(500, 12)
+    events['t'][:3] = (-1, 0, 1)
+    lut = undistortion_lut(WIDTH, HEIGHT, 60.0, 60.0, 31.5, 23.5, (-0.3, 0.1, 0.0, 0.0, 0.0))
+    plane = global_grid(1.3, -0.8, 0.6, 2.1)
+    tracks = [(10.0, 10.0), (50.0, 40.0)]
+    coefficients = [(1.0, 0.5, 0.5, 0.5), (2.0, 1.0, -1.0, 0.3)]
+    # rows x columns of cells: 6 x 8 of 8 px, and grids smaller than the sensor, whose last
+    # row or column holds every pixel beyond: 1 x 2 of 32 px and 2 x 1 of 24 px
+    grids = {'grid': (amplitude_grid(tracks, coefficients, WIDTH, HEIGHT, 8, 'interpolated'), 8),
+             'one row': (np.stack([plane[0], -plane[0]], axis=1), 32),
+             'one column': (np.stack([plane[0], -plane[0]]), 24)}
+    grid, cell = grids.get(path, (plane, 1))
+    t_ref = 7_654_321
+    for head in (1, 2, 3):
+        chosen = events[head - 1:]
+        if path == 'each event':
+            got, dropped = compensate(chosen, t_ref, 0.9, 240.0, grid, WIDTH, HEIGHT,
+                                      share_timestamps=False)
+            want, want_dropped = naive.compensate(chosen, t_ref, 0.9, 240.0, grid, WIDTH,
+                                                  HEIGHT)
+            np.testing.assert_array_equal(got, want)
+            assert dropped == want_dropped
+        else:
+            assert_same(chosen, t_ref, 0.9, 240.0, grid, WIDTH, HEIGHT, cell=cell,
+                        lut=lut if path == 'lut' else None)
+
+
+def test_an_interleaved_table_compensates_as_the_two_tables_do():
+    lut_x, lut_y = undistortion_lut(WIDTH, HEIGHT, 60.0, 60.0, 31.5, 23.5,
+                                    (-0.3, 0.1, 0.0, 0.0, 0.0))
+    events = random_events(2000, 13)
+    grid = global_grid(1.0, 0.5, 0.2, -0.7)
+    want, want_dropped = compensate(events, 0, 0.3, 300.0, grid, WIDTH, HEIGHT,
+                                    undistort_lut=(lut_x, lut_y))
+    table = interleaved_lut((lut_x, lut_y))
+    assert table.shape == (WIDTH * HEIGHT, 2) and table.dtype == np.float32
+    np.testing.assert_array_equal(table, np.stack([lut_x.ravel(), lut_y.ravel()], axis=1))
+    assert interleaved_lut(table) is table      # already interleaved: no copy
+    for given in (table, table.astype(np.float64)):
+        got, dropped = compensate(events, 0, 0.3, 300.0, grid, WIDTH, HEIGHT,
+                                  undistort_lut=given)
+        np.testing.assert_array_equal(got, want)
+        assert dropped == want_dropped
+
+
+def test_grid_edge_cases():
+    # no track: no motion; one track: its own coefficients, whatever the mode
+    for mode in ('global', 'nearest', 'interpolated'):
+        np.testing.assert_array_equal(amplitude_grid([], [], WIDTH, HEIGHT, 8, mode),
+                                      np.zeros((1, 1, 1, 4)))
+        np.testing.assert_array_equal(
+            amplitude_grid([(3.0, 4.0)], [(0.5, -0.2, 0.1, 0.7)], WIDTH, HEIGHT, 8, mode),
+            [[[[0.5, -0.2, 0.1, 0.7]]]])
+    # a grid of one pixel per cell is what compensate assumes when no cell size is given
+    grid = amplitude_grid([(10.0, 10.0), (50.0, 40.0)], [(1.0, 0.5, 0.5, 0.5),
+                                                         (2.0, 1.0, -1.0, 0.3)],
+                          WIDTH, HEIGHT, 1, 'nearest')
+    assert grid.shape == (HEIGHT, WIDTH, 1, 4)
+    events = random_events(1000, 14)
+    got, dropped = compensate(events, 0, 0.2, 260.0, grid, WIDTH, HEIGHT)
+    want, want_dropped = naive.compensate(events, 0, 0.2, 260.0, grid, WIDTH, HEIGHT)
+    np.testing.assert_array_equal(got, want)
+    assert dropped == want_dropped
+
+
+def test_a_one_pixel_sensor_reads_its_undistortion_table():
+    # the table moves the only pixel to (0.6, 0.2): it rounds off the sensor and is dropped
+    events = make_events([0, 0], [0, 0], [1, 0], [0, 5])
+    lut = (np.array([[0.6]], np.float32), np.array([[0.2]], np.float32))
+    out, dropped = compensate(events, 0, 0.0, 0.0, global_grid(0, 0, 0, 0), 1, 1,
+                              undistort_lut=lut)
+    assert len(out) == 0 and dropped == 2
+    out, dropped = compensate(events, 0, 0.0, 0.0, global_grid(0, 0, 0, 0), 1, 1)
+    assert len(out) == 2 and dropped == 0
 
 
 def test_degenerate_inputs():

@@ -6,7 +6,7 @@ import pytest
 from msg_adapters.dvs import dvs_to_events, DvsStream, events_to_dvs
 from msg_adapters.event_packet import PacketError
 from msg_adapters.typestore import (
-    DVS_EVENT_ARRAY, get_typestore, MessagePackageMissingError, rclpy_type)
+    DVS_EVENT_ARRAY, get_typestore, MessagePackageMissingError)
 from vibes_ros.core.events import make_events
 
 
@@ -63,12 +63,14 @@ def test_size_change_within_a_stream_is_a_clear_error():
         stream.decode(events_to_dvs(make_events([1], [1], [1], [2]), 20, 10, 0, record=True))
 
 
-def test_rclpy_messages_need_the_dvs_msgs_package():
+def test_rclpy_messages_need_the_dvs_msgs_package(hide_package):
+    hide_package('dvs_msgs')
+    with pytest.raises(MessagePackageMissingError, match="'dvs_msgs'"):
+        events_to_dvs(make_events([1], [2], [1], [3]), 10, 10, 0)
+
+
+def test_rclpy_messages_round_trip_where_dvs_msgs_is_installed():
+    pytest.importorskip('dvs_msgs.msg', reason='dvs_msgs is not built; run '
+                        'scripts/build_interfaces')
     events = make_events([1], [2], [1], [3])
-    try:
-        rclpy_type(DVS_EVENT_ARRAY)
-    except MessagePackageMissingError:
-        with pytest.raises(MessagePackageMissingError, match='dvs_msgs'):
-            events_to_dvs(events, 10, 10, 0)
-    else:
-        assert np.array_equal(dvs_to_events(events_to_dvs(events, 10, 10, 0)), events)
+    assert np.array_equal(dvs_to_events(events_to_dvs(events, 10, 10, 0)), events)

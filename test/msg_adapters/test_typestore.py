@@ -37,11 +37,16 @@ def test_time_fields_round_trip(time_ns):
     assert time_to_ns(make_header(time_ns, 'camera', record=False).stamp) == time_ns
 
 
-def test_missing_rclpy_package_is_a_clear_error():
-    try:
-        import event_camera_msgs.msg  # noqa: F401
-    except ImportError:
-        with pytest.raises(MessagePackageMissingError, match='event_camera_msgs'):
-            rclpy_type(EVENT_PACKET)
-    else:
-        assert rclpy_type(EVENT_PACKET).__name__ == 'EventPacket'
+def test_missing_rclpy_package_is_a_clear_error(hide_package):
+    hide_package('event_camera_msgs')
+    with pytest.raises(MessagePackageMissingError,
+                       match="'event_camera_msgs'.*install it.*ros-jazzy-event-camera-msgs"):
+        rclpy_type(EVENT_PACKET)
+    # bag records need no interface package
+    assert record_type(EVENT_PACKET).__name__ == 'event_camera_msgs__msg__EventPacket'
+
+
+def test_installed_rclpy_package_gives_its_message_class():
+    pytest.importorskip('event_camera_msgs.msg', reason='event_camera_msgs is not built; run '
+                        'scripts/build_interfaces')
+    assert rclpy_type(EVENT_PACKET).__name__ == 'EventPacket'

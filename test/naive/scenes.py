@@ -1,8 +1,9 @@
-"""A small plain-numpy event generator: a textured plane translating sinusoidally.
+"""A small plain-numpy event generator: a textured plane translating sinusoidally, or spinning.
 
 Log-intensity change detection per pixel (one reference level per pixel, contrast threshold C)
 on a texture sampled through an 8x supersampled grid; crossing times are spread linearly inside
-each render step. Used only by the estimation tests, which need known motion, not realism.
+each render step. Used only by the estimation and tracking tests, which need known motion, not
+realism.
 """
 
 import dataclasses
@@ -51,7 +52,6 @@ def render_events(width=96, height=72, seconds=0.4, motion=Motion(), seed=0, thr
     """
     margin = 12
     log_image = texture(width, height, seed, margin=margin)
-    rng = np.random.default_rng(seed + 1)
     yy, xx = np.mgrid[0:height, 0:width].astype(np.float64)
     factor = np.ones((height, width)) if scale is None else scale
 
@@ -61,6 +61,36 @@ def render_events(width=96, height=72, seconds=0.4, motion=Motion(), seed=0, thr
         sy = np.rint((yy - factor * dy + margin) * SUPERSAMPLE).astype(np.int64)
         return log_image[sy, sx]
 
+    return _change_events(sample, seconds, seed, threshold, step_s), log_image
+
+
+def render_rotating_events(size=49, seconds=0.3, rate_rad_s=1.0, spokes=9, seed=0,
+                           threshold=0.1, step_s=5e-5):
+    """Return the events of a spoked wheel spinning about the sensor's centre pixel.
+
+    At time t the wheel is rotated by ``rate_rad_s * t``: pixel p shows the wheel at
+    R(-phi) (p - c), with R(phi) (x, y) = (x cos phi - y sin phi, x sin phi + y cos phi). The
+    wheel (``spokes`` bright and dark sectors between radii 3 and 14 px) is averaged over 4x4
+    points per pixel, so an edge crossing a pixel fires over some time.
+    """
+    sub = (np.arange(4) + 0.5) / 4 - 0.5
+    yy, xx = np.mgrid[0:size, 0:size].astype(np.float64) - (size - 1) // 2
+    xx = (xx[..., None, None] + sub[None, :]).reshape(size, size, -1)
+    yy = (yy[..., None, None] + sub[:, None]).reshape(size, size, -1)
+    radius = np.hypot(xx, yy)
+    ring = (radius > 3.0) & (radius < 14.0)
+
+    def sample(t_s):
+        angle = np.arctan2(yy, xx) - rate_rad_s * t_s
+        sectors = np.where(ring, np.sign(np.sin(spokes * angle)), 0.0)
+        return np.log(0.5 + 0.15 * sectors.mean(axis=-1))
+
+    return _change_events(sample, seconds, seed, threshold, step_s)
+
+
+def _change_events(sample, seconds, seed, threshold, step_s):
+    """Return time-ordered events of per-pixel log-intensity changes of ``sample(t_s)``."""
+    rng = np.random.default_rng(seed + 1)
     reference = sample(0.0)
     chunks = []
     steps = int(seconds / step_s)
@@ -79,4 +109,4 @@ def render_events(width=96, height=72, seconds=0.4, motion=Motion(), seed=0, thr
         times = (t_s - step_s * rng.random(rows.size)) * 1e9
         chunks.append(make_events(cols, rows, polarity, times.astype(np.int64)))
     events = np.concatenate(chunks)
-    return events[np.argsort(events['t'], kind='stable')], log_image
+    return events[np.argsort(events['t'], kind='stable')]

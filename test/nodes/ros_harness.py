@@ -1,4 +1,9 @@
-"""A private rclpy context per test, spun in a background thread, with bounded waits."""
+"""A private rclpy context per test, spun in a background thread, with bounded waits.
+
+An exception raised in a callback is kept and raised again in the test thread: by the next
+:meth:`RosHarness.wait_for`, else when the harness shuts down (the test's teardown), so the test
+that caused it fails with it instead of passing or timing out.
+"""
 
 import threading
 import time
@@ -8,7 +13,7 @@ import pytest
 rclpy = pytest.importorskip('rclpy')
 
 from rclpy.context import Context  # noqa: E402
-from rclpy.executors import SingleThreadedExecutor  # noqa: E402
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
 
 
@@ -22,14 +27,37 @@ class RosHarness:
         # re-polls callbacks still running on its workers and starves the process of the GIL.
         self.executor = SingleThreadedExecutor(context=self.context)
         self.nodes = []
+        self._errors = []
+        self._errors_lock = threading.Lock()
+        self._stopping = False
         self._thread = threading.Thread(target=self._spin, daemon=True)
         self._thread.start()
 
     def _spin(self):
-        try:
-            self.executor.spin()
-        except Exception:  # the executor raises once its context is shut down
-            pass
+        """Spin until the executor or the context shuts down; keep what callbacks raise."""
+        while True:
+            try:
+                self.executor.spin()
+                return
+            except ExternalShutdownException:
+                return
+            except Exception as error:
+                if self._stopping or not self.context.ok():
+                    # rclpy's own errors while the executor and context go down (its
+                    # guard conditions vanish under a wait in progress)
+                    return
+                # keep spinning: the other nodes of the test still need their callbacks
+                with self._errors_lock:
+                    self._errors.append(error)
+
+    def raise_callback_error(self):
+        """Raise the first exception a callback raised since the last call (if any)."""
+        with self._errors_lock:
+            errors, self._errors = self._errors, []
+        if errors:
+            if len(errors) > 1:
+                errors[0].add_note(f'{len(errors) - 1} more callback exceptions followed')
+            raise errors[0]
 
     def add(self, node_class, **parameters):
         """Create ``node_class`` with parameter overrides and spin it."""
@@ -46,26 +74,42 @@ class RosHarness:
         self.executor.add_node(node)
         return node
 
-    @staticmethod
-    def wait_for(predicate, timeout, message='condition'):
-        """Wait until ``predicate()`` is true; fail the test after ``timeout`` seconds."""
+    def wait_for(self, predicate, timeout, message='condition'):
+        """Wait until ``predicate()`` is true; fail the test after ``timeout`` seconds.
+
+        A callback's exception is raised here as soon as it happened.
+        """
         deadline = time.monotonic() + timeout
         while time.monotonic() < deadline:
+            self.raise_callback_error()
             if predicate():
                 return
             time.sleep(0.02)
+        self.raise_callback_error()
         pytest.fail(f'timed out after {timeout} s waiting for {message}')
 
-    def remove(self, node):
-        """Stop spinning ``node``, close it and destroy it."""
-        self.executor.remove_node(node)
-        if hasattr(node, 'close'):
-            node.close()
+    def remove(self, node, timeout=10.0):
+        """Stop spinning ``node``, close it and destroy it.
+
+        The executor's thread detaches and closes it between two callbacks, so none of the
+        node's callbacks runs meanwhile (one could drive hardware after ``close``).
+        """
+        def detach():
+            self.executor.remove_node(node)
+            if hasattr(node, 'close'):
+                node.close()
+        task = self.executor.create_task(detach)
+        self.wait_for(task.done, timeout, f'{node.get_name()} to be detached')
+        self.raise_callback_error()
         node.destroy_node()
         self.nodes.remove(node)
 
     def shutdown(self):
-        """Stop the executor, close and destroy every node, then the context."""
+        """Stop the executor, close and destroy every node, then the context.
+
+        Raises the first exception a callback raised that no wait reported yet.
+        """
+        self._stopping = True
         self.executor.shutdown(timeout_sec=2.0)
         for node in list(self.nodes):
             if hasattr(node, 'close'):
@@ -74,6 +118,7 @@ class RosHarness:
         self.nodes.clear()
         rclpy.try_shutdown(context=self.context)
         self._thread.join(timeout=5.0)
+        self.raise_callback_error()
 
 
 @pytest.fixture

@@ -38,7 +38,7 @@ def _clouds(count, seed=3):
 
 
 def _write_cloud_bag(path, chunks, spacing_ns=2_000_000):
-    """Write one cloud per chunk on /a, and every third also on /b, 2 ms apart."""
+    """Write one cloud per chunk on /a, and every third also on /b, ``spacing_ns`` apart."""
     with BagWriter(path) as writer:
         writer.add_topic('/a', CLOUD)
         writer.add_topic('/b', CLOUD)
@@ -52,28 +52,31 @@ def _write_cloud_bag(path, chunks, spacing_ns=2_000_000):
 def test_player_reproduces_count_and_order_of_mcap_bag(ros, tmp_path):
     chunks = _clouds(60)
     bag = tmp_path / 'clouds'
-    _write_cloud_bag(bag, chunks)
+    _write_cloud_bag(bag, chunks, spacing_ns=5_000_000)
     listener = ros.plain_node('listener')
     received = []
     cloud_class = rclpy_type(CLOUD)
+    arrivals = []
+
+    def on_cloud(msg, topic):
+        arrivals.append(time.monotonic())
+        received.append((topic, msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec,
+                         pointcloud_to_events(msg).copy()))
     for topic in ('/a', '/b'):
         listener.create_subscription(
-            cloud_class, topic, lambda msg, topic=topic: received.append(
-                (topic, msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec,
-                 pointcloud_to_events(msg).copy())), RELIABLE)
-    started = time.monotonic()
+            cloud_class, topic, lambda msg, topic=topic: on_cloud(msg, topic), RELIABLE)
     player = ros.add(PlayerNode, bag=str(bag), rate=2.0, wait_for_subscribers=1)
     ros.wait_for(player.finished.is_set, 20, 'playback to end')
     ros.wait_for(lambda: len(received) == 80, 5, '80 messages')
-    elapsed = time.monotonic() - started
     # DDS orders each topic, not the interleaving of two topics' subscriptions.
     for topic in ('/a', '/b'):
         bag_stamps = [t_ns for bag_topic, _, t_ns, _ in iter_messages(bag) if bag_topic == topic]
         assert [stamp for got, stamp, _ in received if got == topic] == bag_stamps
     a_events = [events for topic, _, events in received if topic == '/a']
     assert all(np.array_equal(got, want) for got, want in zip(a_events, chunks))
-    # 59 gaps of 2 ms at rate 2 take about 59 ms: original timing, not as fast as possible.
-    assert elapsed >= 0.059
+    # 59 gaps of 5 ms at rate 2 take 147.5 ms from the first message to the last: the original
+    # timing, not as fast as possible (tens of ms); DDS may deliver the first one late
+    assert arrivals[-1] - arrivals[0] >= 0.1475 - 0.01
 
 
 def test_player_replays_real_sqlite3_driver_recording(ros, evt3_trigger_bag):

@@ -5,6 +5,7 @@ import pytest
 
 from msg_adapters.bags import iter_messages
 from msg_adapters.pointcloud import pointcloud_to_events
+from vibes_ros.core.compensation import compensate, global_grid
 from vibes_ros.core.events import EVENT_DTYPE
 from vibes_ros.core.metrics import count_frames, count_variance
 from vibes_ros.nodes.compensator import CompensatorNode
@@ -38,6 +39,17 @@ def _sharpness(events, width, height):
     return float(np.mean([count_variance(frame) for frame in frames]))
 
 
+def _compensated_by(events, truth, gain):
+    """Return ``events`` moved back by ``gain`` times the true motion of the first plane."""
+    # truth: d = A cos(w t + phi) = -A sin(phi) sin(w t) + A cos(phi) cos(w t)
+    (a_x, b_x), (a_y, b_y) = ((-gain * amplitude * np.sin(phase), gain * amplitude * np.cos(phase))
+                              for amplitude, phase in zip(truth.planes[0].amplitude_px,
+                                                          truth.phase_rad))
+    out, _ = compensate(events, 0, 0.0, truth.omega_rad_s, global_grid(a_x, b_x, a_y, b_y),
+                        346, 260)
+    return out
+
+
 def test_graph_recovers_vibration_and_sharpens_events(ros, simulated_bag, tmp_path):
     bag, truth = simulated_bag
     out = tmp_path / 'recording'
@@ -58,9 +70,10 @@ def test_graph_recovers_vibration_and_sharpens_events(ros, simulated_bag, tmp_pa
 
     estimate = tracker.pipeline.estimate
     assert estimate is not None and estimate.state == 'tracking'
-    assert estimate.frequency_hz == pytest.approx(truth.frequency_hz, rel=0.02)
+    # the floors of the accuracy benchmark: 0.02 Hz, 0.1 px (this run: 0.003 Hz, 0.08 px)
+    assert estimate.frequency_hz == pytest.approx(truth.frequency_hz, abs=0.02)
     plane = truth.planes[0]
-    assert estimate.amplitude_px == pytest.approx(plane.amplitude_px, rel=0.25, abs=0.3)
+    assert estimate.amplitude_px == pytest.approx(plane.amplitude_px, abs=0.15)
 
     packets = compensator.counters['messages']
     ros.wait_for(lambda: recorder.counts.get('/vibes/compensated', 0) == packets, 10,
@@ -75,9 +88,14 @@ def test_graph_recovers_vibration_and_sharpens_events(ros, simulated_bag, tmp_pa
             streams[topic].append(pointcloud_to_events(record).copy())
     raw, compensated = (np.concatenate(streams[topic], dtype=EVENT_DTYPE) for topic in streams)
     assert len(raw) == total
-    assert motion and motion[-1] / (2 * np.pi) == pytest.approx(truth.frequency_hz, rel=0.02)
+    assert motion and motion[-1] / (2 * np.pi) == pytest.approx(truth.frequency_hz, abs=0.02)
     # Judge the second half, where the estimator has long been initialised.
     half = int(raw['t'][0] + (raw['t'][-1] - raw['t'][0]) // 2)
     sharp_raw = _sharpness(raw[raw['t'] >= half], 346, 260)
     sharp_compensated = _sharpness(compensated[compensated['t'] >= half], 346, 260)
-    assert sharp_compensated > 1.2 * sharp_raw
+    late = raw[raw['t'] >= half]
+    # as sharp as the true motion makes it (this run: 0.99 of it), a bar that compensating
+    # with 40 % of the true amplitude misses (it stays 1.2x the raw events)
+    bar = 0.95 * _sharpness(_compensated_by(late, truth, 1.0), 346, 260)
+    assert _sharpness(_compensated_by(late, truth, 0.4), 346, 260) < bar
+    assert sharp_compensated > bar and sharp_compensated > 1.4 * sharp_raw

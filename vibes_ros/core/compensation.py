@@ -26,7 +26,8 @@ from vibes_ros.core.numba_config import kernel
 def _compensate_kernel(xs, ys, ps, ts, t_ref, theta_ref, omega, grid, cell, width, height,
                        lut, share_timestamps, out_x, out_y, out_p, out_t):
     n_out = 0
-    last_t = np.int64(-1)
+    # unlike any first time (also -1): the first event always computes its displacement
+    last_t = ts[0] - 1 if ts.shape[0] else np.int64(0)
     dx = 0.0
     dy = 0.0
     orders = grid.shape[2]
@@ -92,7 +93,8 @@ def _shift_kernel(words, t_ref, theta_ref, omega, coefficients, width, height, o
     LUT kernel keeps its branches: there a kept flag would wait on the table's cache misses).
     """
     n_out = 0
-    last_t = np.int64(-1)
+    # unlike any first time (also -1): the first event always computes its shift
+    last_t = words[1] - 1 if words.shape[0] else np.int64(0)
     shift_x = np.int64(0)
     shift_y = np.int64(0)
     # unsigned comparisons test 0 <= v < size at once
@@ -137,10 +139,11 @@ def amplitude_grid(track_xy, coefficients, width, height, cell, mode):
     evaluated at cell centres.
     """
     coefficients = np.asarray(coefficients, np.float64)
-    coefficients = coefficients.reshape(len(coefficients), -1, PLANE_COLUMNS)
-    orders = coefficients.shape[1] if coefficients.size else 1
     if len(coefficients) == 0:
+        orders = coefficients.shape[1] if coefficients.ndim == 3 else 1
         return global_grid(np.zeros((orders, PLANE_COLUMNS)))
+    coefficients = coefficients.reshape(len(coefficients), -1, PLANE_COLUMNS)
+    orders = coefficients.shape[1]
     if mode == 'global' or len(coefficients) == 1:
         plane = coefficients[dominant_plane(coefficients[:, 0])]
         return global_grid(np.median(plane, axis=0))
@@ -158,10 +161,13 @@ def amplitude_grid(track_xy, coefficients, width, height, cell, mode):
 
 
 def interleaved_lut(undistort_lut):
-    """Return (lut_x, lut_y) as one (N, 2) float32 array: one cache line per event, not two."""
+    """Return (lut_x, lut_y) as one (N, 2) float32 array: one cache line per event, not two.
+
+    An (N, 2) array is taken as already interleaved (as float32, not copied if it is).
+    """
     if isinstance(undistort_lut, np.ndarray) and undistort_lut.ndim == 2 \
-            and undistort_lut.shape[1] == 2 and undistort_lut.dtype == np.float32:
-        return np.ascontiguousarray(undistort_lut)
+            and undistort_lut.shape[1] == 2:
+        return np.ascontiguousarray(undistort_lut, np.float32)
     return np.stack([np.asarray(table, np.float32).ravel() for table in undistort_lut], axis=1)
 
 
@@ -207,7 +213,7 @@ def compensate(events, t_ref_ns, theta_ref, omega, grid, width, height, cell=1,
 def _warped_variance_kernel(xs, ys, ts, t_ref, theta_ref, omega, coefficients, width, height,
                             image):
     image[:, :] = 0.0
-    last_t = np.int64(-1)
+    last_t = ts[0] - 1 if ts.shape[0] else np.int64(0)   # unlike any first time
     dx = 0.0
     dy = 0.0
     for i in range(xs.shape[0]):
@@ -262,7 +268,7 @@ def _warp_kernel(xs, ys, ts, t_ref, theta_ref, omega, coefficients, scale, image
     """
     height, width = image.shape
     image[:, :] = 0.0
-    last_t = np.int64(-1)
+    last_t = ts[0] - 1 if ts.shape[0] else np.int64(0)   # unlike any first time
     dx = 0.0
     dy = 0.0
     for i in range(xs.shape[0]):
@@ -296,7 +302,7 @@ def _warp_gradient_kernel(ts, t_ref, theta_ref, omega, orders, scale, positions,
     and fy, and d fx / d a_kx = -scale sin(k theta), d fx / d b_kx = -scale cos(k theta).
     """
     gradient[:, :] = 0.0
-    last_t = np.int64(-1)
+    last_t = ts[0] - 1 if ts.shape[0] else np.int64(0)   # unlike any first time
     for i in range(ts.shape[0]):
         fx = positions[i, 0]
         if fx < 0.0:

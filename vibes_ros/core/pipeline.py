@@ -49,9 +49,11 @@ tracker) is released and its spot avoided when it is seeded again.
 
 Contrast maximisation: soon after the filter starts and then every ``init.refine_interval_s``
 the worker searches every coefficient of the global plane for the motion that makes the events
-of the last ``init.refine_window_s`` sharpest (estimation/refine.py); the result enters the
-filter as a measurement of the weighted plane (variance ``ekf.r_plane``), so the events
-themselves correct what the trackers' window and sub-pixel fit miss. Each track also gets its
+of the last ``init.refine_window_s`` sharpest (estimation/refine.py). Where it differs much from
+the trackers' plane (trackers that could not follow a fast swing, or that see one axis only) it
+enters the filter as a measurement of the weighted plane (variance ``ekf.r_plane``): the events
+themselves bring the trackers back to the motion, which they then follow in the compensated
+frame. Each track also gets its
 own scale and phase correction from the events around it (tracks on other depths move by other
 amplitudes).
 """
@@ -93,6 +95,10 @@ RECOVERY_RETRY_NS = 50_000_000
 SHARPNESS_DROP = 0.75
 SHARPNESS_FLOOR = 0.95
 SHARPNESS_CHECKS = 2
+
+#: The sharpest plane overrides the trackers' beyond this change (px, and share of the motion).
+RESCUE_PX = 0.3
+RESCUE_SHARE = 0.25
 
 NO_CORRECTION = PlaneCorrection()
 
@@ -421,6 +427,15 @@ class VibesPipeline:
             if self._lut is not None:
                 self._seeded_at[k] = self._now_ns      # older samples lie in the other frame
 
+    def _restart_trackers(self):
+        """Restart every tracker where it is: fresh templates of the now sharper frame."""
+        for k in np.flatnonzero(self.trackers.status != FREE):
+            k = int(k)
+            x, y = int(self.trackers.cx[k]), int(self.trackers.cy[k])
+            self.trackers.seed(k, x, y, self._now_ns)
+            if self.ekf.active[k]:
+                self.ekf.move_rest(k, x, y)
+
     def _forget_track(self, k):
         """Tracker ``k`` starts on a new region: drop its filter block and history."""
         self.ekf.drop_track(k)
@@ -671,11 +686,14 @@ class VibesPipeline:
             (plane, gain), per_track = self._refine_job.result()
             self._refine_job = None
             ids, blocks = self.ekf.blocks()
-            if gain > 1.0 and len(ids) and self.state == ACTIVE:
-                coefficients, _ = harmonics.split_blocks(blocks, self.orders)
+            coefficients, _ = harmonics.split_blocks(blocks, self.orders)
+            if (gain > 1.0 and len(ids) and self.state == ACTIVE
+                    and _lost_by_trackers(self._plane(ids, coefficients), plane)):
                 self.ekf.update_plane(ids, fusion_weights(coefficients, self.quality[ids]),
                                       plane, self.params.ekf.r_plane)
                 self.sharpened_gain = gain
+                # their templates hold the events as the missed motion smeared them
+                self._restart_trackers()
             self.track_corrections = {k: value for k, value in per_track.items()
                                       if value.gain > 1.0 and value.inside
                                       and self.ekf.active[k]}
@@ -769,6 +787,19 @@ def explained_share(samples, ekf, plane):
     total = variance_about_a_line(values)
     residual = variance_about_a_line(values - model)
     return np.clip(1.0 - residual / np.maximum(total, 1e-300), 0.0, 1.0)
+
+
+def _lost_by_trackers(tracked, sharpest):
+    """Return whether the sharpest plane says the trackers missed much of the motion.
+
+    The events trail a moving edge by the pixels a contrast threshold takes to cross, so the
+    sharpest compensation is a little smaller and later than the motion; the trackers measure
+    the motion itself while they can follow it. The sharpest plane is taken only where it
+    differs by more than RESCUE_SHARE of the motion and RESCUE_PX: trackers that could not
+    follow a fast swing or that sit on texture one axis does not show.
+    """
+    change = float(np.sqrt(((np.asarray(sharpest) - tracked) ** 2).sum()))
+    return change > max(RESCUE_PX, RESCUE_SHARE * float(np.sqrt((tracked ** 2).sum())))
 
 
 def _refinement(events, stride, t_ref_ns, theta_ref, omega, plane, scales, tracks, radius,

@@ -26,6 +26,7 @@ Beyond open-loop voltage (``voltage``), two live-switchable behaviours:
 
 import math
 import pathlib
+import time
 
 from geometry_msgs.msg import TwistWithCovarianceStamped
 from rclpy.node import Node
@@ -119,20 +120,36 @@ class TopicBackend:
 
 
 class SysfsPwmBackend:
-    """Drive a Linux sysfs PWM channel: duty cycle = voltage / supply voltage."""
+    """Drive a Linux sysfs PWM channel: duty cycle = voltage / supply voltage.
+
+    Start: export the channel if needed (the kernel creates ``pwmN/``; udev may take a moment
+    to let us write it), duty cycle 0, period, enable. The duty cycle is written only when it
+    changes. Stop: duty cycle 0, then disable, each tried even if the other fails.
+    """
+
+    #: Seconds to wait for ``pwmN/`` to appear after an export.
+    EXPORT_TIMEOUT_S = 2.0
 
     def __init__(self, chip, channel, period_ns, supply_voltage):
         self._chip = pathlib.Path(chip)
         self._channel = self._chip / f'pwm{channel}'
         self._period_ns = int(period_ns)
         self._supply = float(supply_voltage)
+        self._duty_ns = None
         if not self._chip.is_dir():
             raise MotorDriverError(f'PWM chip {self._chip} does not exist (is the PWM overlay '
                                    f'enabled?)')
         if not self._channel.is_dir():
             self._write(self._chip / 'export', channel)
+            deadline = time.monotonic() + self.EXPORT_TIMEOUT_S
+            while not (self._channel / 'enable').exists():
+                if time.monotonic() > deadline:
+                    raise MotorDriverError(f'exported channel {channel} of {self._chip}, but '
+                                           f'{self._channel} did not appear')
+                time.sleep(0.01)
+        # duty 0 first: a period shorter than the duty cycle left by an earlier user is refused
+        self._set_duty(0)
         self._write(self._channel / 'period', self._period_ns)
-        self._write(self._channel / 'duty_cycle', 0)
         self._write(self._channel / 'enable', 1)
 
     @staticmethod
@@ -143,15 +160,28 @@ class SysfsPwmBackend:
         except OSError as error:
             raise MotorDriverError(f'cannot write {value} to {path}: {error}') from error
 
+    def _set_duty(self, duty_ns):
+        if duty_ns != self._duty_ns:
+            self._duty_ns = None  # unknown until the write succeeds
+            self._write(self._channel / 'duty_cycle', duty_ns)
+            self._duty_ns = duty_ns
+
     def apply(self, voltage_v):
-        """Set the duty cycle for ``voltage_v``."""
+        """Set the duty cycle for ``voltage_v`` (clamped to 0 .. supply voltage)."""
         duty = min(max(voltage_v / self._supply, 0.0), 1.0)
-        self._write(self._channel / 'duty_cycle', int(round(duty * self._period_ns)))
+        self._set_duty(int(round(duty * self._period_ns)))
 
     def close(self):
         """Stop the motor and disable the channel."""
-        self.apply(0.0)
-        self._write(self._channel / 'enable', 0)
+        errors = []
+        for step in (lambda: self._set_duty(0),
+                     lambda: self._write(self._channel / 'enable', 0)):
+            try:
+                step()
+            except MotorDriverError as error:
+                errors.append(str(error))
+        if errors:
+            raise MotorDriverError('; '.join(errors))
 
 
 class MotorDriverNode(Node):
@@ -168,6 +198,8 @@ class MotorDriverNode(Node):
         self.omega = 0.0
         #: Voltage applied now (after enable, hold and adaptive logic).
         self.applied_voltage = 0.0
+        #: Voltage commands the backend failed to apply (each logged, throttled).
+        self.backend_failures = 0
         self._hold_correction = 0.0
         self._estimate = None  # (receive time s, omega rad/s)
         self._event_rate = None
@@ -179,7 +211,7 @@ class MotorDriverNode(Node):
         self.create_subscription(
             TwistWithCovarianceStamped, graph.MOTION, self._on_motion, STATE_QOS)
         self.create_subscription(Float32, graph.INGEST_RATE, self._on_rate, STATE_QOS)
-        self.create_timer(self._period, self._step)
+        self._timer = self.create_timer(self._period, self._step)
 
     def _make_backend(self, config):
         """Create the configured hardware backend."""
@@ -250,12 +282,18 @@ class MotorDriverNode(Node):
 
     def _step(self):
         """Apply the voltage, advance the model speed and publish the state."""
+        if self._timer.is_canceled():
+            return  # stopped: the motor is never driven after close()
         now_s = self._now_s()
         voltage = min(max(self.target_voltage(now_s), 0.0), self.params.config['max_voltage'])
         try:
             self._backend.apply(voltage)
         except MotorDriverError as error:
-            self.get_logger().error(str(error), throttle_duration_sec=5.0)
+            # the motor keeps the last voltage that reached it; the state says so
+            self.backend_failures += 1
+            self.get_logger().error(f'{error} ({self.backend_failures} failed commands so far)',
+                                    throttle_duration_sec=5.0)
+            voltage = self.applied_voltage
         self.applied_voltage = voltage
         steady = 0.0
         if voltage > self.motor.start_voltage_v:
@@ -273,6 +311,7 @@ class MotorDriverNode(Node):
 
     def close(self):
         """Stop the motor and release the hardware."""
+        self._timer.cancel()
         try:
             self._backend.close()
         except MotorDriverError as error:

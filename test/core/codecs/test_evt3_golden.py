@@ -1,4 +1,10 @@
-"""Golden test: the real IMX636 recording decodes to the checksums published with it."""
+"""Golden test: the real IMX636 recording decodes to the checksums its source project checks.
+
+event_camera_codecs' own decoder test (test/decoder_test.cpp) checks the sums of t, x, y and
+polarity of the CD events and of t, edge and id of the triggers; it does not check how many
+events there are. The counts below are this decoder's, which the independent pure-Python
+decoder in test/naive/codecs.py reproduces (last test).
+"""
 
 import numpy as np
 import pytest
@@ -9,16 +15,17 @@ from naive.codecs import NaiveEvt3Decoder
 from vibes_ros.core.codecs import get_decoder
 from vibes_ros.core.codecs.evt3 import PARALLEL_MIN_BYTES, Evt3Decoder
 
-# Published with the recording (event_camera_codecs test suite; see test/data).
-CD_COUNT = 82_469
+# The sums event_camera_codecs' decoder test checks on this recording (see test/data).
 CD_SUM_T_NS = 1_222_326_831_810_000
 CD_SUM_X = 42_078_718
 CD_SUM_Y = 31_656_267
 CD_SUM_P = 41_439
-TRIGGER_COUNT = 2
 TRIGGER_SUM_T_NS = 29_096_982_000
 TRIGGER_SUM_EDGE = 1
 TRIGGER_SUM_ID = 0
+# Counts measured here, by this decoder and the naive one alike (not published upstream).
+CD_COUNT = 82_469
+TRIGGER_COUNT = 2
 
 
 @pytest.fixture(scope='module')
@@ -37,7 +44,7 @@ def packets(evt3_trigger_bag):
 
 
 def assert_golden(events, triggers):
-    """Check the published sums and that time never goes back."""
+    """Check the upstream sums, the counts measured here and that time never goes back."""
     assert events.size == CD_COUNT
     assert int(events['t'].sum()) == CD_SUM_T_NS
     assert int(events['x'].astype(np.int64).sum()) == CD_SUM_X
@@ -50,7 +57,7 @@ def assert_golden(events, triggers):
     assert int(triggers['id'].astype(np.int64).sum()) == TRIGGER_SUM_ID
 
 
-def test_packets_in_order_give_published_sums(packets):
+def test_packets_in_order_give_the_upstream_sums(packets):
     width, height, _, _ = packets[0]
     decoder = get_decoder('evt3', width, height)
     results = [decoder.decode(payload, time_base) for _, _, time_base, payload in packets]

@@ -172,16 +172,30 @@ def test_large_vibrating_scene_payload_uses_threads_and_matches_one_pass():
                                      evt3.PARALLEL_MIN_BYTES, oracle=False)
 
 
-def test_decode_until_gives_the_one_pass_result():
+def test_decode_until_on_threads_stops_like_one_pass_and_the_rest_decodes_in_pieces():
     rng = np.random.default_rng(15)
-    payload = random_word_array(rng, 3000).view(np.uint8)
+    t_us = np.sort(rng.integers(0, 3 << 24, 20_000))
+    events = make_events(rng.integers(0, WIDTH, t_us.size), rng.integers(0, HEIGHT, t_us.size),
+                         rng.integers(0, 2, t_us.size), t_us * 1000)
+    payload = Evt3Encoder(WIDTH, HEIGHT).encode(events)
+    limit_ns = int(t_us[12_345]) * 1000
     outcomes = []
     for threads in (1, 4):
-        decoder = Evt3Decoder(WIDTH, HEIGHT, threads=threads, parallel_min_bytes=16)
-        result, reached, consumed = decoder.decode_until(payload, 1 << 36)
-        outcomes.append((result.events, reached, consumed, decoder.stats))
-    np.testing.assert_array_equal(outcomes[0][0], outcomes[1][0])
-    assert outcomes[0][1:] == outcomes[1][1:]
+        decoder = Evt3Decoder(WIDTH, HEIGHT, threads=threads, parallel_min_bytes=64)
+        head, reached, consumed = decoder.decode_until(payload, limit_ns)
+        # a search for the limit runs in one pass: no piece has run yet
+        assert reached and 0 < consumed < payload.size and not decoder._piece_buffers
+        tail = decoder.decode(payload[consumed:])
+        outcomes.append((head.events, tail.events, consumed, decoder.stats, decoder._state))
+        np.testing.assert_array_equal(np.concatenate([head.events, tail.events]), events)
+        assert head.events['t'].max() < limit_ns <= tail.events['t'][0]
+    # the threaded decoder went on from decode_until's state in pieces, on threads
+    assert len(decoder._piece_buffers) == 3
+    (one_head, one_tail, *one_rest), (head, tail, *rest) = outcomes
+    np.testing.assert_array_equal(head, one_head)
+    np.testing.assert_array_equal(tail, one_tail)
+    assert rest[:2] == one_rest[:2]
+    np.testing.assert_array_equal(rest[2], one_rest[2])
 
 
 @pytest.mark.parametrize('options, match', [
@@ -192,6 +206,9 @@ def test_bad_thread_options_are_a_clear_error(options, match):
         Evt3Decoder(WIDTH, HEIGHT, **options)
 
 
-def test_default_threads_follow_the_cpu_count():
-    threads = Evt3Decoder(WIDTH, HEIGHT).threads
-    assert 1 <= threads <= evt3.DEFAULT_MAX_THREADS
+@pytest.mark.parametrize('cpus, want', [(None, 1), (1, 1), (2, 2), (3, 3), (64, 4)])
+def test_default_threads_follow_the_cpu_count(monkeypatch, cpus, want):
+    monkeypatch.setattr(evt3.os, 'cpu_count', lambda: cpus)
+    assert want <= evt3.DEFAULT_MAX_THREADS
+    assert Evt3Decoder(WIDTH, HEIGHT).threads == want
+    assert Evt3Decoder(WIDTH, HEIGHT, threads=7).threads == 7

@@ -1,0 +1,183 @@
+# Mutants of scripts/mutate that no test can kill because they do not change what the code
+# computes, each with the reason. Matched by module, function and the changed line before and
+# after (as scripts/mutate prints them); counted as "equivalent", apart from the survivors.
+vibes_ros/core/compensation.py:
+  - function: <module>
+    before: '@kernel(fast=True)'
+    after: '@kernel(fast=False)'
+    reason: fastmath (on all three kernels) only lets the compiler reorder floating-point
+      sums; the mutation run executes the kernels as Python, and compiled the results round
+      to the same pixels.
+  - function: _compensate_kernel
+    before: 'last_t = ts[0] - 1 if ts.shape[0] else np.int64(0)'
+    after: 'last_t = ts[0] + 1 if ts.shape[0] else np.int64(0)'
+    reason: any start value other than the first event's time makes the first event compute
+      its displacement.
+  - function: _compensate_kernel
+    before: 'last_t = ts[0] - 1 if ts.shape[0] else np.int64(0)'
+    after: 'last_t = ts[0] - 2 if ts.shape[0] else np.int64(0)'
+    reason: any start value other than the first event's time makes the first event compute
+      its displacement.
+  - function: _compensate_kernel
+    before: 'last_t = ts[0] - 1 if ts.shape[0] else np.int64(0)'
+    after: 'last_t = ts[0] - 1 if ts.shape[0] else np.int64( 1)'
+    reason: without events the loop never reads it.
+  - function: _compensate_kernel
+    before: 's = 0.0'
+    after: 's = 1.0'
+    reason: overwritten by the first event before any use (it always computes its
+      displacement).
+  - function: _compensate_kernel
+    before: 'c = 0.0'
+    after: 'c = 1.0'
+    reason: overwritten by the first event before any use.
+  - function: _compensate_kernel
+    before: 'dx = 0.0'
+    after: 'dx = 1.0'
+    reason: overwritten by the first event before any use.
+  - function: _compensate_kernel
+    before: 'dy = 0.0'
+    after: 'dy = 1.0'
+    reason: overwritten by the first event before any use.
+  - function: _compensate_kernel
+    before: 'one_cell = grid.shape[0] == 1 and grid.shape[1] == 1'
+    after: 'one_cell = grid.shape[0] == 1 and grid.shape[ 2] == 1'
+    reason: shape[2] is always 4, so every grid takes the per-cell branch, which gives a
+      one-cell grid the same displacement (only slower).
+  - function: _compensate_kernel
+    before: 'if t != last_t or not share_timestamps:'
+    after: 'if t != last_t or  share_timestamps:'
+    reason: recomputing the displacement of a timestamp already computed gives the same
+      value; the flag only chooses how often sin and cos run.
+  - function: _shift_kernel
+    before: 'last_t = words[1] - 1 if words.shape[0] else np.int64(0)'
+    after: 'last_t = words[1] + 1 if words.shape[0] else np.int64(0)'
+    reason: any start value other than the first event's time makes the first event compute
+      its shift.
+  - function: _shift_kernel
+    before: 'last_t = words[1] - 1 if words.shape[0] else np.int64(0)'
+    after: 'last_t = words[1] - 2 if words.shape[0] else np.int64(0)'
+    reason: any start value other than the first event's time makes the first event compute
+      its shift.
+  - function: _shift_kernel
+    before: 'last_t = words[1] - 1 if words.shape[0] else np.int64(0)'
+    after: 'last_t = words[1] - 1 if words.shape[0] else np.int64( 1)'
+    reason: without events the loop never reads it.
+  - function: _shift_kernel
+    before: 'shift_x = np.int64(0)'
+    after: 'shift_x = np.int64( 1)'
+    reason: overwritten by the first event before any use.
+  - function: _shift_kernel
+    before: 'shift_y = np.int64(0)'
+    after: 'shift_y = np.int64( 1)'
+    reason: overwritten by the first event before any use.
+  - function: amplitude_grid
+    before: 'coefficients = np.asarray(coefficients, np.float64).reshape(-1, 4)'
+    after: 'coefficients = np.asarray(coefficients, np.float64).reshape(- 2, 4)'
+    reason: numpy takes any negative size as the one to infer.
+  - function: amplitude_grid
+    before: 'centres = np.stack([(cx + 0.5) * cell, (cy + 0.5) * cell], axis=-1).reshape(-1, 1, 2)'
+    after: 'centres = np.stack([(cx + 0.5) * cell, (cy + 0.5) * cell], axis=-1).reshape(- 2, 1, 2)'
+    reason: numpy takes any negative size as the one to infer.
+  - function: amplitude_grid
+    before: 'weights = 1.0 / np.maximum(distance2, 1.0)'
+    after: 'weights = 2.0 / np.maximum(distance2, 1.0)'
+    reason: the weights are normalised by their sum; a common factor cancels.
+  - function: compensate
+    before: 'undistort_lut=None, share_timestamps=True, out=None):'
+    after: 'undistort_lut=None, share_timestamps=False, out=None):'
+    reason: sharing a timestamp's displacement changes the speed, not the result (a test
+      checks both give the same events).
+  - function: compensate
+    before: 'lut = np.zeros((0, 2), np.float32)'
+    after: 'lut = np.zeros((0, 3), np.float32)'
+    reason: without a table the kernel only reads its length, 0 either way.
+  - function: compensate
+    before: 'if grid.shape[:2] == (1, 1) and undistort_lut is None and share_timestamps:'
+    after: 'if grid.shape[: 3] == (1, 1) and undistort_lut is None and share_timestamps:'
+    reason: never true, so a one-cell grid takes the general kernel, which gives the same
+      events more slowly.
+  - function: _warped_variance_kernel
+    before: 'image[:, :] = 0.0'
+    after: 'image[:, :] = 1.0'
+    reason: a variance does not change when every pixel is offset by the same value.
+vibes_ros/core/tracking/haste.py:
+  - function: <module>
+    before: 'TRACKING = 2'
+    after: 'TRACKING = 3'
+    reason: the state values are only compared with these names; any value apart from FREE's
+      and COLLECTING's works.
+  - function: <module>
+    before: '(0, 0, 1), (0, 0, -1)], dtype=np.int64)'
+    after: '( 1, 0, 1), (0, 0, -1)], dtype=np.int64)'
+    reason: the translation of a rotation hypothesis is never read (the table and the move
+      take the rotation branch).
+  - function: <module>
+    before: '(0, 0, 1), (0, 0, -1)], dtype=np.int64)'
+    after: '(0, 1, 1), (0, 0, -1)], dtype=np.int64)'
+    reason: the translation of a rotation hypothesis is never read.
+  - function: <module>
+    before: '(0, 0, 1), (0, 0, -1)], dtype=np.int64)'
+    after: '(0, 0, 1), ( 1, 0, -1)], dtype=np.int64)'
+    reason: the translation of a rotation hypothesis is never read.
+  - function: <module>
+    before: '(0, 0, 1), (0, 0, -1)], dtype=np.int64)'
+    after: '(0, 0, 1), (0, 1, -1)], dtype=np.int64)'
+    reason: the translation of a rotation hypothesis is never read.
+  - function: <module>
+    before: 'CELL_SHIFT = 4'
+    after: 'CELL_SHIFT = 5'
+    reason: the occupancy cells only let events far from every tracker skip the trackers;
+      larger cells skip fewer, the trackers still check each event against their gate.
+  - function: hypothesis_lut
+    before: 'cos_a, sin_a = math.cos(-spin * angle), math.sin(-spin * angle)'
+    after: 'cos_a, sin_a = math.cos(spin * angle), math.sin(-spin * angle)'
+    reason: cos is even.
+  - function: _mark_kernel
+    before: row1 = min((cy + gate) >> cell_shift, rows - 1)
+    after: row1 = min((cy + gate) << cell_shift, rows - 1)
+    reason: marks every cell row down to the last, a superset of the gate's (cleared the same
+      way); the occupancy only lets events skip the trackers, each tracker still checks its
+      gate.
+  - function: _mark_kernel
+    before: col1 = min((cx + gate) >> cell_shift, cols - 1)
+    after: col1 = min((cx + gate) << cell_shift, cols - 1)
+    reason: marks every cell column right to the last, a superset of the gate's (see row1).
+  - function: _rotate_template_kernel
+    before: cos_a, sin_a = math.cos(-angle), math.sin(-angle)
+    after: cos_a, sin_a = math.cos(angle), math.sin(-angle)
+    reason: cos is even.
+  - function: _track_kernel
+    before: 'if (candidates >> k) & 1 == 0 or status[k] == FREE:'
+    after: 'if (candidates >> k) | 1 == 0 or status[k] == FREE:'
+    reason: '(c | 1) == 0 is never true, so every busy tracker of the cell checks the event
+      against its gate, which decides alone; the bit only saves that check.'
+  - function: _track_kernel
+    before: 'if (candidates >> k) & 1 == 0 or status[k] == FREE:'
+    after: 'if (candidates >> k) & 1 == 0 and status[k] == FREE:'
+    reason: a free tracker has no bit set (release clears it), and a busy tracker without its
+      bit in the cell has the event outside its gate, which the gate check then finds.
+  - function: _track_kernel
+    context: 'q = lut[0, win_y[k, j] - cy[k] + radius, win_x[k, j] - cx[k] + radius]'
+    before: 'if q >= 0:'
+    after: 'if q > 0:'
+    reason: "template pixel 0 is the patch's corner, half a patch from the centre on both
+      axes, and the null hypothesis that forms the template maps no offset there: its table
+      reaches only half - 1."
+  - function: _track_kernel
+    context: 'q = lut[0, win_y[k, j] - cy[k] + radius, win_x[k, j] - cx[k] + radius]'
+    before: 'if q >= 0:'
+    after: 'if q >= 1:'
+    reason: the same as q > 0 there.
+  - function: _track_kernel
+    context: 'q = lut[h, ly, lx]'
+    before: 'if q >= 0:'
+    after: 'if q > 0:'
+    reason: "an arriving event is inside the gate (half - 3 from the centre); moved by one
+      pixel, or rotated (its distance kept), it cannot land on the patch's corner pixel 0,
+      half a patch away on both axes."
+  - function: _track_kernel
+    context: 'q = lut[h, ly, lx]'
+    before: 'if q >= 0:'
+    after: 'if q >= 1:'
+    reason: the same as q > 0 there.
