@@ -69,7 +69,8 @@ vibes_ingest:
   ros__parameters:
     source: sim               # driver | dvs | raw | bag | sim
     topic: /event_camera/events
-    path: ''
+    path: ''                  # a .raw file or a bag (raw, bag)
+    resolution: ''            # WxH overriding the size a file states (empty: as stated)
     frame_id: event_camera
     rate: 1.0                 # replay speed of files / simulator (0: as fast as possible)
     loop: false

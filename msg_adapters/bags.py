@@ -132,13 +132,15 @@ class EventBagReader:
 
     Iterating yields :class:`EventChunk` per message; afterwards :attr:`streams` maps each topic to
     its stream (``.width``, ``.height``, ``.encoding``, ``.messages`` and drop counters
-    ``.stats``). ``topics`` selects topics (default: every EventPacket / dvs EventArray topic).
+    ``.stats``). ``topics`` selects topics (default: every EventPacket / dvs EventArray topic);
+    ``resolution`` (width, height) overrides the sensor size the messages state.
     """
 
-    def __init__(self, path, topics=None):
+    def __init__(self, path, topics=None, resolution=None):
         """Prepare to read ``path``; nothing is opened until iteration."""
         self.path = path
         self.topics = None if topics is None else set(topics)
+        self.resolution = resolution
         self.streams = {}
 
     def _event_connections(self, reader):
@@ -157,7 +159,7 @@ class EventBagReader:
         """Yield one :class:`EventChunk` per event message, in bag order."""
         with open_reader(self.path) as reader:
             connections = self._event_connections(reader)
-            self.streams = {connection.topic: _STREAMS[connection.msgtype]()
+            self.streams = {connection.topic: _STREAMS[connection.msgtype](self.resolution)
                             for connection in connections}
             if not connections:
                 return

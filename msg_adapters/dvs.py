@@ -29,15 +29,17 @@ class DvsStream:
     """Turn the EventArray messages of one stream into time-ordered, in-range events.
 
     Like the codec decoders it drops events outside the sensor (``stats.out_of_range``) and holds
-    a time that steps back at the last delivered time (``stats.backsteps``).
+    a time that steps back at the last delivered time (``stats.backsteps``). ``resolution``
+    (width, height) overrides the size the messages state.
     """
 
     encoding = 'dvs'
 
-    def __init__(self):
+    def __init__(self, resolution=None):
         """Start a stream that has seen no message."""
-        self.width = None
-        self.height = None
+        self.resolution = None if resolution is None else tuple(resolution)
+        self.width, self.height = self.resolution or (None, None)
+        self._stated = None
         self.messages = 0
         self.stats = DecoderStats()
         self._last_t = None
@@ -47,11 +49,13 @@ class DvsStream:
         if array_msg.width == 0 or array_msg.height == 0:
             message = f'dvs EventArray with sensor size {array_msg.width}x{array_msg.height}'
             raise PacketError(message + ' cannot be decoded (must be non-zero)')
-        if self.width is None:
-            self.width, self.height = array_msg.width, array_msg.height
-        elif (array_msg.width, array_msg.height) != (self.width, self.height):
-            message = (f'dvs EventArray changes the sensor size from {self.width}x{self.height} '
-                       f'to {array_msg.width}x{array_msg.height}')
+        stated = (array_msg.width, array_msg.height)
+        if self._stated is None:
+            self._stated = stated
+            self.width, self.height = self.resolution or stated
+        elif stated != self._stated:
+            message = (f'dvs EventArray changes the sensor size from '
+                       f'{self._stated[0]}x{self._stated[1]} to {stated[0]}x{stated[1]}')
             raise PacketError(message)
         self.messages += 1
         events = dvs_to_events(array_msg)

@@ -34,11 +34,15 @@ def check_packet(packet):
         raise PacketError(message)
 
 
-def packet_decoder(packet):
-    """Return a fresh stateful codec decoder for ``packet``'s encoding and sensor size."""
+def packet_decoder(packet, resolution=None):
+    """Return a fresh stateful codec decoder for ``packet``'s encoding and sensor size.
+
+    ``resolution`` (width, height) replaces the size the packet states.
+    """
     from vibes_ros.core.codecs import get_decoder
     check_packet(packet)
-    return get_decoder(packet.encoding, packet.width, packet.height)
+    width, height = resolution or (packet.width, packet.height)
+    return get_decoder(packet.encoding, width, height)
 
 
 def packet_to_events(packet, decoder):
@@ -55,11 +59,13 @@ class PacketStream:
     """Decode the EventPacket messages of one stream in order with one stateful decoder.
 
     The first packet fixes encoding and sensor size; a later packet that changes them raises
-    :class:`PacketError`. ``stats`` holds the decoder's drop counters.
+    :class:`PacketError`. ``stats`` holds the decoder's drop counters. ``resolution`` (width,
+    height) overrides the size the packets state: ``width`` and ``height`` report it.
     """
 
-    def __init__(self):
+    def __init__(self, resolution=None):
         """Start a stream that has seen no packet."""
+        self.resolution = None if resolution is None else tuple(resolution)
         self.decoder = None
         self.encoding = None
         self.width = None
@@ -76,9 +82,12 @@ class PacketStream:
         check_packet(packet)
         layout = (packet.encoding, packet.width, packet.height)
         if self.decoder is None:
-            self.decoder = packet_decoder(packet)
+            self.decoder = packet_decoder(packet, self.resolution)
             self.encoding, self.width, self.height = layout
-        elif layout != (self.encoding, self.width, self.height):
+            self._layout = layout
+            if self.resolution is not None:
+                self.width, self.height = self.resolution
+        elif layout != self._layout:
             message = (f'EventPacket seq {packet.seq} changes the stream from '
                        f'{self.encoding} {self.width}x{self.height} to '
                        f'{packet.encoding} {packet.width}x{packet.height}')

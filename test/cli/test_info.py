@@ -68,12 +68,12 @@ def test_real_recording_reports_the_known_sums(evt3_trigger_bag, capsys):
     assert set(entry['dropped']) >= {'out_of_range', 'unknown_words', 'truncated_bytes'}
 
 
-def test_raw_file_reports_under_the_raw_key(evt3_trigger_bag, tmp_path, capsys):
+def test_raw_file_reports_under_the_events_key(evt3_trigger_bag, tmp_path, capsys):
     payload = b''.join(bytes(record.events) for _, _, _, record in iter_messages(evt3_trigger_bag))
     raw = tmp_path / 'recording.raw'
     write_raw_file(raw, payload, 1280, 720)
     bag_entry = info_json(evt3_trigger_bag, capsys)[TOPIC]
-    raw_entry = info_json(raw, capsys)['raw']
+    raw_entry = info_json(raw, capsys)['events']
     fields = ('events', 'on', 'off', 'sum_t_us', 'sum_x', 'sum_y', 'sum_p', 'triggers', 'width',
               'height', 't_first_us', 't_last_us')
     assert {name: raw_entry[name] for name in fields} == {name: bag_entry[name] for name in fields}
@@ -82,7 +82,7 @@ def test_raw_file_reports_under_the_raw_key(evt3_trigger_bag, tmp_path, capsys):
 
 def test_raw_file_with_a_bad_header_is_a_clear_error(tmp_path, capsys):
     raw = tmp_path / 'broken.raw'
-    raw.write_bytes(b'% evt 2.0\n% format EVT2;height=720;width=1280\n% end\n' + bytes(64))
+    raw.write_bytes(b'% evt 2.1\n% format EVT21;height=720;width=1280\n% end\n' + bytes(64))
     assert str(raw) in info_error(raw, capsys)
 
 
@@ -181,7 +181,7 @@ def test_bag_without_events_reports_nulls(tmp_path, capsys):
 
 
 @pytest.mark.parametrize('encoding, match', [
-    ('evt2', 'evt3'), ('', 'empty encoding'), ('mono ', 'mono')])
+    ('evt21', 'evt3'), ('', 'empty encoding'), ('mono ', 'mono')])
 def test_wrong_or_empty_encoding_is_a_clear_error(tmp_path, capsys, encoding, match):
     bag = write_packets(tmp_path / 'bag', [evt3(*ONE_EVENT)], encoding=encoding)
     assert match in info_error(bag, capsys)
@@ -208,3 +208,17 @@ def test_corrupt_bag_fails_cleanly_in_a_real_process(tmp_path):
     assert completed.returncode == 2
     assert 'vibes info: error:' in completed.stderr and str(bag) in completed.stderr
     assert 'Traceback' not in completed.stderr
+
+
+def test_resolution_overrides_the_size_of_bag_packets(tmp_path, capsys):
+    bag = write_packets(tmp_path / 'bag', [evt3(*ONE_EVENT)], width=8, height=2)
+    assert info_json(bag, capsys)[TOPIC]['events'] == 0  # y=3 lies outside 8x2
+    assert main(['info', str(bag), '--json', '--resolution', '64x64']) == 0
+    entry = json.loads(capsys.readouterr().out)['topics'][TOPIC]
+    assert (entry['width'], entry['height'], entry['events']) == (64, 64, 1)
+
+
+def test_bad_resolution_is_a_usage_error(evt3_trigger_bag, capsys):
+    with pytest.raises(SystemExit):
+        main(['info', str(evt3_trigger_bag), '--resolution', '1280by720'])
+    assert 'WIDTHxHEIGHT' in capsys.readouterr().err

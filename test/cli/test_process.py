@@ -108,3 +108,12 @@ def test_input_without_events_and_bad_paths_are_clear_errors(simulated, tmp_path
     assert main(['process', bag.as_posix(), (tmp_path / 'o3').as_posix(), '--topic',
                  '/nothing']) == 2
     assert 'not an event topic' in capsys.readouterr().err
+
+
+def test_file_packets_take_the_given_resolution(shared_data):
+    from vibes_ros.cli.process import file_packets
+    packets = file_packets(shared_data / 'evt2_gen3_grass' / 'evt2.raw', (320, 240))
+    first = next(packets)
+    assert first[2:4] == (320, 240)
+    assert first[4]['x'].max() < 320 and first[4]['y'].max() < 240
+    assert first[4]['t'][-1] - first[4]['t'][0] < 1_000_000

@@ -68,7 +68,7 @@ def test_functional_form_equals_the_stream(evt3_trigger_bag):
         'evt3', 1280, 720, 105)
 
 
-@pytest.mark.parametrize('encoding', ['evt3', 'mono'])
+@pytest.mark.parametrize('encoding', ['evt3', 'evt2', 'mono'])
 def test_encoded_stream_round_trips_through_a_bag(tmp_path, encoding):
     events = stream_events(3000, seed=1)
     chunks = np.array_split(events, 7)
@@ -132,7 +132,7 @@ def test_big_endian_packet_is_a_clear_error():
         PacketStream().decode(record)
 
 
-@pytest.mark.parametrize('encoding', ['evt2', 'EVT3', 'bogus'])
+@pytest.mark.parametrize('encoding', ['evt21', 'EVT3', 'bogus'])
 def test_unknown_encoding_names_the_supported_ones(encoding):
     with pytest.raises(UnknownEncodingError, match='evt3'):
         PacketStream().decode(packet_record(evt3((0x8, 0)), encoding=encoding))

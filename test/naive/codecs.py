@@ -204,3 +204,79 @@ def naive_mono_encode(events):
     words = [(int(e['p']) << 63) | (int(e['y']) << 48) | (int(e['x']) << 32)
              | (int(e['t']) - base) for e in events]
     return np.array(words, dtype='<u8').view(np.uint8), base
+
+
+class NaiveEvt2Decoder:
+    """EVT 2.0 decoding word by word in plain Python, with the package decoder's rules."""
+
+    def __init__(self, width, height):
+        """Decode for a ``width`` x ``height`` sensor."""
+        self.width = width
+        self.height = height
+        self.high = None
+        self.wraps = 0
+        self.last_t = -1
+        self.carry = b''
+        self.counts = {'out_of_range': 0, 'skipped_before_time': 0, 'unknown_words': 0,
+                       'truncated_bytes': 0, 'backsteps': 0, 'wraps': 0}
+
+    def decode(self, payload, time_base_ns=0, t_limit_ns=None):
+        """Return (events, triggers, reached, consumed_bytes) for ``payload``."""
+        data = bytes(payload)
+        prefix = self.carry if data else b''
+        data = prefix + data
+        events, triggers = [], []
+        for start in range(0, len(data) - 3, 4):
+            word = int.from_bytes(data[start:start + 4], 'little')
+            code = word >> 28
+            if code in (0x0, 0x1, 0xA):
+                if self.high is None:
+                    self.counts['skipped_before_time'] += 1
+                    continue
+                micros = (self.wraps * 2**28 + self.high) * 64 + ((word >> 22) & 63)
+                raw_t = time_base_ns + micros * 1000
+                t = max(raw_t, self.last_t)
+                if t_limit_ns is not None and t >= t_limit_ns:
+                    if start:
+                        self.carry = b''
+                    return _events(events), _triggers(triggers), True, max(start - len(prefix), 0)
+                if code == 0xA:
+                    triggers.append((t, (word >> 8) & 31, word & 1))
+                else:
+                    x, y = (word >> 11) & 2047, word & 2047
+                    if x >= self.width or y >= self.height:
+                        self.counts['out_of_range'] += 1
+                        continue
+                    events.append((x, y, code, t))
+                self.counts['backsteps'] += raw_t < self.last_t
+                self.last_t = t
+            elif code == 0x8:
+                value = word & (2**28 - 1)
+                if self.high is not None and self.high - value > 2**27:
+                    self.wraps += 1
+                    self.counts['wraps'] += 1
+                self.high = value
+            elif code not in (0xE, 0xF):
+                self.counts['unknown_words'] += 1
+        if data:
+            self.carry = data[len(data) - len(data) % 4:]
+            self.counts['truncated_bytes'] += len(self.carry)
+        return _events(events), _triggers(triggers), False, len(data) - len(prefix)
+
+
+def naive_evt2_encode(events):
+    """Return EVT 2.0 bytes of time-ordered events: a TIME_HIGH per change of t >> 6."""
+    out = []
+    high = None
+    for event in events:
+        micros = int(event['t']) // 1000
+        if micros >> 6 != high:
+            current = 0 if high is None else high
+            while (micros >> 6) - current > 2**27:
+                current += 2**27
+                out.append(0x80000000 | (current % 2**28))
+            high = micros >> 6
+            out.append(0x80000000 | (high % 2**28))
+        out.append((int(event['p']) << 28) | ((micros & 63) << 22) | (int(event['x']) << 11)
+                   | int(event['y']))
+    return np.array(out, dtype='<u4').view(np.uint8)

@@ -221,3 +221,21 @@ def test_replay_waits_for_a_subscriber_on_each_named_topic(ros, tmp_path):
                                                    lambda msg: None, RELIABLE)
     ros.wait_for(ingest.finished.is_set, 10, 'the replay once /vibes/compensated is recorded')
     assert ingest.counters['events'] == 100
+
+
+def test_raw_file_source_reads_the_real_evt2_file_at_a_given_resolution(ros, shared_data):
+    path = shared_data / 'evt2_gen3_grass' / 'evt2.raw'
+    clouds, infos = _collect(ros)
+    ingest = ros.add(IngestNode, source='raw', path=str(path), rate=0.0, chunk_bytes=1 << 20,
+                     resolution='320x240', wait_for_subscribers=1)
+    ros.wait_for(ingest.finished.is_set, 60, 'the file to be read')
+    from vibes_ros.core.codecs.raw_file import RawFile
+    expected = np.concatenate([r.events for r in RawFile(path, (320, 240)).iter_chunks()])
+    ros.wait_for(lambda: sum(map(len, clouds)) == len(expected), 20, 'all events out')
+    assert np.array_equal(_joined(clouds), expected)
+    assert (infos[-1].width, infos[-1].height) == (320, 240)
+
+
+def test_bad_resolution_parameter_is_rejected(ros, tmp_path):
+    with pytest.raises(ValueError, match='WIDTHxHEIGHT'):
+        ros.add(IngestNode, source='raw', path=str(tmp_path / 'x.raw'), resolution='big')

@@ -24,10 +24,29 @@ PROGRESS_MIN_BYTES = 64 * 2**20
 RAW_CHUNK_BYTES = 4 * 2**20
 
 
+def resolution_argument(text):
+    """Parse ``--resolution WxH`` for argparse."""
+    import argparse
+
+    from vibes_ros.core.codecs.raw_file import parse_resolution
+    try:
+        return parse_resolution(text)
+    except ValueError as error:
+        raise argparse.ArgumentTypeError(str(error)) from error
+
+
+def add_resolution_option(parser):
+    """Add ``--resolution WxH``, the sensor size that overrides what a file states."""
+    parser.add_argument('--resolution', type=resolution_argument, default=None, metavar='WxH',
+                        help='sensor size to read the input with, overriding what the file '
+                             'states (such as 640x480)')
+
+
 def configure(parser):
-    """Add the PATH argument and --json."""
+    """Add the PATH argument, --resolution and --json."""
     parser.add_argument('path', type=pathlib.Path,
                         help='rosbag2 folder, .mcap file or Prophesee .raw file')
+    add_resolution_option(parser)
     parser.add_argument('--json', action='store_true', help='print one JSON object')
 
 
@@ -105,7 +124,7 @@ def _progress(total, unit, minimum):
                 disable=total < minimum)
 
 
-def summarize_bag(path):
+def summarize_bag(path, resolution=None):
     """Return ``{topic: fields}`` for every topic of the bag at ``path``."""
     from msg_adapters.bags import EVENT_MSGTYPES, EventBagReader, open_reader
     with open_reader(path) as reader:
@@ -116,7 +135,7 @@ def summarize_bag(path):
             entry['messages'] += connection.msgcount
     summaries = {topic: EventSummary() for topic, entry in topics.items()
                  if entry['type'] in EVENT_MSGTYPES}
-    bag = EventBagReader(path)
+    bag = EventBagReader(path, resolution=resolution)
     total = sum(topics[topic]['messages'] for topic in summaries)
     with _progress(total, 'msg', PROGRESS_MIN_MESSAGES) as bar:
         for chunk in bag:
@@ -131,20 +150,21 @@ def summarize_bag(path):
     return topics
 
 
-def summarize_raw(path):
-    """Return ``{'raw': fields}`` for the Prophesee .raw file at ``path``."""
-    from vibes_ros.core.codecs.raw_file import RawFile
-    raw = RawFile(path)
+def summarize_file(path, resolution=None):
+    """Return ``{'events': fields}`` for the recording file (.raw) at ``path``."""
+    from vibes_ros.core.recordings import open_recording
+    recording = open_recording(path, resolution)
     summary = EventSummary()
     chunks = 0
     with _progress(path.stat().st_size, 'B', PROGRESS_MIN_BYTES) as bar:
-        for result in raw.iter_chunks(RAW_CHUNK_BYTES):
+        for result in recording.iter_chunks(RAW_CHUNK_BYTES):
             summary.add(result)
             chunks += 1
             bar.update(RAW_CHUNK_BYTES)
-    entry = {'type': 'prophesee raw', 'encoding': raw.encoding, 'messages': chunks}
-    entry.update(summary.report(raw.width, raw.height, raw.stats))
-    return {'raw': entry}
+    entry = {'type': recording.kind, 'encoding': recording.encoding, 'messages': chunks,
+             'size_from': recording.size_source}
+    entry.update(summary.report(recording.width, recording.height, recording.stats))
+    return {'events': entry}
 
 
 def format_text(path, topics):
@@ -155,6 +175,8 @@ def format_text(path, topics):
         if 'events' not in entry:
             continue
         size = f'{entry["width"]}x{entry["height"]}' if entry['width'] else 'size unknown'
+        if 'size_from' in entry:
+            size += f' (from {entry["size_from"]})'
         lines.append(f'  {entry.get("encoding", "")} {size}  events {entry["events"]} '
                      f'(on {entry["on"]}, off {entry["off"]})  triggers {entry["triggers"]}')
         lines.append(f'  t {entry["t_first_us"]} .. {entry["t_last_us"]} us')
@@ -170,12 +192,14 @@ def format_text(path, topics):
 def run(args):
     """Print the summary of ``args.path``."""
     from msg_adapters.bags import BagError
+    from vibes_ros.core.recordings import is_recording_file
     path = args.path
     if not path.exists():
         raise CommandError(f'{path} does not exist')
     try:
-        topics = summarize_raw(path) if path.suffix == '.raw' else summarize_bag(path)
-    # A bad .raw header is a ValueError (RawFileError); bad bag contents are BagErrors.
+        topics = (summarize_file(path, args.resolution) if is_recording_file(path)
+                  else summarize_bag(path, args.resolution))
+    # A bad file header is a ValueError (RawFileError); bad bag contents are BagErrors.
     except (BagError, ValueError, OSError) as error:
         raise CommandError(str(error)) from error
     if args.json:

@@ -36,6 +36,7 @@ import shutil
 import sys
 import time
 
+from vibes_ros.cli.info import add_resolution_option
 from vibes_ros.cli.main import CommandError
 
 HELP = 'estimate the vibration of a bag or .raw recording and write it compensated'
@@ -59,6 +60,7 @@ def configure(parser):
                         help='ROS parameter file (default: config/vibes.yaml)')
     parser.add_argument('--topic', default=None,
                         help=f'event topic of a bag (default {DEFAULT_TOPIC}, or the only one)')
+    add_resolution_option(parser)
     parser.add_argument('--json', action='store_true', help='print the summary as JSON')
 
 
@@ -89,7 +91,7 @@ def _stamp_ns(record, fallback):
     return int(header.stamp.sec) * 1_000_000_000 + int(header.stamp.nanosec)
 
 
-def bag_packets(path, topic):
+def bag_packets(path, topic, resolution=None):
     """Yield (bag time ns, stamp ns, width, height, events) per event message of ``topic``."""
     from msg_adapters.bags import EVENT_MSGTYPES, iter_messages
     from msg_adapters.dvs import DvsStream
@@ -100,18 +102,18 @@ def bag_packets(path, topic):
         if msgtype not in EVENT_MSGTYPES:
             continue
         if stream is None:
-            stream = PacketStream() if msgtype == EVENT_PACKET else DvsStream()
+            stream = (PacketStream if msgtype == EVENT_PACKET else DvsStream)(resolution)
         result = stream.decode(record)
         yield t_ns, _stamp_ns(record, t_ns), stream.width, stream.height, result.events
 
 
-def raw_packets(path):
-    """Yield (t, t, width, height, events) per 1 ms of a Prophesee .raw file."""
+def file_packets(path, resolution=None):
+    """Yield (t, t, width, height, events) per 1 ms of a recording file (.raw)."""
     import numpy as np
 
-    from vibes_ros.core.codecs.raw_file import RawFile
-    raw = RawFile(path)
-    for result in raw.iter_chunks(RAW_CHUNK_BYTES):
+    from vibes_ros.core.recordings import open_recording
+    recording = open_recording(path, resolution)
+    for result in recording.iter_chunks(RAW_CHUNK_BYTES):
         events = result.events
         if len(events) == 0:
             continue
@@ -119,7 +121,7 @@ def raw_packets(path):
         edges = np.flatnonzero(np.diff(slots)) + 1
         for part in np.split(events, edges):
             stamp = int(part['t'][0])
-            yield stamp, stamp, raw.width, raw.height, part
+            yield stamp, stamp, recording.width, recording.height, part
 
 
 def _motion_record(types, make_header, estimate, t_ns):
@@ -260,6 +262,7 @@ def run(args):
     """Run ``vibes process``."""
     from msg_adapters.bags import BagError
     from vibes_ros.core.params import ParameterError, default_config_path, load_params
+    from vibes_ros.core.recordings import is_recording_file
 
     if args.output.exists():
         raise CommandError(f'{args.output} exists already; choose a new output folder')
@@ -270,11 +273,11 @@ def run(args):
     except ParameterError as error:
         raise CommandError(str(error)) from error
     try:
-        if args.input.suffix == '.raw':
-            packets, total = raw_packets(args.input), None
+        if is_recording_file(args.input):
+            packets, total = file_packets(args.input, args.resolution), None
         else:
             topic, total = _choose_topic(args.input, args.topic)
-            packets = bag_packets(args.input, topic)
+            packets = bag_packets(args.input, topic, args.resolution)
         result = process(args.input, args.output, params, packets, total)
     except (BagError, ValueError) as error:
         shutil.rmtree(args.output, ignore_errors=True)

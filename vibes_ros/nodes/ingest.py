@@ -7,7 +7,7 @@ Sources (parameter ``source``, fixed at start):
   packets are taken as CDR and decoded by rosbags (zero copy), so only the type support of
   event_camera_msgs is needed;
 * ``dvs``: ``dvs_msgs/EventArray`` on ``topic``;
-* ``raw``: a Prophesee EVT 3.0 ``.raw`` file (``path``);
+* ``raw``: a recording file (``path``): a Prophesee ``.raw`` (EVT 3.0 or 2.0);
 * ``bag``: the event topics of a rosbag2 bag (``path``; ``topic`` selects one, empty: all);
 * ``sim``: the built-in simulator (``sim_*`` parameters), its vibration set by the motor
   driver's voltage when ``sim_follow_motor`` is true.
@@ -39,6 +39,7 @@ from msg_adapters.pointcloud import camera_info, events_to_cdr
 from msg_adapters.typestore import (
     DVS_EVENT_ARRAY, EVENT_PACKET, MessagePackageMissingError, rclpy_type)
 from vibes_ros.core.budget import EventBudget
+from vibes_ros.core.codecs.raw_file import parse_resolution
 from vibes_ros.nodes import graph
 from vibes_ros.nodes.common import (
     diagnostics, DRIVER_QOS, EVENT_QOS, LATCHED_QOS, STATE_QOS, spin_node)
@@ -52,7 +53,9 @@ SPECS = (
     Spec('source', 'sim', 'where events come from', choices=SOURCES, live=False),
     Spec('topic', graph.DRIVER_EVENTS, 'input topic (driver, dvs) or bag topic (bag; empty: '
          'every event topic)', live=False),
-    Spec('path', '', '.raw file or bag (raw, bag)', live=False),
+    Spec('path', '', 'recording file or bag (raw, bag)', live=False),
+    Spec('resolution', '', 'sensor size WxH that overrides what the file or bag states (raw, '
+         'bag; empty: as stated)', live=False),
     Spec('frame_id', 'event_camera', 'frame of the published events'),
     Spec('rate', 1.0, 'replay speed of files and the simulator (0: as fast as possible)',
          low=0.0, high=1000.0),
@@ -102,7 +105,9 @@ def _build(values):
     """Check that file sources name their file."""
     if values['source'] in ('raw', 'bag') and not values['path']:
         raise ValueError(f'source {values["source"]} needs the parameter path')
-    return dict(values)
+    config = dict(values)
+    config['resolution'] = parse_resolution(values['resolution']) if values['resolution'] else None
+    return config
 
 
 class IngestNode(Node):
@@ -186,13 +191,13 @@ class IngestNode(Node):
         """Yield ``(events, width, height)`` from the file or simulator source, once."""
         config = self.params.config
         if config['source'] == 'raw':
-            from vibes_ros.core.codecs.raw_file import RawFile
-            raw = RawFile(config['path'])
-            for result in raw.iter_chunks(config['chunk_bytes']):
-                yield result.events, raw.width, raw.height
+            from vibes_ros.core.recordings import open_recording
+            recording = open_recording(config['path'], config['resolution'])
+            for result in recording.iter_chunks(config['chunk_bytes']):
+                yield result.events, recording.width, recording.height
         elif config['source'] == 'bag':
             topics = [config['topic']] if config['topic'] else None
-            for chunk in EventBagReader(config['path'], topics):
+            for chunk in EventBagReader(config['path'], topics, config['resolution']):
                 yield chunk.result.events, chunk.width, chunk.height
         else:
             yield from self._simulated_chunks()

@@ -18,10 +18,10 @@ def test_every_supported_encoding_round_trips(encoding):
     np.testing.assert_array_equal(decoded, events)
 
 
-@pytest.mark.parametrize('encoding', ['', None, 'EVT3', 'evt2', 'libcaer_cmp'])
+@pytest.mark.parametrize('encoding', ['', None, 'EVT3', 'evt21', 'aedat'])
 def test_unknown_or_empty_encoding_names_the_supported_ones(encoding):
     for factory in (get_decoder, get_encoder):
-        with pytest.raises(UnknownEncodingError, match='supported encodings: evt3, mono'):
+        with pytest.raises(UnknownEncodingError, match='supported encodings: evt3, evt2, mono'):
             factory(encoding, 1280, 720)
 
 

@@ -7,15 +7,17 @@ Every decoder is stateful over one sensor stream and offers ``decode(payload, ti
 """
 
 from vibes_ros.core.codecs.base import DecodeResult, DecoderStats
+from vibes_ros.core.codecs.evt2 import Evt2Decoder, Evt2Encoder
 from vibes_ros.core.codecs.evt3 import Evt3Decoder, Evt3Encoder
 from vibes_ros.core.codecs.mono import MonoDecoder, MonoEncoder
 
 __all__ = [
-    'SUPPORTED_ENCODINGS', 'DecodeResult', 'DecoderStats', 'Evt3Decoder', 'Evt3Encoder',
+    'SUPPORTED_ENCODINGS', 'DecodeResult', 'DecoderStats', 'Evt2Decoder', 'Evt2Encoder',
+    'Evt3Decoder', 'Evt3Encoder',
     'MonoDecoder', 'MonoEncoder', 'UnknownEncodingError', 'get_decoder', 'get_encoder']
 
-_DECODERS = {'evt3': Evt3Decoder, 'mono': MonoDecoder}
-_ENCODERS = {'evt3': Evt3Encoder, 'mono': MonoEncoder}
+_DECODERS = {'evt3': Evt3Decoder, 'evt2': Evt2Decoder, 'mono': MonoDecoder}
+_ENCODERS = {'evt3': Evt3Encoder, 'evt2': Evt2Encoder, 'mono': MonoEncoder}
 
 #: Encodings this package reads and writes.
 SUPPORTED_ENCODINGS = tuple(_DECODERS)

@@ -6,7 +6,7 @@ import typing
 
 import numpy as np
 
-from vibes_ros.core.events import as_events, first_backwards
+from vibes_ros.core.events import EVENT_DTYPE, TRIGGER_DTYPE, as_events, first_backwards
 
 
 class DecodeResult(typing.NamedTuple):
@@ -140,3 +140,63 @@ def check_encodable(events, width, height):
                    f'follows t={events["t"][index - 1]} ns')
         raise ValueError(message)
     return events
+
+
+#: Largest event time in ns: "no limit" for the kernels.
+NO_TIME_LIMIT = np.iinfo(np.int64).max
+
+
+def as_words64(array):
+    """View a 16-byte event or trigger array as the flat int64 words kernels pack into."""
+    return array.view(np.int64)
+
+
+class WordStreamDecoder(StreamDecoder):
+    """A decoder of fixed-size little-endian words; a subclass supplies the kernel's side.
+
+    The subclass sets ``word_dtype`` and implements ``_capacity(words)`` -> (most events,
+    most triggers) and ``_run(words, time_base_ns, limit_ns, events, triggers)`` -> (events
+    written, triggers written, words consumed, whether the limit was reached), writing into
+    flat int64 views of the outputs and updating ``_counters``. Bytes of a partial trailing word
+    are carried to the next payload and counted as ``truncated_bytes``.
+    """
+
+    word_dtype = None
+
+    def __init__(self):
+        """Start with no carried bytes and zeroed counters."""
+        self._counters = new_stat_counters()
+        self._carry = np.zeros(0, dtype=np.uint8)
+
+    def reset(self):
+        """Forget carried bytes and zero the counters (a subclass also clears its state)."""
+        self._carry = np.zeros(0, dtype=np.uint8)
+        self._counters[:] = 0
+
+    def _decode(self, payload, time_base_ns, t_limit_ns):
+        """Decode the whole words of ``payload`` (after any carried bytes) up to the limit."""
+        data = as_payload(payload)
+        carried = int(self._carry.size) if data.size else 0
+        if carried:
+            data = np.concatenate((self._carry, data))
+        word_bytes = np.dtype(self.word_dtype).itemsize
+        whole = data.size - data.size % word_bytes
+        words = data[:whole].view(self.word_dtype)
+        event_capacity, trigger_capacity = self._capacity(words)
+        events = np.empty(event_capacity, dtype=EVENT_DTYPE)
+        triggers = np.empty(trigger_capacity, dtype=TRIGGER_DTYPE)
+        limit_ns = NO_TIME_LIMIT if t_limit_ns is None else int(t_limit_ns)
+        n_events, n_triggers, position, reached = self._run(
+            words, int(time_base_ns), limit_ns, as_words64(events), as_words64(triggers))
+        self._counters[stat_index('events')] += n_events
+        self._counters[stat_index('triggers')] += n_triggers
+        # Capacities are tight upper bounds: views keep little unused memory.
+        result = DecodeResult(events[:n_events], triggers[:n_triggers])
+        if reached:
+            if position:
+                self._carry = np.zeros(0, dtype=np.uint8)
+            return result, True, max(position * word_bytes - carried, 0)
+        if data.size:
+            self._carry = data[whole:].copy()
+            self._counters[stat_index('truncated_bytes')] += self._carry.size
+        return result, False, data.size - carried
