@@ -11,6 +11,7 @@ from msg_adapters.event_packet import PacketError
 from msg_adapters.typestore import (
     DVS_EVENT, DVS_EVENT_ARRAY, make_header, message_types, time_fields, time_to_ns)
 from vibes_ros.core.codecs import DecodeResult, DecoderStats
+from vibes_ros.core.codecs.base import EventGate
 from vibes_ros.core.events import empty_triggers, make_events
 
 
@@ -42,7 +43,7 @@ class DvsStream:
         self._stated = None
         self.messages = 0
         self.stats = DecoderStats()
-        self._last_t = None
+        self._gate = None
 
     def decode(self, array_msg):
         """Return the next message's events as a DecodeResult (no triggers)."""
@@ -53,23 +54,13 @@ class DvsStream:
         if self._stated is None:
             self._stated = stated
             self.width, self.height = self.resolution or stated
+            self._gate = EventGate(self.width, self.height, self.stats)
         elif stated != self._stated:
             message = (f'dvs EventArray changes the sensor size from '
                        f'{self._stated[0]}x{self._stated[1]} to {stated[0]}x{stated[1]}')
             raise PacketError(message)
         self.messages += 1
-        events = dvs_to_events(array_msg)
-        inside = (events['x'] < self.width) & (events['y'] < self.height)
-        self.stats.out_of_range += int(events.size - np.count_nonzero(inside))
-        events = events[inside]
-        if events.size:
-            start = events['t'][0] if self._last_t is None else self._last_t
-            held = np.maximum.accumulate(np.concatenate(([start], events['t'])))[1:]
-            self.stats.backsteps += int(np.count_nonzero(held != events['t']))
-            events['t'] = held
-            self._last_t = int(held[-1])
-        self.stats.events += int(events.size)
-        return DecodeResult(events, empty_triggers())
+        return DecodeResult(self._gate(dvs_to_events(array_msg)), empty_triggers())
 
 
 def events_to_dvs(events, width, height, stamp_ns, frame_id='', *, record=False):

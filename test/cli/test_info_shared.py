@@ -40,3 +40,15 @@ def test_evt3_bag(shared_data, capsys, folder):
     assert (entry['events'], entry['sum_t_us'], entry['sum_x'], entry['sum_y'], entry['sum_p']) \
         == (82_469, 1_222_326_831_810, 42_078_718, 31_656_267, 41_439)
     assert entry['triggers'] == 2
+
+
+def test_aedat4_dvxplorer_file_with_imu(shared_data, capsys):
+    topics = info_json(shared_data / 'aedat4_dvxplorer' / 'sample.aedat4', capsys)
+    entry = topics['events']
+    assert (entry['type'], entry['width'], entry['height']) == ('aedat4', 320, 240)
+    assert (entry['events'], entry['on'], entry['off']) == (111_954, 55_023, 111_954 - 55_023)
+    assert (entry['t_first_us'], entry['t_last_us']) == (1_605_537_493_718_345,
+                                                         1_605_537_494_308_262)
+    assert entry['sum_t_us'] == 179_746_344_603_429_281_628
+    assert (entry['sum_x'], entry['sum_y']) == (18_342_405, 15_105_898)
+    assert topics['imu']['messages'] == 475 and 780 < topics['imu']['rate_hz'] < 830

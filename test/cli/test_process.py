@@ -6,6 +6,7 @@ import math
 import numpy as np
 import pytest
 
+from msg_adapters.bags import iter_messages
 from vibes_ros.cli.main import main
 
 PARAMS_YAML = """vibes_tracker:
@@ -112,8 +113,24 @@ def test_input_without_events_and_bad_paths_are_clear_errors(simulated, tmp_path
 
 def test_file_packets_take_the_given_resolution(shared_data):
     from vibes_ros.cli.process import file_packets
-    packets = file_packets(shared_data / 'evt2_gen3_grass' / 'evt2.raw', (320, 240))
+    from vibes_ros.core.recordings import open_recording
+    packets = file_packets(open_recording(shared_data / 'evt2_gen3_grass' / 'evt2.raw',
+                                          (320, 240)))
     first = next(packets)
     assert first[2:4] == (320, 240)
     assert first[4]['x'].max() < 320 and first[4]['y'].max() < 240
     assert first[4]['t'][-1] - first[4]['t'][0] < 1_000_000
+
+
+def test_aedat4_input_is_processed_and_its_imu_copied(shared_data, tmp_path, capsys):
+    from msg_adapters.bags import topic_types
+    source = shared_data / 'aedat4_dvxplorer' / 'sample.aedat4'
+    out = tmp_path / 'out'
+    assert main(['process', str(source), str(out), '--json']) == 0
+    result = json.loads(capsys.readouterr().out)
+    assert result['events_in'] == 111_954
+    assert topic_types(out)['/vibes/imu'] == 'sensor_msgs/msg/Imu'
+    stamps = [t for _, _, t, _ in iter_messages(out, ['/vibes/imu'])]
+    assert len(stamps) == 475 and stamps == sorted(stamps)
+    # The output starts its EVT 3.0 clock at the first event: no walk up from time 0.
+    assert sum(p.stat().st_size for p in out.rglob('*')) < 20 * source.stat().st_size

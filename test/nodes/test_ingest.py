@@ -239,3 +239,30 @@ def test_raw_file_source_reads_the_real_evt2_file_at_a_given_resolution(ros, sha
 def test_bad_resolution_parameter_is_rejected(ros, tmp_path):
     with pytest.raises(ValueError, match='WIDTHxHEIGHT'):
         ros.add(IngestNode, source='raw', path=str(tmp_path / 'x.raw'), resolution='big')
+
+
+def test_raw_file_source_reads_the_real_aedat4_file_with_its_imu(ros, shared_data):
+    from sensor_msgs.msg import Imu
+
+    from vibes_ros.core.codecs.aedat_file import AedatFile
+    from vibes_ros.nodes.common import STATE_QOS
+    path = shared_data / 'aedat4_dvxplorer' / 'sample.aedat4'
+    recording = AedatFile(path)
+    expected = np.concatenate([r.events for r in recording.iter_chunks()])
+    imu = recording.imu()
+    clouds, infos = _collect(ros)
+    received_imu = []
+    ros.plain_node('imu_listener').create_subscription(
+        Imu, graph.IMU, received_imu.append,
+        QoSProfile(depth=1000, reliability=STATE_QOS.reliability))
+    ingest = ros.add(IngestNode, source='raw', path=str(path), rate=0.0, chunk_bytes=1 << 16,
+                     wait_for_subscribers=1)
+    ros.wait_for(ingest.finished.is_set, 30, 'the file to be read')
+    ros.wait_for(lambda: sum(map(len, clouds)) == len(expected), 10, 'all events out')
+    assert np.array_equal(_joined(clouds), expected)
+    assert (infos[-1].width, infos[-1].height) == (320, 240)
+    ros.wait_for(lambda: len(received_imu) == imu.size, 10, 'every IMU sample')
+    assert ingest.counters['imu_samples'] == imu.size == 475
+    stamps = [m.header.stamp.sec * 10**9 + m.header.stamp.nanosec for m in received_imu]
+    assert stamps == imu['t'].tolist()
+    assert received_imu[0].linear_acceleration.y == pytest.approx(imu['ay'][0])

@@ -1,4 +1,4 @@
-"""``vibes info PATH [--json]``: what a bag or a Prophesee .raw file holds.
+"""``vibes info PATH [--json]``: what a bag, a Prophesee .raw or an AEDAT 4.0 file holds.
 
 Per topic: type and message count; for event topics also sensor size, CD event count, ON / OFF
 counts, first and last event time, sums of t (us), x, y and p over the CD events, the trigger count
@@ -14,7 +14,7 @@ import numpy as np
 
 from vibes_ros.cli.main import CommandError
 
-HELP = 'summarise the topics of a rosbag2 folder, an .mcap file or a .raw file'
+HELP = 'summarise the topics of a rosbag2 folder, an .mcap file, a .raw or an .aedat4 file'
 
 #: Messages (bags) or bytes (.raw files) from which a progress bar is shown on stderr.
 PROGRESS_MIN_MESSAGES = 2000
@@ -45,7 +45,8 @@ def add_resolution_option(parser):
 def configure(parser):
     """Add the PATH argument, --resolution and --json."""
     parser.add_argument('path', type=pathlib.Path,
-                        help='rosbag2 folder, .mcap file or Prophesee .raw file')
+                        help='rosbag2 folder, .mcap file, Prophesee .raw or iniVation .aedat4 '
+                             'file')
     add_resolution_option(parser)
     parser.add_argument('--json', action='store_true', help='print one JSON object')
 
@@ -151,7 +152,10 @@ def summarize_bag(path, resolution=None):
 
 
 def summarize_file(path, resolution=None):
-    """Return ``{'events': fields}`` for the recording file (.raw) at ``path``."""
+    """Return ``{'events': fields}`` for the recording file (.raw, .aedat4) at ``path``.
+
+    A file with IMU samples adds ``'imu'``: samples (as messages), first and last time, rate.
+    """
     from vibes_ros.core.recordings import open_recording
     recording = open_recording(path, resolution)
     summary = EventSummary()
@@ -164,7 +168,16 @@ def summarize_file(path, resolution=None):
     entry = {'type': recording.kind, 'encoding': recording.encoding, 'messages': chunks,
              'size_from': recording.size_source}
     entry.update(summary.report(recording.width, recording.height, recording.stats))
-    return {'events': entry}
+    topics = {'events': entry}
+    if getattr(recording, 'has_imu', False):
+        from vibes_ros.core.codecs.aedat_file import imu_rate_hz
+        imu = recording.imu()
+        topics['imu'] = {
+            'type': f'{recording.kind} imu', 'messages': int(imu.size),
+            't_first_us': _us(int(imu['t'][0])) if imu.size else None,
+            't_last_us': _us(int(imu['t'][-1])) if imu.size else None,
+            'rate_hz': imu_rate_hz(imu) if imu.size > 1 else None}
+    return topics
 
 
 def format_text(path, topics):
@@ -172,6 +185,9 @@ def format_text(path, topics):
     lines = [f'{path}']
     for topic, entry in topics.items():
         lines.append(f'{topic}  {entry["type"]}  {entry["messages"]} messages')
+        if 'rate_hz' in entry and entry['messages']:
+            lines.append(f'  t {entry["t_first_us"]} .. {entry["t_last_us"]} us, '
+                         f'{entry["rate_hz"] or 0:.1f} Hz')
         if 'events' not in entry:
             continue
         size = f'{entry["width"]}x{entry["height"]}' if entry['width'] else 'size unknown'

@@ -1,7 +1,8 @@
 """``vibes process IN OUT``: estimate the vibration of a recording and write it compensated.
 
-IN is a rosbag2 bag (EventPacket evt3/mono or dvs_msgs EventArray on the camera topic) or a
-Prophesee .raw file. OUT is a new rosbag2 MCAP bag with:
+IN is a rosbag2 bag (EventPacket of any registered encoding, or dvs_msgs EventArray, on the
+camera topic), a Prophesee .raw file (EVT 3.0, EVT 2.0) or an iniVation AEDAT 4.0 file (its IMU
+samples are copied to /vibes/imu as sensor_msgs/Imu). OUT is a new rosbag2 MCAP bag with:
 
 =============================  ==========================================  ==================
 topic                          type                                        when
@@ -21,7 +22,7 @@ topic                          type                                        when
 omega), stamp = the time theta refers to; the harmonics cloud carries FLOAT64 order, a_x, b_x,
 a_y, b_y, amplitude_x, amplitude_y, phase_x, phase_y of the orders 2..K with the motion's stamp;
 tracks carry FLOAT32 id, x, y, amplitude_x, amplitude_y, phase_x, phase_y, quality_x, quality_y.
-A .raw input is cut into 1 ms packets stamped with their first event's time. Until the
+A .raw or .aedat4 input is cut into 1 ms packets stamped with their first event's time. Until the
 estimator has initialised (and while the camera is still) events pass through unchanged.
 
 ``--json`` prints frequency_hz, omega_rad_s, amplitude_px [x, y] and phase_rad [x, y] of the
@@ -39,12 +40,13 @@ import time
 from vibes_ros.cli.info import add_resolution_option
 from vibes_ros.cli.main import CommandError
 
-HELP = 'estimate the vibration of a bag or .raw recording and write it compensated'
+HELP = 'estimate the vibration of a bag, .raw or .aedat4 recording and write it compensated'
 
 OUT_EVENTS = '/vibes/events_compensated'
 OUT_MOTION = '/vibes/motion'
 OUT_HARMONICS = '/vibes/harmonics'
 OUT_TRACKS = '/vibes/tracks'
+OUT_IMU = '/vibes/imu'
 DEFAULT_TOPIC = '/event_camera/events'
 FRAME_ID = 'event_camera'
 TRACKS_PERIOD_NS = 50_000_000
@@ -54,7 +56,8 @@ RAW_PACKET_NS = 1_000_000
 
 def configure(parser):
     """Add the arguments of ``vibes process``."""
-    parser.add_argument('input', type=pathlib.Path, help='rosbag2 folder, .mcap/.db3 or .raw')
+    parser.add_argument('input', type=pathlib.Path,
+                        help='rosbag2 folder, .mcap/.db3, .raw or .aedat4')
     parser.add_argument('output', type=pathlib.Path, help='new rosbag2 folder to write')
     parser.add_argument('--params', type=pathlib.Path, default=None,
                         help='ROS parameter file (default: config/vibes.yaml)')
@@ -107,12 +110,10 @@ def bag_packets(path, topic, resolution=None):
         yield t_ns, _stamp_ns(record, t_ns), stream.width, stream.height, result.events
 
 
-def file_packets(path, resolution=None):
-    """Yield (t, t, width, height, events) per 1 ms of a recording file (.raw)."""
+def file_packets(recording):
+    """Yield (t, t, width, height, events) per 1 ms of a recording file (open_recording)."""
     import numpy as np
 
-    from vibes_ros.core.recordings import open_recording
-    recording = open_recording(path, resolution)
     for result in recording.iter_chunks(RAW_CHUNK_BYTES):
         events = result.events
         if len(events) == 0:
@@ -202,12 +203,16 @@ def summary(pipeline, seconds):
     }
 
 
-def process(input_path, output_path, params, packets, total, progress=True):
-    """Run the pipeline over ``packets`` into the bag ``output_path``; return the summary."""
+def process(input_path, output_path, params, packets, total, progress=True, imu=None):
+    """Run the pipeline over ``packets`` into the bag ``output_path``; return the summary.
+
+    ``imu`` (IMU_DTYPE samples of the input, if any) is copied to OUT_IMU in time order.
+    """
     from tqdm import tqdm
 
     from msg_adapters.bags import BagWriter
     from msg_adapters.event_packet import PacketWriter
+    from msg_adapters.imu import IMU, imu_message
     from msg_adapters.typestore import EVENT_PACKET, get_typestore, make_header
     from vibes_ros.core.events import event_buffer
     from vibes_ros.core.pipeline import VibesPipeline
@@ -224,10 +229,29 @@ def process(input_path, output_path, params, packets, total, progress=True):
             bag.add_topic(OUT_HARMONICS, 'sensor_msgs/msg/PointCloud2')
             bag.add_topic(OUT_MOTION, 'geometry_msgs/msg/TwistWithCovarianceStamped')
             bag.add_topic(OUT_TRACKS, 'sensor_msgs/msg/PointCloud2')
+            imu = imu if imu is not None and imu.size else None
+            if imu is not None:
+                bag.add_topic(OUT_IMU, IMU)
+            next_imu = 0
+
+            def write_imu(until_ns):
+                """Write the IMU samples up to ``until_ns``; return the index of the next."""
+                end = int(imu['t'].searchsorted(until_ns, 'right'))
+                for sample in imu[next_imu:end]:
+                    bag.write(OUT_IMU, int(sample['t']), imu_message(sample, FRAME_ID,
+                                                                     record=True))
+                return end
+
             for t_ns, stamp_ns, width, height, events in packets:
+                if imu is not None:
+                    next_imu = write_imu(t_ns)
                 if pipeline is None:
                     pipeline = VibesPipeline(params, width, height)
-                    writer = PacketWriter(width, height, 'evt3', FRAME_ID)
+                    # Epoch-stamped inputs (libcaer, AEDAT) would start EVT 3.0's clock at 0
+                    # and walk TIME_HIGH words up to today: the first event is sensor time 0.
+                    first_us = int(events['t'][0]) // 1000 if len(events) else 0
+                    writer = PacketWriter(width, height, 'evt3', FRAME_ID,
+                                          time_base_ns=first_us * 1000)
                     next_tracks = t_ns
                 started = time.perf_counter()
                 buffer = event_buffer(len(events), buffer)
@@ -244,6 +268,8 @@ def process(input_path, output_path, params, packets, total, progress=True):
                     next_tracks = t_ns + TRACKS_PERIOD_NS
                 last = (t_ns, stamp_ns)
                 bar.update(1)
+            if imu is not None:
+                write_imu(imu['t'][-1])
             if pipeline is not None and next_tracks != last[0] + TRACKS_PERIOD_NS:
                 # the final tracks, so the bag ends with what the summary reports
                 bag.write(OUT_TRACKS, last[0], _tracks_record(types, make_header,
@@ -262,7 +288,7 @@ def run(args):
     """Run ``vibes process``."""
     from msg_adapters.bags import BagError
     from vibes_ros.core.params import ParameterError, default_config_path, load_params
-    from vibes_ros.core.recordings import is_recording_file
+    from vibes_ros.core.recordings import is_recording_file, open_recording
 
     if args.output.exists():
         raise CommandError(f'{args.output} exists already; choose a new output folder')
@@ -273,12 +299,16 @@ def run(args):
     except ParameterError as error:
         raise CommandError(str(error)) from error
     try:
+        imu = None
         if is_recording_file(args.input):
-            packets, total = file_packets(args.input, args.resolution), None
+            recording = open_recording(args.input, args.resolution)
+            packets, total = file_packets(recording), None
+            if getattr(recording, 'has_imu', False):
+                imu = recording.imu()
         else:
             topic, total = _choose_topic(args.input, args.topic)
             packets = bag_packets(args.input, topic, args.resolution)
-        result = process(args.input, args.output, params, packets, total)
+        result = process(args.input, args.output, params, packets, total, imu=imu)
     except (BagError, ValueError) as error:
         shutil.rmtree(args.output, ignore_errors=True)
         raise CommandError(str(error)) from error

@@ -10,6 +10,7 @@ topic                       type                                    publisher
 /vibes/events_sampled       the same, packets within sampled_rate   vibes_ingest (optional)
 /vibes/camera_info          sensor_msgs/CameraInfo (latched)        vibes_ingest
 /vibes/ingest/rate          std_msgs/Float32 (events/s, 10 Hz)      vibes_ingest
+/vibes/imu                  sensor_msgs/Imu (a file's IMU samples)  vibes_ingest (AEDAT files)
 /vibes/motion               geometry_msgs/TwistWithCovarianceStamped vibes_tracker
 /vibes/harmonics            sensor_msgs/PointCloud2 (orders >= 2)   vibes_tracker
 /vibes/tracks               sensor_msgs/PointCloud2 (track layout)  vibes_tracker
@@ -28,6 +29,7 @@ EVENTS = '/vibes/events'
 EVENTS_SAMPLED = '/vibes/events_sampled'
 CAMERA_INFO = '/vibes/camera_info'
 INGEST_RATE = '/vibes/ingest/rate'
+IMU = '/vibes/imu'
 MOTION = '/vibes/motion'
 HARMONICS = '/vibes/harmonics'
 TRACKS = '/vibes/tracks'

@@ -7,7 +7,8 @@ Sources (parameter ``source``, fixed at start):
   packets are taken as CDR and decoded by rosbags (zero copy), so only the type support of
   event_camera_msgs is needed;
 * ``dvs``: ``dvs_msgs/EventArray`` on ``topic``;
-* ``raw``: a recording file (``path``): a Prophesee ``.raw`` (EVT 3.0 or 2.0);
+* ``raw``: a recording file (``path``): a Prophesee ``.raw`` (EVT 3.0 or 2.0) or an iniVation
+  AEDAT 4.0 ``.aedat4`` (its IMU samples published on ``/vibes/imu`` as sensor_msgs/Imu);
 * ``bag``: the event topics of a rosbag2 bag (``path``; ``topic`` selects one, empty: all);
 * ``sim``: the built-in simulator (``sim_*`` parameters), its vibration set by the motor
   driver's voltage when ``sim_follow_motor`` is true.
@@ -119,7 +120,7 @@ class IngestNode(Node):
         config = self.params.config
         #: Counters published on /diagnostics.
         self.counters = {'packets': 0, 'events': 0, 'invalid_packets': 0, 'sequence_gaps': 0,
-                         'decoder_drops': 0, 'sampled_events': 0}
+                         'decoder_drops': 0, 'sampled_events': 0, 'imu_samples': 0}
         self._rate_events = 0
         self._rate_since = time.monotonic()
         self._size = None
@@ -131,6 +132,8 @@ class IngestNode(Node):
         self._sampled_pub = self.create_publisher(PointCloud2, graph.EVENTS_SAMPLED, EVENT_QOS)
         self._sampled = EventBudget()
         self._info_pub = self.create_publisher(CameraInfo, graph.CAMERA_INFO, LATCHED_QOS)
+        # Made on the first IMU sample of a file that has them.
+        self._imu_pub = None
         self._rate_pub = self.create_publisher(Float32, graph.INGEST_RATE, STATE_QOS)
         self._diag_pub = self.create_publisher(DiagnosticArray, graph.DIAGNOSTICS, STATE_QOS)
         self.create_timer(0.1, self._publish_rate)
@@ -188,19 +191,29 @@ class IngestNode(Node):
     # -- file and simulator sources ----------------------------------------------------------
 
     def _chunks(self):
-        """Yield ``(events, width, height)`` from the file or simulator source, once."""
+        """Yield ``(events, width, height, imu)`` from the file or simulator source, once.
+
+        ``imu`` holds the file's IMU samples up to the chunk's last event (None: none).
+        """
         config = self.params.config
         if config['source'] == 'raw':
             from vibes_ros.core.recordings import open_recording
             recording = open_recording(config['path'], config['resolution'])
+            imu = recording.imu() if getattr(recording, 'has_imu', False) else None
+            next_imu = 0
             for result in recording.iter_chunks(config['chunk_bytes']):
-                yield result.events, recording.width, recording.height
+                samples = None
+                if imu is not None and result.events.size:
+                    end = int(imu['t'].searchsorted(result.events['t'][-1], 'right'))
+                    samples, next_imu = imu[next_imu:end], end
+                yield result.events, recording.width, recording.height, samples
         elif config['source'] == 'bag':
             topics = [config['topic']] if config['topic'] else None
             for chunk in EventBagReader(config['path'], topics, config['resolution']):
-                yield chunk.result.events, chunk.width, chunk.height
+                yield chunk.result.events, chunk.width, chunk.height, None
         else:
-            yield from self._simulated_chunks()
+            for chunk, width, height in self._simulated_chunks():
+                yield chunk, width, height, None
 
     def _simulated_chunks(self):
         """Yield one simulated segment, vibrating with the current motor voltage."""
@@ -242,7 +255,7 @@ class IngestNode(Node):
             while not self._stop.is_set():
                 last_t = None
                 anchor = None
-                for events, width, height in self._chunks():
+                for events, width, height, imu in self._chunks():
                     if self._stop.is_set():
                         return
                     if len(events) == 0:
@@ -253,6 +266,8 @@ class IngestNode(Node):
                     anchor = self._pace(events, anchor)
                     if started is None:
                         started, cpu_started = time.monotonic(), time.process_time()
+                    if imu is not None:
+                        self._publish_imu(imu, offset_ns)
                     self._emit(events, width, height, self.get_clock().now().nanoseconds)
                     last_t = int(events['t'][-1])
                     self.replayed_s = last_t * 1e-9
@@ -292,6 +307,21 @@ class IngestNode(Node):
         return anchor
 
     # -- output ------------------------------------------------------------------------------
+
+    def _publish_imu(self, samples, offset_ns):
+        """Publish a file's IMU samples (times shifted like the events) as sensor_msgs/Imu."""
+        from msg_adapters.imu import imu_message
+        from sensor_msgs.msg import Imu
+        if self._imu_pub is None:
+            self._imu_pub = self.create_publisher(Imu, graph.IMU, STATE_QOS)
+        frame_id = self.params.config['frame_id']
+        for sample in samples:
+            message = imu_message(sample, frame_id)
+            if offset_ns:
+                stamp_ns = int(sample['t']) + offset_ns
+                message.header.stamp.sec, message.header.stamp.nanosec = divmod(stamp_ns, 10**9)
+            self._imu_pub.publish(message)
+        self.counters['imu_samples'] += len(samples)
 
     def _on_motor_state(self, message):
         """Follow the motor driver's applied voltage (the simulated camera's vibration)."""

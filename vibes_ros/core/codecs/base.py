@@ -200,3 +200,32 @@ class WordStreamDecoder(StreamDecoder):
             self._carry = data[whole:].copy()
             self._counters[stat_index('truncated_bytes')] += self._carry.size
         return result, False, data.size - carried
+
+
+class EventGate:
+    """Drop events outside the sensor and hold back-stepping times, counting both.
+
+    For sources that deliver decoded events (dvs messages, AEDAT files): the same rules and
+    counters (``out_of_range``, ``backsteps``, ``events`` in ``stats``) as the decoders.
+    """
+
+    def __init__(self, width, height, stats):
+        """Gate events for a ``width`` x ``height`` sensor into the DecoderStats ``stats``."""
+        self.width = width
+        self.height = height
+        self.stats = stats
+        self._last_t = None
+
+    def __call__(self, events):
+        """Return the in-range events of ``events`` with times held monotonic (a copy)."""
+        inside = (events['x'] < self.width) & (events['y'] < self.height)
+        self.stats.out_of_range += int(events.size - np.count_nonzero(inside))
+        events = events[inside]
+        if events.size:
+            start = events['t'][0] if self._last_t is None else self._last_t
+            held = np.maximum.accumulate(np.concatenate(([start], events['t'])))[1:]
+            self.stats.backsteps += int(np.count_nonzero(held != events['t']))
+            events['t'] = held
+            self._last_t = int(held[-1])
+        self.stats.events += int(events.size)
+        return events
