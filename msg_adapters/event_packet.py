@@ -1,4 +1,5 @@
-"""``event_camera_msgs/EventPacket`` (evt3, mono) <-> events, for rclpy messages and bag records.
+"""``event_camera_msgs/EventPacket`` (every registered encoding) <-> events, for rclpy messages
+and bag records.
 
 Real drivers (metavision_driver, libcaer_driver) publish EventPacket. Decoding is stateful across
 the packets of one stream (EVT 3.0 carries time and row state between packets), so a stream is
@@ -144,9 +145,8 @@ class PacketWriter:
             events = events.copy()
             events['t'] -= self.time_base_ns
         payload = self.encoder.encode(events)
-        time_base_ns = self.time_base_ns
-        if self.encoding == 'mono':
-            time_base_ns += self.encoder.time_base_ns
+        # Encoders of per-packet bases (mono, libcaer) state the packet's own.
+        time_base_ns = self.time_base_ns + getattr(self.encoder, 'time_base_ns', 0)
         packet = events_to_packet(
             payload, encoding=self.encoding, width=self.width, height=self.height,
             stamp_ns=stamp_ns, seq=self.seq, time_base_ns=time_base_ns, frame_id=self.frame_id,

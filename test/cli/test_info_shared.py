@@ -52,3 +52,20 @@ def test_aedat4_dvxplorer_file_with_imu(shared_data, capsys):
     assert entry['sum_t_us'] == 179_746_344_603_429_281_628
     assert (entry['sum_x'], entry['sum_y']) == (18_342_405, 15_105_898)
     assert topics['imu']['messages'] == 475 and 780 < topics['imu']['rate_hz'] < 830
+
+
+def test_libcaer_rollover_bag(shared_data, capsys):
+    entry = info_json(shared_data / 'libcaer_rollover', capsys)[TOPIC]
+    assert (entry['encoding'], entry['width'], entry['height']) == ('libcaer', 640, 480)
+    # event_camera_codecs' golden sums (ns), t as an unsigned 64-bit sum with wrap-around.
+    assert entry['sum_t_ns'] % 2**64 == 15_762_826_572_202_229_126
+    assert (entry['sum_x'], entry['sum_y'], entry['sum_p']) == (111_651_612, 82_801_007, 181_908)
+    assert entry['events'] == 334_331
+
+
+def test_libcaer_cmp_davis346_bag(shared_data, capsys):
+    entry = info_json(shared_data / 'libcaer_cmp_davis346', capsys)[TOPIC]
+    assert (entry['encoding'], entry['width'], entry['height']) == ('libcaer_cmp', 346, 260)
+    assert (entry['off'], entry['on'], entry['events']) == (360_223, 211_043, 571_266)
+    assert entry['t_first_us'] == 1_744_227_144_732_712
+    assert not any(entry['dropped'].values())

@@ -68,7 +68,7 @@ def test_functional_form_equals_the_stream(evt3_trigger_bag):
         'evt3', 1280, 720, 105)
 
 
-@pytest.mark.parametrize('encoding', ['evt3', 'evt2', 'mono'])
+@pytest.mark.parametrize('encoding', ['evt3', 'evt2', 'mono', 'libcaer'])
 def test_encoded_stream_round_trips_through_a_bag(tmp_path, encoding):
     events = stream_events(3000, seed=1)
     chunks = np.array_split(events, 7)

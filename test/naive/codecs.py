@@ -280,3 +280,121 @@ def naive_evt2_encode(events):
         out.append((int(event['p']) << 28) | ((micros & 63) << 22) | (int(event['x']) << 11)
                    | int(event['y']))
     return np.array(out, dtype='<u4').view(np.uint8)
+
+
+class NaiveLibcaerDecoder:
+    """``libcaer`` decoding record by record in plain Python, with the package decoder's rules."""
+
+    def __init__(self, width, height):
+        """Decode for a ``width`` x ``height`` sensor."""
+        self.width = width
+        self.height = height
+        self.last_t = -1
+        self.carry = b''
+        self.resume = None
+        self.counts = {'out_of_range': 0, 'backsteps': 0, 'wraps': 0, 'invalid': 0,
+                       'truncated_bytes': 0}
+
+    def decode(self, payload, time_base_ns=0, t_limit_ns=None):
+        """Return (events, reached, consumed_bytes) for one packet's ``payload``."""
+        data = bytes(payload)
+        prefix = self.carry if data else b''
+        data = prefix + data
+        wraps, previous = self.resume or (0, None)
+        self.resume = None
+        events = []
+        for start in range(0, len(data) - 7, 8):
+            info = int.from_bytes(data[start:start + 4], 'little')
+            stamp = int.from_bytes(data[start + 4:start + 8], 'little', signed=True)
+            wrapped = previous is not None and previous - stamp > 2**30
+            raw_t = time_base_ns + ((wraps + wrapped) * 2**31 + stamp) * 1000
+            t = max(raw_t, self.last_t)
+            if t_limit_ns is not None and t >= t_limit_ns:
+                self.resume = (wraps, previous)
+                if start:
+                    self.carry = b''
+                return _events(events), True, max(start - len(prefix), 0)
+            wraps += wrapped
+            self.counts['wraps'] += wrapped
+            previous = stamp
+            if not info & 1:
+                self.counts['invalid'] += 1
+                continue
+            x, y = (info >> 17) & 0x7FFF, (info >> 2) & 0x7FFF
+            if x >= self.width or y >= self.height:
+                self.counts['out_of_range'] += 1
+                continue
+            events.append((x, y, (info >> 1) & 1, t))
+            self.counts['backsteps'] += raw_t < self.last_t
+            self.last_t = t
+        if data:
+            self.carry = data[len(data) - len(data) % 8:]
+            self.counts['truncated_bytes'] += len(self.carry)
+        return _events(events), False, len(data) - len(prefix)
+
+
+class NaiveLibcaerCmpDecoder:
+    """``libcaer_cmp`` decoding word by word in plain Python, with the package decoder's rules."""
+
+    def __init__(self, width, height):
+        """Decode for a ``width`` x ``height`` sensor."""
+        self.width = width
+        self.height = height
+        self.x = None
+        self.base_y = None
+        self.polarity = 0
+        self.last_t = -1
+        self.carry = b''
+        self.resume = None
+        self.counts = {'out_of_range': 0, 'skipped_before_time': 0, 'unknown_words': 0,
+                       'backsteps': 0, 'truncated_bytes': 0}
+
+    def decode(self, payload, time_base_ns=0, t_limit_ns=None):
+        """Return (events, reached, consumed_bytes) for one packet's ``payload``."""
+        data = bytes(payload)
+        prefix = self.carry if data else b''
+        data = prefix + data
+        high, low = self.resume or (0, 0)
+        self.resume = None
+        events = []
+        for start in range(0, len(data) - 1, 2):
+            word = data[start] | (data[start + 1] << 8)
+            code, value = word >> 12, word & 0xFFF
+            if code in (3, 5):
+                if self.x is None or (code == 5 and self.base_y is None):
+                    self.counts['skipped_before_time'] += 1
+                    continue
+                raw_t = time_base_ns + (high * 4096 + low) * 1000
+                t = max(raw_t, self.last_t)
+                if t_limit_ns is not None and t >= t_limit_ns:
+                    self.resume = (high, low)
+                    if start:
+                        self.carry = b''
+                    return _events(events), True, max(start - len(prefix), 0)
+                if code == 3:
+                    rows = [(value & 0x7FF, value >> 11)]
+                else:
+                    rows = [(self.base_y + bit, self.polarity) for bit in range(8)
+                            if value >> bit & 1]
+                    self.base_y += 8
+                for y, p in rows:
+                    if self.x < self.width and y < self.height:
+                        events.append((self.x, y, p, t))
+                        self.counts['backsteps'] += raw_t < self.last_t
+                    else:
+                        self.counts['out_of_range'] += 1
+                self.last_t = t
+            elif code == 0:
+                high = value
+            elif code == 1:
+                low = value
+            elif code == 2:
+                self.x = value & 0x7FF
+            elif code == 4:
+                self.base_y, self.polarity = value & 0x7FF, value >> 11
+            else:
+                self.counts['unknown_words'] += 1
+        if data:
+            self.carry = data[len(data) - len(data) % 2:]
+            self.counts['truncated_bytes'] += len(self.carry)
+        return _events(events), False, len(data) - len(prefix)

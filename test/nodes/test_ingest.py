@@ -266,3 +266,21 @@ def test_raw_file_source_reads_the_real_aedat4_file_with_its_imu(ros, shared_dat
     stamps = [m.header.stamp.sec * 10**9 + m.header.stamp.nanosec for m in received_imu]
     assert stamps == imu['t'].tolist()
     assert received_imu[0].linear_acceleration.y == pytest.approx(imu['ay'][0])
+
+
+@pytest.mark.parametrize('folder, messages', [('libcaer_cmp_davis346', 100),
+                                              ('libcaer_rollover', 201)])
+def test_real_libcaer_driver_recordings_replayed_into_ingestion(ros, shared_data, folder,
+                                                                messages):
+    _message_module('event_camera_msgs')
+    bag = shared_data / folder
+    clouds, _ = _collect(ros)
+    ingest = ros.add(IngestNode, source='driver')
+    player = ros.add(PlayerNode, bag=str(bag), reliability='best_effort',
+                     wait_for_subscribers=1)
+    ros.wait_for(player.finished.is_set, 30, 'the recording to be played')
+    expected = _joined([chunk.result.events for chunk in EventBagReader(bag)])
+    ros.wait_for(lambda: ingest.counters['packets'] == messages, 10, 'every packet ingested')
+    ros.wait_for(lambda: sum(map(len, clouds)) == len(expected), 10, 'all events out')
+    assert np.array_equal(_joined(clouds), expected)
+    assert ingest.counters['invalid_packets'] == ingest.counters['decoder_drops'] == 0

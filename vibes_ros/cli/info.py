@@ -1,8 +1,9 @@
 """``vibes info PATH [--json]``: what a bag, a Prophesee .raw or an AEDAT 4.0 file holds.
 
 Per topic: type and message count; for event topics also sensor size, CD event count, ON / OFF
-counts, first and last event time, sums of t (us), x, y and p over the CD events, the trigger count
-and the counted drops of the decoder. Sums are exact (Python integers); times are microseconds.
+counts, first and last event time, sums of t (us, and exact in ns), x, y and p over the CD events,
+the trigger count and the counted drops of the decoder. Sums are exact (Python integers); times
+are microseconds (a float where a source has sub-microsecond times).
 """
 
 import dataclasses
@@ -105,7 +106,8 @@ class EventSummary:
             'off': self.off,
             't_first_us': None if self.t_first_ns is None else _us(self.t_first_ns),
             't_last_us': None if self.t_last_ns is None else _us(self.t_last_ns),
-            'sum_t_us': _us(self.sum_t_ns), 'sum_x': self.sum_x, 'sum_y': self.sum_y,
+            'sum_t_us': _us(self.sum_t_ns), 'sum_t_ns': self.sum_t_ns, 'sum_x': self.sum_x,
+            'sum_y': self.sum_y,
             'sum_p': self.sum_p, 'triggers': self.triggers,
             'dropped': {} if stats is None else _drops(stats),
         }

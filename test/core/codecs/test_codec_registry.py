@@ -4,12 +4,12 @@ import numpy as np
 import pytest
 
 from vibes_ros.core.codecs import (
-    SUPPORTED_ENCODINGS, UnknownEncodingError, get_decoder, get_encoder)
+    ENCODABLE_ENCODINGS, SUPPORTED_ENCODINGS, UnknownEncodingError, get_decoder, get_encoder)
 from vibes_ros.core.events import make_events
 
 
-@pytest.mark.parametrize('encoding', SUPPORTED_ENCODINGS)
-def test_every_supported_encoding_round_trips(encoding):
+@pytest.mark.parametrize('encoding', ENCODABLE_ENCODINGS)
+def test_every_encoding_written_round_trips(encoding):
     events = make_events([1, 5, 9], [2, 2, 7], [1, 0, 1], [1000, 2000, 9000])
     encoder = get_encoder(encoding, 16, 8)
     payload = encoder.encode(events)
@@ -23,6 +23,14 @@ def test_unknown_or_empty_encoding_names_the_supported_ones(encoding):
     for factory in (get_decoder, get_encoder):
         with pytest.raises(UnknownEncodingError, match='supported encodings: evt3, evt2, mono'):
             factory(encoding, 1280, 720)
+
+
+def test_every_supported_encoding_decodes_and_the_read_only_one_says_so():
+    assert set(SUPPORTED_ENCODINGS) == {'evt3', 'evt2', 'mono', 'libcaer', 'libcaer_cmp'}
+    for encoding in SUPPORTED_ENCODINGS:
+        assert get_decoder(encoding, 16, 8).decode(b'').events.size == 0
+    with pytest.raises(UnknownEncodingError, match="'libcaer_cmp' is read, not written"):
+        get_encoder('libcaer_cmp', 16, 8)
 
 
 def test_unknown_encoding_is_a_value_error():

@@ -9,18 +9,25 @@ Every decoder is stateful over one sensor stream and offers ``decode(payload, ti
 from vibes_ros.core.codecs.base import DecodeResult, DecoderStats
 from vibes_ros.core.codecs.evt2 import Evt2Decoder, Evt2Encoder
 from vibes_ros.core.codecs.evt3 import Evt3Decoder, Evt3Encoder
+from vibes_ros.core.codecs.libcaer import LibcaerDecoder, LibcaerEncoder
+from vibes_ros.core.codecs.libcaer_cmp import LibcaerCmpDecoder
 from vibes_ros.core.codecs.mono import MonoDecoder, MonoEncoder
 
 __all__ = [
-    'SUPPORTED_ENCODINGS', 'DecodeResult', 'DecoderStats', 'Evt2Decoder', 'Evt2Encoder',
-    'Evt3Decoder', 'Evt3Encoder',
+    'ENCODABLE_ENCODINGS', 'SUPPORTED_ENCODINGS', 'DecodeResult', 'DecoderStats', 'Evt2Decoder',
+    'Evt2Encoder', 'Evt3Decoder', 'Evt3Encoder', 'LibcaerCmpDecoder', 'LibcaerDecoder',
+    'LibcaerEncoder',
     'MonoDecoder', 'MonoEncoder', 'UnknownEncodingError', 'get_decoder', 'get_encoder']
 
-_DECODERS = {'evt3': Evt3Decoder, 'evt2': Evt2Decoder, 'mono': MonoDecoder}
-_ENCODERS = {'evt3': Evt3Encoder, 'evt2': Evt2Encoder, 'mono': MonoEncoder}
+_DECODERS = {'evt3': Evt3Decoder, 'evt2': Evt2Decoder, 'mono': MonoDecoder,
+             'libcaer': LibcaerDecoder, 'libcaer_cmp': LibcaerCmpDecoder}
+_ENCODERS = {'evt3': Evt3Encoder, 'evt2': Evt2Encoder, 'mono': MonoEncoder,
+             'libcaer': LibcaerEncoder}
 
-#: Encodings this package reads and writes.
+#: Encodings this package reads.
 SUPPORTED_ENCODINGS = tuple(_DECODERS)
+#: Encodings this package also writes.
+ENCODABLE_ENCODINGS = tuple(_ENCODERS)
 
 
 class UnknownEncodingError(ValueError):
@@ -32,7 +39,9 @@ def _codec_class(registry, encoding):
     if encoding in registry:
         return registry[encoding]
     what = 'an empty encoding' if not encoding else f'unknown encoding {encoding!r}'
-    message = f'{what}; supported encodings: {", ".join(SUPPORTED_ENCODINGS)}'
+    if encoding in _DECODERS:
+        what = f'encoding {encoding!r} is read, not written'
+    message = f'{what}; supported encodings: {", ".join(registry)}'
     raise UnknownEncodingError(message)
 
 

@@ -34,8 +34,10 @@ class DecoderStats:
     truncated_bytes: int = 0
     #: Events whose time stepped back and was held at the last delivered time.
     backsteps: int = 0
-    #: 24-bit sensor clock wraps seen (EVT 3.0).
+    #: Sensor clock wraps seen (EVT 3.0: 24 bits, EVT 2.0: 34 bits, libcaer: 31 bits).
     wraps: int = 0
+    #: Events the format itself marks invalid (libcaer's valid bit clear), dropped.
+    invalid: int = 0
 
 
 #: Field order of the counter arrays the kernels update in place.
