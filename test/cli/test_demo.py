@@ -34,3 +34,17 @@ def test_demo_writes_bag_metrics_and_figures(tmp_path):
     assert types['/vibes/events'] == types['/vibes/compensated'] == 'sensor_msgs/msg/PointCloud2'
     assert types['/vibes/motion'] == 'geometry_msgs/msg/TwistWithCovarianceStamped'
     assert f'wrote {out}/bag' in result.stdout
+
+
+def test_estimate_series_leaves_a_gap_before_the_first_estimate():
+    import numpy as np
+
+    from vibes_ros.cli.demo import estimate_series
+    omega = 2 * math.pi * 75.0
+    rows = np.array([[1e9, 0.0, 0.0, 0.0], [1.5e9, 0.0, 0.0, 0.0], [2e9, omega, 1.2, 1.4],
+                     [2.5e9, omega, 1.3, 1.5]])
+    t_s, frequency_hz, amplitude_x, amplitude_y = estimate_series(rows)
+    assert t_s.tolist() == [0.0, 0.5, 1.0, 1.5]
+    assert np.isnan(frequency_hz[:2]).all() and np.isnan(amplitude_x[:2]).all()
+    assert frequency_hz[2:].tolist() == pytest.approx([75.0, 75.0])
+    assert (amplitude_x[2:].tolist(), amplitude_y[2:].tolist()) == ([1.2, 1.3], [1.4, 1.5])

@@ -23,7 +23,6 @@ plane depth scenes of the earlier benchmark run too (``--no-depth`` skips them).
 import dataclasses
 import json
 import math
-import sys
 
 import numpy as np
 
@@ -306,7 +305,7 @@ def _figure(rows, path):
 
 def run(args):
     """Run the corpus and print per metric the distribution and the failures."""
-    from tqdm import tqdm
+    from vibes_ros.cli.progress import progress_bar
 
     from vibes_ros.bench.corpus import default_cache, draw_cases, simulate_case
     from vibes_ros.core.params import default_config_path, load_params
@@ -317,7 +316,7 @@ def run(args):
         cases = [cases[i] for i in args.only]
     cache = args.cache or default_cache()
     rows = []
-    for case in tqdm(cases, file=sys.stderr, desc='accuracy', unit='case', mininterval=10):
+    for case in progress_bar(cases, desc='accuracy', unit='case', mininterval=10):
         rows.append(evaluate_case(simulate_case(case, cache, args.threads), params))
     if not args.no_depth and not args.only:
         for index, ratio in enumerate(DEPTH_RATIOS):

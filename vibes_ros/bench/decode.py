@@ -212,7 +212,7 @@ def rate(count, seconds):
 def run(args):
     """Build the streams, time ours and the peers, print rates and ratios."""
     import numpy as np
-    from tqdm import tqdm
+    from vibes_ros.cli.progress import progress_bar
 
     from vibes_ros.cli.main import CommandError
     from vibes_ros.core.codecs.evt3 import Evt3Decoder, Evt3Encoder
@@ -235,7 +235,7 @@ def run(args):
         if golden is not None:
             streams.append(('real IMX636 recording', golden))
         rows = []
-        for name, payload in tqdm(streams, desc='decoding', unit='stream', file=sys.stderr):
+        for name, payload in progress_bar(streams, desc='decoding', unit='stream'):
             path = pathlib.Path(folder) / 'stream.raw'
             write_raw_file(path, payload, WIDTH, HEIGHT)
             ours = our_runs(path, payload, threads)

@@ -62,10 +62,9 @@ def _write_parameters(args, out):
 def _run_graph(args, out, parameters):
     """Run the graph until the simulated recording is ingested; return the ingest log text."""
     import re
-    import sys
     import time
 
-    from tqdm import tqdm
+    from vibes_ros.cli.progress import progress_bar
 
     from vibes_ros.cli.launch import Graph, wait_for_recording_to_settle
     from vibes_ros.cli.main import CommandError
@@ -76,7 +75,7 @@ def _run_graph(args, out, parameters):
                   log_dir=str(logs)).start()
     ingest_log = logs / 'vibes_ingest.log'
     position = re.compile(r'replayed t=([0-9.]+) s')
-    bar = tqdm(total=round(args.seconds, 2), unit='sim s', file=sys.stderr, desc='graph')
+    bar = progress_bar(total=round(args.seconds, 2), unit='sim s', desc='graph')
     deadline = time.monotonic() + args.timeout
     try:
         while 'vibes_ingest' not in graph.exited():
@@ -151,18 +150,30 @@ def _evaluate(streams, args):
     return evaluators
 
 
+def estimate_series(estimates):
+    """Return (t_s, frequency_hz, amplitude_x, amplitude_y) of the (t_ns, omega, a_x, a_y) rows.
+
+    Rows published while not tracking carry zeros: they become NaN, so a plot shows a gap
+    until the first estimate instead of a ramp from zero.
+    """
+    import numpy as np
+    t_s = (estimates[:, 0] - estimates[0, 0]) * 1e-9
+    tracking = estimates[:, 1] > 0
+    values = np.where(tracking[:, None], estimates[:, 1:], np.nan)
+    return t_s, values[:, 0] / (2 * np.pi), values[:, 1], values[:, 2]
+
+
 def _plot_estimate(estimates, truth_hz, truth_amplitude, path):
     """Plot the published frequency and amplitude against the simulated truth."""
     import matplotlib
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
-    import numpy as np
     figure, (top, bottom) = plt.subplots(2, 1, figsize=(8, 5), sharex=True)
     if len(estimates):
-        t_s = (estimates[:, 0] - estimates[0, 0]) * 1e-9
-        top.plot(t_s, estimates[:, 1] / (2 * np.pi), label='estimate')
-        bottom.plot(t_s, estimates[:, 2], label='estimate x')
-        bottom.plot(t_s, estimates[:, 3], label='estimate y')
+        t_s, frequency_hz, amplitude_x, amplitude_y = estimate_series(estimates)
+        top.plot(t_s, frequency_hz, label='estimate')
+        bottom.plot(t_s, amplitude_x, label='estimate x')
+        bottom.plot(t_s, amplitude_y, label='estimate y')
     if truth_hz:
         top.axhline(truth_hz, color='k', linestyle='--', label='truth')
     for value, axis_name in zip(truth_amplitude, 'xy'):

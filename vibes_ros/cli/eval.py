@@ -77,14 +77,14 @@ def _event_topic(path, requested):
 
 def evaluate_bag(path, topic, config):
     """Return the StreamEvaluator that has consumed the event topic of bag ``path``."""
-    from tqdm import tqdm
+    from vibes_ros.cli.progress import progress_bar
 
     from msg_adapters.bags import iter_event_packets
     from vibes_ros.core.metrics import StreamEvaluator
     topic, messages = _event_topic(path, topic)
     evaluator = None
-    progress = tqdm(total=messages, unit='msg', desc=path.name, file=sys.stderr, leave=False,
-                    disable=messages < PROGRESS_MIN_MESSAGES)
+    progress = progress_bar(total=messages, unit='msg', desc=path.name, leave=False,
+                            disable=messages < PROGRESS_MIN_MESSAGES)
     with progress:
         for _, width, height, result in iter_event_packets(path, topic):
             if evaluator is None:
@@ -161,7 +161,7 @@ def _frequencies(text):
 
 def run_paper(args, config):
     """Regenerate the paper's tables on simulated scenes and print them beside the paper's."""
-    from tqdm import tqdm
+    from vibes_ros.cli.progress import progress_bar
 
     from vibes_ros.core.metrics import paper
     from vibes_ros.core.params import ParameterError, default_config_path, load_params
@@ -176,8 +176,8 @@ def run_paper(args, config):
              'frequency': run.repetitions * len(frequencies),
              'depth': chunks * len(paper.DEPTH_RATIOS)}
     output = []
-    with tqdm(total=sum(steps[name] for name in tables), file=sys.stderr, leave=False,
-              desc='paper') as progress:
+    with progress_bar(total=sum(steps[name] for name in tables), leave=False,
+                      desc='paper') as progress:
         if 'scenes' in tables:
             results = {scene: paper.compare_scene(scene, run, params, config, progress.update)
                        for scene in paper.SCENES}

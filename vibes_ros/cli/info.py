@@ -9,7 +9,6 @@ are microseconds (a float where a source has sub-microsecond times).
 import dataclasses
 import json
 import pathlib
-import sys
 
 import numpy as np
 
@@ -121,10 +120,10 @@ def _drops(stats):
 
 
 def _progress(total, unit, minimum):
-    """Return a tqdm bar on stderr, shown only for long inputs."""
-    from tqdm import tqdm
-    return tqdm(total=total, unit=unit, unit_scale=unit == 'B', file=sys.stderr, leave=False,
-                disable=total < minimum)
+    """Return a progress bar on stderr, shown only for long inputs."""
+    from vibes_ros.cli.progress import progress_bar
+    return progress_bar(total=total, unit=unit, unit_scale=unit == 'B', leave=False,
+                        disable=total < minimum)
 
 
 def summarize_bag(path, resolution=None):

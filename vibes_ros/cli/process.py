@@ -34,7 +34,6 @@ import json
 import math
 import pathlib
 import shutil
-import sys
 import time
 
 from vibes_ros.cli.info import add_resolution_option
@@ -208,7 +207,7 @@ def process(input_path, output_path, params, packets, total, progress=True, imu=
 
     ``imu`` (IMU_DTYPE samples of the input, if any) is copied to OUT_IMU in time order.
     """
-    from tqdm import tqdm
+    from vibes_ros.cli.progress import progress_bar
 
     from msg_adapters.bags import BagWriter
     from msg_adapters.event_packet import PacketWriter
@@ -221,8 +220,8 @@ def process(input_path, output_path, params, packets, total, progress=True, imu=
     pipeline = writer = buffer = None
     next_tracks = None
     elapsed = 0.0
-    bar = tqdm(total=total, unit='msg', file=sys.stderr, disable=None if progress else True,
-               desc='process')
+    bar = progress_bar(total=total, unit='msg', disable=None if progress else True,
+                       desc='process')
     try:
         with BagWriter(output_path) as bag:
             bag.add_topic(OUT_EVENTS, EVENT_PACKET)

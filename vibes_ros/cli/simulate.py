@@ -32,7 +32,6 @@ arguments and seed give the same bytes.
 import argparse
 import json
 import pathlib
-import sys
 
 from vibes_ros.cli.main import CommandError
 
@@ -233,7 +232,7 @@ def write_simulation_bag(simulator, out_bag, start_ns=DEFAULT_START_NS, progress
 
     Empty 1 ms windows produce no packet (a driver sends nothing without events).
     """
-    from tqdm import tqdm
+    from vibes_ros.cli.progress import progress_bar
 
     from msg_adapters.bags import BagWriter
     from msg_adapters.event_packet import PacketWriter
@@ -245,8 +244,8 @@ def write_simulation_bag(simulator, out_bag, start_ns=DEFAULT_START_NS, progress
     camera = simulator.camera
     packets = PacketWriter(camera.width, camera.height, 'evt3', FRAME_ID)
     chunk_ns = simulator.config.chunk_ns
-    bar = tqdm(total=round(simulator.config.seconds * 1e3), unit='ms', file=sys.stderr,
-               disable=None if progress else True, desc='simulate')
+    bar = progress_bar(total=round(simulator.config.seconds * 1e3), unit='ms',
+                       disable=None if progress else True, desc='simulate')
     with BagWriter(out_bag) as bag:
         bag.add_topic(EVENTS_TOPIC, EVENT_PACKET)
         bag.add_topic(CAMERA_INFO_TOPIC, CAMERA_INFO)
