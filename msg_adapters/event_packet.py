@@ -10,6 +10,7 @@ rosbags records need nothing beyond this package.
 import array
 
 from msg_adapters.typestore import EVENT_PACKET, make_header, message_types
+from vibes_ros.core.events import NS_PER_US
 
 #: Largest time_base that fits the core's signed 64-bit nanosecond time.
 _MAX_TIME_BASE = 2**63 - 1
@@ -123,10 +124,13 @@ class PacketWriter:
     The encoder is stateful (EVT 3.0 emits time and row words only when they change) and the
     sequence number counts up from 0, as a driver's does. ``time_base_ns`` is the ROS time of
     sensor time 0: events are encoded relative to it and every packet carries it, so epoch-based
-    times stay exact in EVT 3.0's microsecond clock (mono packets add their own per-packet base).
+    times stay exact in EVT 3.0's microsecond clock (mono and libcaer packets add their own
+    per-packet base). None (the default) takes the first packed event's whole microsecond: an
+    epoch-stamped stream would otherwise start EVT 3.0's clock at 0 and walk TIME_HIGH words up
+    to today (hundreds of MB in the first packet).
     """
 
-    def __init__(self, width, height, encoding='evt3', frame_id='', time_base_ns=0):
+    def __init__(self, width, height, encoding='evt3', frame_id='', time_base_ns=None):
         """Start a stream of ``encoding`` packets for a ``width`` x ``height`` sensor."""
         from vibes_ros.core.codecs import get_encoder
         if width <= 0 or height <= 0:
@@ -136,17 +140,19 @@ class PacketWriter:
         self.width = width
         self.height = height
         self.frame_id = frame_id
-        self.time_base_ns = int(time_base_ns)
+        self.time_base_ns = None if time_base_ns is None else int(time_base_ns)
         self.seq = 0
 
     def pack(self, events, stamp_ns, *, record=False):
         """Encode ``events`` (time-ordered EVENT_DTYPE) into the stream's next EventPacket."""
+        if self.time_base_ns is None and len(events):
+            self.time_base_ns = int(events['t'][0]) // NS_PER_US * NS_PER_US
         if self.time_base_ns:
             events = events.copy()
             events['t'] -= self.time_base_ns
         payload = self.encoder.encode(events)
         # Encoders of per-packet bases (mono, libcaer) state the packet's own.
-        time_base_ns = self.time_base_ns + getattr(self.encoder, 'time_base_ns', 0)
+        time_base_ns = (self.time_base_ns or 0) + getattr(self.encoder, 'time_base_ns', 0)
         packet = events_to_packet(
             payload, encoding=self.encoding, width=self.width, height=self.height,
             stamp_ns=stamp_ns, seq=self.seq, time_base_ns=time_base_ns, frame_id=self.frame_id,

@@ -107,6 +107,19 @@ def test_evt3_writer_time_base_keeps_epoch_times_exact():
     assert np.array_equal(np.concatenate(decoded), events)
 
 
+@pytest.mark.parametrize('encoding', ['evt3', 'evt2', 'libcaer', 'mono'])
+def test_writer_starts_the_clock_at_the_first_event_of_an_epoch_stream(encoding):
+    events = stream_events(500, seed=3)
+    events['t'] += 1_744_227_144_732_712_000  # a libcaer_driver recording's epoch
+    writer = PacketWriter(1280, 720, encoding)
+    stream = PacketStream()
+    packets = [writer.pack(chunk, 0, record=True) for chunk in np.array_split(events, 3)]
+    decoded = np.concatenate([stream.decode(packet).events for packet in packets])
+    assert np.array_equal(decoded, events)
+    # No walk of time words up from sensor time 0: a few bytes per event.
+    assert max(len(packet.events) for packet in packets) < 10 * 500
+
+
 def test_empty_packet_decodes_to_nothing():
     stream = PacketStream()
     result = stream.decode(packet_record([]))

@@ -246,11 +246,7 @@ def process(input_path, output_path, params, packets, total, progress=True, imu=
                     next_imu = write_imu(t_ns)
                 if pipeline is None:
                     pipeline = VibesPipeline(params, width, height)
-                    # Epoch-stamped inputs (libcaer, AEDAT) would start EVT 3.0's clock at 0
-                    # and walk TIME_HIGH words up to today: the first event is sensor time 0.
-                    first_us = int(events['t'][0]) // 1000 if len(events) else 0
-                    writer = PacketWriter(width, height, 'evt3', FRAME_ID,
-                                          time_base_ns=first_us * 1000)
+                    writer = PacketWriter(width, height, 'evt3', FRAME_ID)
                     next_tracks = t_ns
                 started = time.perf_counter()
                 buffer = event_buffer(len(events), buffer)
