@@ -199,6 +199,10 @@ class IngestNode(Node):
         if config['source'] == 'raw':
             from vibes_ros.core.recordings import open_recording
             recording = open_recording(config['path'], config['resolution'])
+            guessed = recording.size_source == 'largest coordinates'
+            (self.get_logger().warning if guessed else self.get_logger().info)(
+                f'reading {config["path"]} ({recording.kind}, {recording.encoding}): '
+                f'{recording.width}x{recording.height} from {recording.size_source}')
             imu = recording.imu() if getattr(recording, 'has_imu', False) else None
             next_imu = 0
             for result in recording.iter_chunks(config['chunk_bytes']):
