@@ -15,6 +15,7 @@ from msg_adapters.pointcloud import camera_info
 from msg_adapters.typestore import CAMERA_INFO, DVS_EVENT_ARRAY, EVENT_PACKET
 from vibes_ros.cli import info
 from vibes_ros.cli.main import main
+from vibes_ros.core.codecs import get_encoder
 from vibes_ros.core.codecs.raw_file import write_raw_file
 from vibes_ros.core.events import make_events
 
@@ -222,3 +223,15 @@ def test_bad_resolution_is_a_usage_error(evt3_trigger_bag, capsys):
     with pytest.raises(SystemExit):
         main(['info', str(evt3_trigger_bag), '--resolution', '1280by720'])
     assert 'WIDTHxHEIGHT' in capsys.readouterr().err
+
+
+def test_raw_file_without_a_size_is_read_with_a_warning_line(tmp_path, capsys):
+    events = make_events([5, 99], [3, 49], [1, 0], [1000, 2000])
+    raw = tmp_path / 'nameless.raw'
+    payload = get_encoder('evt3', 1280, 720).encode(events).tobytes()
+    raw.write_bytes(b'% evt 3.0\n% end\n' + payload)  # no size line, no sensor named
+    assert main(['info', str(raw)]) == 0
+    captured = capsys.readouterr()
+    assert 'vibes info: warning: ' in captured.err and 'largest coordinates' in captured.err
+    assert 'Traceback' not in captured.err
+    assert '100x50 (from largest coordinates)' in captured.out

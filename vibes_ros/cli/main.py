@@ -7,6 +7,7 @@ and keeps heavy imports inside ``run`` so ``vibes --help`` stays fast.
 import argparse
 import importlib
 import sys
+import warnings
 
 #: Subcommand name -> module path, in the order ``vibes --help`` lists them.
 SUBCOMMANDS = {
@@ -39,17 +40,30 @@ def build_parser():
     return parser
 
 
+def _message_shower(command, shown):
+    """Return a ``warnings.showwarning`` that prints the package's own warnings as
+    ``vibes COMMAND: warning: ...`` lines and hands the others to ``shown``."""
+    def show(message, category, filename, lineno, file=None, line=None):
+        if category.__module__.startswith('vibes_ros.'):
+            print(f'vibes {command}: warning: {message}', file=sys.stderr)
+        else:
+            shown(message, category, filename, lineno, file, line)
+    return show
+
+
 def main(argv=None):
     """Run ``vibes`` with ``argv`` (default: the process arguments); return the exit status."""
     args = build_parser().parse_args(argv)
-    try:
-        return int(args.handler(args) or 0)
-    except CommandError as error:
-        print(f'vibes {args.command}: error: {error}', file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        print(f'vibes {args.command}: interrupted', file=sys.stderr)
-        return 130
+    with warnings.catch_warnings():
+        warnings.showwarning = _message_shower(args.command, warnings.showwarning)
+        try:
+            return int(args.handler(args) or 0)
+        except CommandError as error:
+            print(f'vibes {args.command}: error: {error}', file=sys.stderr)
+            return 2
+        except KeyboardInterrupt:
+            print(f'vibes {args.command}: interrupted', file=sys.stderr)
+            return 130
 
 
 if __name__ == '__main__':
