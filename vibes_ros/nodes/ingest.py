@@ -41,6 +41,7 @@ from msg_adapters.typestore import (
     DVS_EVENT_ARRAY, EVENT_PACKET, MessagePackageMissingError, rclpy_type)
 from vibes_ros.core.budget import EventBudget
 from vibes_ros.core.codecs.raw_file import parse_resolution
+from vibes_ros.core.events import empty_events
 from vibes_ros.nodes import graph
 from vibes_ros.nodes.common import (
     diagnostics, DRIVER_QOS, EVENT_QOS, LATCHED_QOS, STATE_QOS, spin_node)
@@ -211,6 +212,9 @@ class IngestNode(Node):
                     end = int(imu['t'].searchsorted(result.events['t'][-1], 'right'))
                     samples, next_imu = imu[next_imu:end], end
                 yield result.events, recording.width, recording.height, samples
+            if imu is not None and next_imu < imu.size:
+                # Samples after the last event still go out.
+                yield empty_events(), recording.width, recording.height, imu[next_imu:]
         elif config['source'] == 'bag':
             topics = [config['topic']] if config['topic'] else None
             for chunk in EventBagReader(config['path'], topics, config['resolution']):
@@ -263,6 +267,8 @@ class IngestNode(Node):
                     if self._stop.is_set():
                         return
                     if len(events) == 0:
+                        if imu is not None:
+                            self._publish_imu(imu, offset_ns)
                         continue
                     if offset_ns:
                         events = events.copy()
