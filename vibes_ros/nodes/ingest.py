@@ -350,7 +350,7 @@ class IngestNode(Node):
             stats = self._stream.stats
             self.counters['decoder_drops'] = int(
                 getattr(stats, 'out_of_range', 0) + getattr(stats, 'truncated_bytes', 0)
-                + getattr(stats, 'unknown_words', 0))
+                + getattr(stats, 'unknown_words', 0) + getattr(stats, 'invalid', 0))
         if len(events):
             self._batch.append(events)
             span_ns = int(events['t'][-1]) - int(self._batch[0]['t'][0])
