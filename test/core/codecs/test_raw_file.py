@@ -113,6 +113,8 @@ def write_with_header(path, header_lines, events, width=1280, height=720):
      (1280, 720), 'IMX636'),
     (['evt 3.0', 'plugin_name hal_plugin_gen31_evk3'], (640, 480), 'Gen3.1'),
     (['evt 3.0', 'plugin_name hal_plugin_gen41_evk3'], (1280, 720), 'Gen4.1'),
+    (['evt 3.0', 'plugin_name hal_plugin_gen4_fx3'], (1280, 720), 'Gen4'),
+    (['evt 3.0', 'plugin_name hal_plugin_sony_imx637'], (640, 512), 'IMX637'),
     (['evt 3.0', 'system_ID 53'], (1280, 720), 'IMX646'),
     (['evt 3.0', 'system_ID 54'], (640, 512), 'IMX647'),
     (['evt 3.0', 'system_ID 64'], (320, 320), 'GenX320'),

@@ -64,7 +64,7 @@ SYSTEM_IDS = {
 }
 
 #: The sensor part of a ``plugin_name`` (``hal_plugin_imx636_evk4``, ``hal_plugin_gen31_fx3``).
-_PLUGIN_SENSOR = re.compile(r'hal_plugin_(imx63[67]|imx64[67]|genx320|gen41|gen4|gen31|gen3)_')
+_PLUGIN_SENSOR = re.compile(r'(?:^|_)(imx63[67]|imx64[67]|genx320|gen41|gen4|gen31|gen3)(?:_|$)')
 _PLUGIN_SENSORS = {'imx636': 'IMX636', 'imx637': 'IMX637', 'imx646': 'IMX646',
                    'imx647': 'IMX647', 'genx320': 'GenX320', 'gen41': 'Gen4.1', 'gen4': 'Gen4',
                    'gen31': 'Gen3.1', 'gen3': 'Gen3'}
