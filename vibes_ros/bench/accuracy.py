@@ -305,9 +305,8 @@ def _figure(rows, path):
 
 def run(args):
     """Run the corpus and print per metric the distribution and the failures."""
-    from vibes_ros.cli.progress import progress_bar
-
     from vibes_ros.bench.corpus import default_cache, draw_cases, simulate_case
+    from vibes_ros.cli.progress import progress_bar
     from vibes_ros.core.params import default_config_path, load_params
     params = load_params(args.params or default_config_path())
     params = dataclasses.replace(params, init=dataclasses.replace(params.init, background=False))

@@ -212,9 +212,9 @@ def rate(count, seconds):
 def run(args):
     """Build the streams, time ours and the peers, print rates and ratios."""
     import numpy as np
-    from vibes_ros.cli.progress import progress_bar
 
     from vibes_ros.cli.main import CommandError
+    from vibes_ros.cli.progress import progress_bar
     from vibes_ros.core.codecs.evt3 import Evt3Decoder, Evt3Encoder
     from vibes_ros.core.codecs.raw_file import write_raw_file
     if args.events < 1 or args.repeats < 1 or (args.threads is not None and args.threads < 1):

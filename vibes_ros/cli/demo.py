@@ -64,10 +64,9 @@ def _run_graph(args, out, parameters):
     import re
     import time
 
-    from vibes_ros.cli.progress import progress_bar
-
     from vibes_ros.cli.launch import Graph, wait_for_recording_to_settle
     from vibes_ros.cli.main import CommandError
+    from vibes_ros.cli.progress import progress_bar
     from vibes_ros.nodes.graph import DEFAULT_NODES, node_by_name
     logs = out / 'logs'
     logs.mkdir(parents=True, exist_ok=True)

@@ -77,9 +77,8 @@ def _event_topic(path, requested):
 
 def evaluate_bag(path, topic, config):
     """Return the StreamEvaluator that has consumed the event topic of bag ``path``."""
-    from vibes_ros.cli.progress import progress_bar
-
     from msg_adapters.bags import iter_event_packets
+    from vibes_ros.cli.progress import progress_bar
     from vibes_ros.core.metrics import StreamEvaluator
     topic, messages = _event_topic(path, topic)
     evaluator = None
@@ -162,7 +161,6 @@ def _frequencies(text):
 def run_paper(args, config):
     """Regenerate the paper's tables on simulated scenes and print them beside the paper's."""
     from vibes_ros.cli.progress import progress_bar
-
     from vibes_ros.core.metrics import paper
     from vibes_ros.core.params import ParameterError, default_config_path, load_params
     run, tables = _paper_run(args)

@@ -207,12 +207,11 @@ def process(input_path, output_path, params, packets, total, progress=True, imu=
 
     ``imu`` (IMU_DTYPE samples of the input, if any) is copied to OUT_IMU in time order.
     """
-    from vibes_ros.cli.progress import progress_bar
-
     from msg_adapters.bags import BagWriter
     from msg_adapters.event_packet import PacketWriter
     from msg_adapters.imu import IMU, imu_message
     from msg_adapters.typestore import EVENT_PACKET, get_typestore, make_header
+    from vibes_ros.cli.progress import progress_bar
     from vibes_ros.core.events import event_buffer
     from vibes_ros.core.pipeline import VibesPipeline
 

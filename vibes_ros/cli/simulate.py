@@ -232,11 +232,10 @@ def write_simulation_bag(simulator, out_bag, start_ns=DEFAULT_START_NS, progress
 
     Empty 1 ms windows produce no packet (a driver sends nothing without events).
     """
-    from vibes_ros.cli.progress import progress_bar
-
     from msg_adapters.bags import BagWriter
     from msg_adapters.event_packet import PacketWriter
     from msg_adapters.typestore import CAMERA_INFO, EVENT_PACKET, get_typestore, make_header
+    from vibes_ros.cli.progress import progress_bar
     from vibes_ros.core.simulation.truth import GROUND_TRUTH_FILE
 
     truth = simulator.ground_truth
