@@ -1,4 +1,5 @@
-"""``event_camera_msgs/EventPacket`` (evt3, mono) <-> events, for rclpy messages and bag records.
+"""``event_camera_msgs/EventPacket`` (every registered encoding) <-> events, for rclpy messages
+and bag records.
 
 Real drivers (metavision_driver, libcaer_driver) publish EventPacket. Decoding is stateful across
 the packets of one stream (EVT 3.0 carries time and row state between packets), so a stream is
@@ -9,6 +10,7 @@ rosbags records need nothing beyond this package.
 import array
 
 from msg_adapters.typestore import EVENT_PACKET, make_header, message_types
+from vibes_ros.core.events import NS_PER_US
 
 #: Largest time_base that fits the core's signed 64-bit nanosecond time.
 _MAX_TIME_BASE = 2**63 - 1
@@ -34,11 +36,15 @@ def check_packet(packet):
         raise PacketError(message)
 
 
-def packet_decoder(packet):
-    """Return a fresh stateful codec decoder for ``packet``'s encoding and sensor size."""
+def packet_decoder(packet, resolution=None):
+    """Return a fresh stateful codec decoder for ``packet``'s encoding and sensor size.
+
+    ``resolution`` (width, height) replaces the size the packet states.
+    """
     from vibes_ros.core.codecs import get_decoder
     check_packet(packet)
-    return get_decoder(packet.encoding, packet.width, packet.height)
+    width, height = resolution or (packet.width, packet.height)
+    return get_decoder(packet.encoding, width, height)
 
 
 def packet_to_events(packet, decoder):
@@ -55,11 +61,13 @@ class PacketStream:
     """Decode the EventPacket messages of one stream in order with one stateful decoder.
 
     The first packet fixes encoding and sensor size; a later packet that changes them raises
-    :class:`PacketError`. ``stats`` holds the decoder's drop counters.
+    :class:`PacketError`. ``stats`` holds the decoder's drop counters. ``resolution`` (width,
+    height) overrides the size the packets state: ``width`` and ``height`` report it.
     """
 
-    def __init__(self):
+    def __init__(self, resolution=None):
         """Start a stream that has seen no packet."""
+        self.resolution = None if resolution is None else tuple(resolution)
         self.decoder = None
         self.encoding = None
         self.width = None
@@ -76,9 +84,12 @@ class PacketStream:
         check_packet(packet)
         layout = (packet.encoding, packet.width, packet.height)
         if self.decoder is None:
-            self.decoder = packet_decoder(packet)
+            self.decoder = packet_decoder(packet, self.resolution)
             self.encoding, self.width, self.height = layout
-        elif layout != (self.encoding, self.width, self.height):
+            self._layout = layout
+            if self.resolution is not None:
+                self.width, self.height = self.resolution
+        elif layout != self._layout:
             message = (f'EventPacket seq {packet.seq} changes the stream from '
                        f'{self.encoding} {self.width}x{self.height} to '
                        f'{packet.encoding} {packet.width}x{packet.height}')
@@ -113,10 +124,13 @@ class PacketWriter:
     The encoder is stateful (EVT 3.0 emits time and row words only when they change) and the
     sequence number counts up from 0, as a driver's does. ``time_base_ns`` is the ROS time of
     sensor time 0: events are encoded relative to it and every packet carries it, so epoch-based
-    times stay exact in EVT 3.0's microsecond clock (mono packets add their own per-packet base).
+    times stay exact in EVT 3.0's microsecond clock (mono and libcaer packets add their own
+    per-packet base). None (the default) takes the first packed event's whole microsecond: an
+    epoch-stamped stream would otherwise start EVT 3.0's clock at 0 and walk TIME_HIGH words up
+    to today (hundreds of MB in the first packet).
     """
 
-    def __init__(self, width, height, encoding='evt3', frame_id='', time_base_ns=0):
+    def __init__(self, width, height, encoding='evt3', frame_id='', time_base_ns=None):
         """Start a stream of ``encoding`` packets for a ``width`` x ``height`` sensor."""
         from vibes_ros.core.codecs import get_encoder
         if width <= 0 or height <= 0:
@@ -126,18 +140,19 @@ class PacketWriter:
         self.width = width
         self.height = height
         self.frame_id = frame_id
-        self.time_base_ns = int(time_base_ns)
+        self.time_base_ns = None if time_base_ns is None else int(time_base_ns)
         self.seq = 0
 
     def pack(self, events, stamp_ns, *, record=False):
         """Encode ``events`` (time-ordered EVENT_DTYPE) into the stream's next EventPacket."""
+        if self.time_base_ns is None and len(events):
+            self.time_base_ns = int(events['t'][0]) // NS_PER_US * NS_PER_US
         if self.time_base_ns:
             events = events.copy()
             events['t'] -= self.time_base_ns
         payload = self.encoder.encode(events)
-        time_base_ns = self.time_base_ns
-        if self.encoding == 'mono':
-            time_base_ns += self.encoder.time_base_ns
+        # Encoders of per-packet bases (mono, libcaer) state the packet's own.
+        time_base_ns = (self.time_base_ns or 0) + getattr(self.encoder, 'time_base_ns', 0)
         packet = events_to_packet(
             payload, encoding=self.encoding, width=self.width, height=self.height,
             stamp_ns=stamp_ns, seq=self.seq, time_base_ns=time_base_ns, frame_id=self.frame_id,

@@ -204,3 +204,197 @@ def naive_mono_encode(events):
     words = [(int(e['p']) << 63) | (int(e['y']) << 48) | (int(e['x']) << 32)
              | (int(e['t']) - base) for e in events]
     return np.array(words, dtype='<u8').view(np.uint8), base
+
+
+class NaiveEvt2Decoder:
+    """EVT 2.0 decoding word by word in plain Python, with the package decoder's rules."""
+
+    def __init__(self, width, height):
+        """Decode for a ``width`` x ``height`` sensor."""
+        self.width = width
+        self.height = height
+        self.high = None
+        self.wraps = 0
+        self.last_t = -1
+        self.carry = b''
+        self.counts = {'out_of_range': 0, 'skipped_before_time': 0, 'unknown_words': 0,
+                       'truncated_bytes': 0, 'backsteps': 0, 'wraps': 0}
+
+    def decode(self, payload, time_base_ns=0, t_limit_ns=None):
+        """Return (events, triggers, reached, consumed_bytes) for ``payload``."""
+        data = bytes(payload)
+        prefix = self.carry if data else b''
+        data = prefix + data
+        events, triggers = [], []
+        for start in range(0, len(data) - 3, 4):
+            word = int.from_bytes(data[start:start + 4], 'little')
+            code = word >> 28
+            if code in (0x0, 0x1, 0xA):
+                if self.high is None:
+                    self.counts['skipped_before_time'] += 1
+                    continue
+                micros = (self.wraps * 2**28 + self.high) * 64 + ((word >> 22) & 63)
+                raw_t = time_base_ns + micros * 1000
+                t = max(raw_t, self.last_t)
+                if t_limit_ns is not None and t >= t_limit_ns:
+                    if start:
+                        self.carry = b''
+                    return _events(events), _triggers(triggers), True, max(start - len(prefix), 0)
+                if code == 0xA:
+                    triggers.append((t, (word >> 8) & 31, word & 1))
+                else:
+                    x, y = (word >> 11) & 2047, word & 2047
+                    if x >= self.width or y >= self.height:
+                        self.counts['out_of_range'] += 1
+                        continue
+                    events.append((x, y, code, t))
+                self.counts['backsteps'] += raw_t < self.last_t
+                self.last_t = t
+            elif code == 0x8:
+                value = word & (2**28 - 1)
+                if self.high is not None and self.high - value > 2**27:
+                    self.wraps += 1
+                    self.counts['wraps'] += 1
+                self.high = value
+            elif code not in (0xE, 0xF):
+                self.counts['unknown_words'] += 1
+        if data:
+            self.carry = data[len(data) - len(data) % 4:]
+            self.counts['truncated_bytes'] += len(self.carry)
+        return _events(events), _triggers(triggers), False, len(data) - len(prefix)
+
+
+def naive_evt2_encode(events):
+    """Return EVT 2.0 bytes of time-ordered events: a TIME_HIGH per change of t >> 6."""
+    out = []
+    high = None
+    for event in events:
+        micros = int(event['t']) // 1000
+        if micros >> 6 != high:
+            current = 0 if high is None else high
+            while (micros >> 6) - current > 2**27:
+                current += 2**27
+                out.append(0x80000000 | (current % 2**28))
+            high = micros >> 6
+            out.append(0x80000000 | (high % 2**28))
+        out.append((int(event['p']) << 28) | ((micros & 63) << 22) | (int(event['x']) << 11)
+                   | int(event['y']))
+    return np.array(out, dtype='<u4').view(np.uint8)
+
+
+class NaiveLibcaerDecoder:
+    """``libcaer`` decoding record by record in plain Python, with the package decoder's rules."""
+
+    def __init__(self, width, height):
+        """Decode for a ``width`` x ``height`` sensor."""
+        self.width = width
+        self.height = height
+        self.last_t = -1
+        self.carry = b''
+        self.resume = None
+        self.counts = {'out_of_range': 0, 'backsteps': 0, 'wraps': 0, 'invalid': 0,
+                       'truncated_bytes': 0}
+
+    def decode(self, payload, time_base_ns=0, t_limit_ns=None):
+        """Return (events, reached, consumed_bytes) for one packet's ``payload``."""
+        data = bytes(payload)
+        prefix = self.carry if data else b''
+        data = prefix + data
+        wraps, previous = self.resume or (0, None)
+        self.resume = None
+        events = []
+        for start in range(0, len(data) - 7, 8):
+            info = int.from_bytes(data[start:start + 4], 'little')
+            stamp = int.from_bytes(data[start + 4:start + 8], 'little', signed=True)
+            wrapped = previous is not None and previous - stamp > 2**30
+            raw_t = time_base_ns + ((wraps + wrapped) * 2**31 + stamp) * 1000
+            t = max(raw_t, self.last_t)
+            if t_limit_ns is not None and t >= t_limit_ns:
+                self.resume = (wraps, previous)
+                if start:
+                    self.carry = b''
+                return _events(events), True, max(start - len(prefix), 0)
+            wraps += wrapped
+            self.counts['wraps'] += wrapped
+            previous = stamp
+            if not info & 1:
+                self.counts['invalid'] += 1
+                continue
+            x, y = (info >> 17) & 0x7FFF, (info >> 2) & 0x7FFF
+            if x >= self.width or y >= self.height:
+                self.counts['out_of_range'] += 1
+                continue
+            events.append((x, y, (info >> 1) & 1, t))
+            self.counts['backsteps'] += raw_t < self.last_t
+            self.last_t = t
+        if data:
+            self.carry = data[len(data) - len(data) % 8:]
+            self.counts['truncated_bytes'] += len(self.carry)
+        return _events(events), False, len(data) - len(prefix)
+
+
+class NaiveLibcaerCmpDecoder:
+    """``libcaer_cmp`` decoding word by word in plain Python, with the package decoder's rules."""
+
+    def __init__(self, width, height):
+        """Decode for a ``width`` x ``height`` sensor."""
+        self.width = width
+        self.height = height
+        self.x = None
+        self.base_y = None
+        self.polarity = 0
+        self.last_t = -1
+        self.carry = b''
+        self.resume = None
+        self.counts = {'out_of_range': 0, 'skipped_before_time': 0, 'unknown_words': 0,
+                       'backsteps': 0, 'truncated_bytes': 0}
+
+    def decode(self, payload, time_base_ns=0, t_limit_ns=None):
+        """Return (events, reached, consumed_bytes) for one packet's ``payload``."""
+        data = bytes(payload)
+        prefix = self.carry if data else b''
+        data = prefix + data
+        high, low = self.resume or (0, 0)
+        self.resume = None
+        events = []
+        for start in range(0, len(data) - 1, 2):
+            word = data[start] | (data[start + 1] << 8)
+            code, value = word >> 12, word & 0xFFF
+            if code in (3, 5):
+                if self.x is None or (code == 5 and self.base_y is None):
+                    self.counts['skipped_before_time'] += 1
+                    continue
+                raw_t = time_base_ns + (high * 4096 + low) * 1000
+                t = max(raw_t, self.last_t)
+                if t_limit_ns is not None and t >= t_limit_ns:
+                    self.resume = (high, low)
+                    if start:
+                        self.carry = b''
+                    return _events(events), True, max(start - len(prefix), 0)
+                if code == 3:
+                    rows = [(value & 0x7FF, value >> 11)]
+                else:
+                    rows = [(self.base_y + bit, self.polarity) for bit in range(8)
+                            if value >> bit & 1]
+                    self.base_y += 8
+                for y, p in rows:
+                    if self.x < self.width and y < self.height:
+                        events.append((self.x, y, p, t))
+                        self.counts['backsteps'] += raw_t < self.last_t
+                    else:
+                        self.counts['out_of_range'] += 1
+                self.last_t = t
+            elif code == 0:
+                high = value
+            elif code == 1:
+                low = value
+            elif code == 2:
+                self.x = value & 0x7FF
+            elif code == 4:
+                self.base_y, self.polarity = value & 0x7FF, value >> 11
+            else:
+                self.counts['unknown_words'] += 1
+        if data:
+            self.carry = data[len(data) - len(data) % 2:]
+            self.counts['truncated_bytes'] += len(self.carry)
+        return _events(events), False, len(data) - len(prefix)

@@ -1,20 +1,20 @@
-"""``vibes info PATH [--json]``: what a bag or a Prophesee .raw file holds.
+"""``vibes info PATH [--json]``: what a bag, a Prophesee .raw or an AEDAT 4.0 file holds.
 
 Per topic: type and message count; for event topics also sensor size, CD event count, ON / OFF
-counts, first and last event time, sums of t (us), x, y and p over the CD events, the trigger count
-and the counted drops of the decoder. Sums are exact (Python integers); times are microseconds.
+counts, first and last event time, sums of t (us, and exact in ns), x, y and p over the CD events,
+the trigger count and the counted drops of the decoder. Sums are exact (Python integers); times
+are microseconds (a float where a source has sub-microsecond times).
 """
 
 import dataclasses
 import json
 import pathlib
-import sys
 
 import numpy as np
 
 from vibes_ros.cli.main import CommandError
 
-HELP = 'summarise the topics of a rosbag2 folder, an .mcap file or a .raw file'
+HELP = 'summarise the topics of a rosbag2 folder, an .mcap file, a .raw or an .aedat4 file'
 
 #: Messages (bags) or bytes (.raw files) from which a progress bar is shown on stderr.
 PROGRESS_MIN_MESSAGES = 2000
@@ -24,10 +24,30 @@ PROGRESS_MIN_BYTES = 64 * 2**20
 RAW_CHUNK_BYTES = 4 * 2**20
 
 
+def resolution_argument(text):
+    """Parse ``--resolution WxH`` for argparse."""
+    import argparse
+
+    from vibes_ros.core.codecs.raw_file import parse_resolution
+    try:
+        return parse_resolution(text)
+    except ValueError as error:
+        raise argparse.ArgumentTypeError(str(error)) from error
+
+
+def add_resolution_option(parser):
+    """Add ``--resolution WxH``, the sensor size that overrides what a file states."""
+    parser.add_argument('--resolution', type=resolution_argument, default=None, metavar='WxH',
+                        help='sensor size to read the input with, overriding what the file '
+                             'states (such as 640x480)')
+
+
 def configure(parser):
-    """Add the PATH argument and --json."""
+    """Add the PATH argument, --resolution and --json."""
     parser.add_argument('path', type=pathlib.Path,
-                        help='rosbag2 folder, .mcap file or Prophesee .raw file')
+                        help='rosbag2 folder, .mcap file, Prophesee .raw or iniVation .aedat4 '
+                             'file')
+    add_resolution_option(parser)
     parser.add_argument('--json', action='store_true', help='print one JSON object')
 
 
@@ -85,7 +105,8 @@ class EventSummary:
             'off': self.off,
             't_first_us': None if self.t_first_ns is None else _us(self.t_first_ns),
             't_last_us': None if self.t_last_ns is None else _us(self.t_last_ns),
-            'sum_t_us': _us(self.sum_t_ns), 'sum_x': self.sum_x, 'sum_y': self.sum_y,
+            'sum_t_us': _us(self.sum_t_ns), 'sum_t_ns': self.sum_t_ns, 'sum_x': self.sum_x,
+            'sum_y': self.sum_y,
             'sum_p': self.sum_p, 'triggers': self.triggers,
             'dropped': {} if stats is None else _drops(stats),
         }
@@ -99,13 +120,13 @@ def _drops(stats):
 
 
 def _progress(total, unit, minimum):
-    """Return a tqdm bar on stderr, shown only for long inputs."""
-    from tqdm import tqdm
-    return tqdm(total=total, unit=unit, unit_scale=unit == 'B', file=sys.stderr, leave=False,
-                disable=total < minimum)
+    """Return a progress bar on stderr, shown only for long inputs."""
+    from vibes_ros.cli.progress import progress_bar
+    return progress_bar(total=total, unit=unit, unit_scale=unit == 'B', leave=False,
+                        disable=total < minimum)
 
 
-def summarize_bag(path):
+def summarize_bag(path, resolution=None):
     """Return ``{topic: fields}`` for every topic of the bag at ``path``."""
     from msg_adapters.bags import EVENT_MSGTYPES, EventBagReader, open_reader
     with open_reader(path) as reader:
@@ -116,7 +137,7 @@ def summarize_bag(path):
             entry['messages'] += connection.msgcount
     summaries = {topic: EventSummary() for topic, entry in topics.items()
                  if entry['type'] in EVENT_MSGTYPES}
-    bag = EventBagReader(path)
+    bag = EventBagReader(path, resolution=resolution)
     total = sum(topics[topic]['messages'] for topic in summaries)
     with _progress(total, 'msg', PROGRESS_MIN_MESSAGES) as bar:
         for chunk in bag:
@@ -131,20 +152,33 @@ def summarize_bag(path):
     return topics
 
 
-def summarize_raw(path):
-    """Return ``{'raw': fields}`` for the Prophesee .raw file at ``path``."""
-    from vibes_ros.core.codecs.raw_file import RawFile
-    raw = RawFile(path)
+def summarize_file(path, resolution=None):
+    """Return ``{'events': fields}`` for the recording file (.raw, .aedat4) at ``path``.
+
+    A file with IMU samples adds ``'imu'``: samples (as messages), first and last time, rate.
+    """
+    from vibes_ros.core.recordings import open_recording
+    recording = open_recording(path, resolution)
     summary = EventSummary()
     chunks = 0
     with _progress(path.stat().st_size, 'B', PROGRESS_MIN_BYTES) as bar:
-        for result in raw.iter_chunks(RAW_CHUNK_BYTES):
+        for result in recording.iter_chunks(RAW_CHUNK_BYTES):
             summary.add(result)
             chunks += 1
             bar.update(RAW_CHUNK_BYTES)
-    entry = {'type': 'prophesee raw', 'encoding': raw.encoding, 'messages': chunks}
-    entry.update(summary.report(raw.width, raw.height, raw.stats))
-    return {'raw': entry}
+    entry = {'type': recording.kind, 'encoding': recording.encoding, 'messages': chunks,
+             'size_from': recording.size_source}
+    entry.update(summary.report(recording.width, recording.height, recording.stats))
+    topics = {'events': entry}
+    if getattr(recording, 'has_imu', False):
+        from vibes_ros.core.codecs.aedat_file import imu_rate_hz
+        imu = recording.imu()
+        topics['imu'] = {
+            'type': f'{recording.kind} imu', 'messages': int(imu.size),
+            't_first_us': _us(int(imu['t'][0])) if imu.size else None,
+            't_last_us': _us(int(imu['t'][-1])) if imu.size else None,
+            'rate_hz': imu_rate_hz(imu) if imu.size > 1 else None}
+    return topics
 
 
 def format_text(path, topics):
@@ -152,9 +186,14 @@ def format_text(path, topics):
     lines = [f'{path}']
     for topic, entry in topics.items():
         lines.append(f'{topic}  {entry["type"]}  {entry["messages"]} messages')
+        if 'rate_hz' in entry and entry['messages']:
+            lines.append(f'  t {entry["t_first_us"]} .. {entry["t_last_us"]} us, '
+                         f'{entry["rate_hz"] or 0:.1f} Hz')
         if 'events' not in entry:
             continue
         size = f'{entry["width"]}x{entry["height"]}' if entry['width'] else 'size unknown'
+        if 'size_from' in entry:
+            size += f' (from {entry["size_from"]})'
         lines.append(f'  {entry.get("encoding", "")} {size}  events {entry["events"]} '
                      f'(on {entry["on"]}, off {entry["off"]})  triggers {entry["triggers"]}')
         lines.append(f'  t {entry["t_first_us"]} .. {entry["t_last_us"]} us')
@@ -170,12 +209,14 @@ def format_text(path, topics):
 def run(args):
     """Print the summary of ``args.path``."""
     from msg_adapters.bags import BagError
+    from vibes_ros.core.recordings import is_recording_file
     path = args.path
     if not path.exists():
         raise CommandError(f'{path} does not exist')
     try:
-        topics = summarize_raw(path) if path.suffix == '.raw' else summarize_bag(path)
-    # A bad .raw header is a ValueError (RawFileError); bad bag contents are BagErrors.
+        topics = (summarize_file(path, args.resolution) if is_recording_file(path)
+                  else summarize_bag(path, args.resolution))
+    # A bad file header is a ValueError (RawFileError); bad bag contents are BagErrors.
     except (BagError, ValueError, OSError) as error:
         raise CommandError(str(error)) from error
     if args.json:
