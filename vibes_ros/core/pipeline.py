@@ -695,6 +695,7 @@ class VibesPipeline:
                     and _lost_by_trackers(self._plane(ids, coefficients), plane)):
                 self.ekf.update_plane(ids, fusion_weights(coefficients, self.quality[ids]),
                                       plane, self.params.ekf.r_plane)
+                self._restart_lost_tracks(plane)
                 self.sharpened_gain = gain
                 # their templates hold the events as the missed motion smeared them
                 self._restart_trackers()
@@ -720,6 +721,19 @@ class VibesPipeline:
                self.params.haste.patch_size // 2, self.params.width, self.params.height)
         self._refine_job = (_Done(job[0](*job[1:])) if self._executor is None
                             else self._executor.submit(*job))
+
+    def _restart_lost_tracks(self, plane):
+        """Restart at ``plane`` the track blocks that missed as much of it as the trackers did.
+
+        Outside the weighted group they took no part in the plane's update; left alone, their
+        confident near-zero blocks would later outvote the rescued tracks in the fusion. In the
+        compensated frame each then converges to its own plane's amplitude.
+        """
+        ids, blocks = self.ekf.blocks()
+        coefficients, rest = harmonics.split_blocks(blocks, self.orders)
+        for k, own, position in zip(ids, coefficients, rest):
+            if _lost_by_trackers(own, plane):
+                self.ekf.reset_track(int(k), harmonics.join_blocks(plane[None], position[None])[0])
 
     def _grid(self):
         ids, blocks = self.ekf.blocks()
