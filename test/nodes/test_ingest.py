@@ -221,3 +221,20 @@ def test_replay_waits_for_a_subscriber_on_each_named_topic(ros, tmp_path):
                                                    lambda msg: None, RELIABLE)
     ros.wait_for(ingest.finished.is_set, 10, 'the replay once /vibes/compensated is recorded')
     assert ingest.counters['events'] == 100
+
+
+def test_simulated_camera_waits_for_the_motor_and_vibrates_with_it(ros):
+    from vibes_ros.core.simulation import SimulationConfig, Simulator
+    from vibes_ros.nodes.motor_driver import MotorDriverNode
+    size = {'sim_width': 346, 'sim_height': 260, 'sim_seconds': 0.1}
+    # Without the motor's state the fallback voltage 0 would give a still camera (noise only).
+    ingest = ros.add(IngestNode, source='sim', sim_follow_motor=True, sim_voltage=0.0, rate=0.0,
+                     **size)
+    time.sleep(1.0)
+    assert ingest.counters['packets'] == 0, 'the simulation started before the motor state'
+    ros.add(MotorDriverNode, voltage=2.5)
+    ros.wait_for(ingest.finished.is_set, 120, 'the simulated segment')
+    still = sum(len(chunk) for chunk in Simulator(SimulationConfig(
+        scene='checkerboard', recording='sev', seconds=size['sim_seconds'],
+        width=size['sim_width'], height=size['sim_height'])).chunks())
+    assert ingest.counters['events'] > 10 * max(still, 1)

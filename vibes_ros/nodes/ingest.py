@@ -10,7 +10,9 @@ Sources (parameter ``source``, fixed at start):
 * ``raw``: a Prophesee EVT 3.0 ``.raw`` file (``path``);
 * ``bag``: the event topics of a rosbag2 bag (``path``; ``topic`` selects one, empty: all);
 * ``sim``: the built-in simulator (``sim_*`` parameters), its vibration set by the motor
-  driver's voltage when ``sim_follow_motor`` is true.
+  driver's voltage when ``sim_follow_motor`` is true: the replay then starts once the first
+  ``/vibes/motor/state`` arrived (the nodes of a launch start in any order), and each segment
+  takes the voltage of the latest state.
 
 Files and the simulator are replayed by event time scaled by ``rate`` (0: as fast as
 possible), optionally in a loop; their event times continue across loops.
@@ -119,6 +121,8 @@ class IngestNode(Node):
         self._rate_since = time.monotonic()
         self._size = None
         self._motor_voltage = None
+        #: Set when the first motor state arrived.
+        self._motor_known = threading.Event()
         self._stream = None
         self._last_seq = None
         self._batch = []
@@ -228,6 +232,8 @@ class IngestNode(Node):
                or not all(self.count_subscribers(topic) for topic in config['wait_for_topics'])):
             if self._stop.wait(0.05):
                 return
+        if config['source'] == 'sim' and config['sim_follow_motor'] and not self._await_motor():
+            return
         self.get_logger().info(f'replaying in {config["start_delay_s"]} s')
         if self._stop.wait(config['start_delay_s']):
             return
@@ -258,6 +264,10 @@ class IngestNode(Node):
         except (BagError, PacketError, OSError, ValueError) as error:
             self.counters['invalid_packets'] += 1
             self.get_logger().error(f'source stopped: {error}')
+        except Exception:
+            # A publish can meet the context that a signal has just shut down: the node stops.
+            if self.context.ok():
+                raise
         finally:
             self.finished.set()
             # Replay time and CPU from the first chunk out (decoder start-up excluded).
@@ -267,11 +277,21 @@ class IngestNode(Node):
                 f'source finished in {wall:.3f} s ({self.counters["events"] / wall / 1e6:.2f} '
                 f'Mev/s, replay CPU {cpu:.2f} s of process CPU {time.process_time():.2f} s): '
                 f'{self.counters}')
-            if self.params.config['exit_when_done']:
+            if self.params.config['exit_when_done'] and not self._stop.is_set():
                 # Reliable subscribers get the last messages before the publisher goes away.
                 for publisher in (self._events_pub, self._sampled_pub):
                     publisher.wait_for_all_acked(Duration(seconds=ACK_TIMEOUT_S))
                 self.context.try_shutdown()
+
+    def _await_motor(self):
+        """Wait for the motor driver's first state; return False if the node stops first."""
+        if not self._motor_known.is_set():
+            self.get_logger().info(f'waiting for the motor state on {graph.MOTOR_STATE} '
+                                   f'(sim_follow_motor)')
+        while not self._motor_known.wait(0.05):
+            if self._stop.is_set():
+                return False
+        return True
 
     def _pace(self, events, anchor):
         """Sleep until ``events``' first time is due at ``rate``; return the (re)anchor."""
@@ -291,6 +311,7 @@ class IngestNode(Node):
     def _on_motor_state(self, message):
         """Follow the motor driver's applied voltage (the simulated camera's vibration)."""
         self._motor_voltage = float(message.data[0])
+        self._motor_known.set()
 
     def _emit(self, events, width, height, stamp_ns):
         """Publish events (and the sensor size when it is new)."""

@@ -1,0 +1,313 @@
+"""The robot install path for real: colcon builds the package into a workspace, and the real
+``launch`` / ``launch_ros`` packages run launch/vibes.launch.py from its install tree.
+
+colcon and the launch packages' dependencies come from requirements-robot.txt (scripts/robot_tools
+installs them into .venv/robot-tools); ``launch``, ``launch_ros`` and the sources of
+``composition_interfaces`` are the unmodified Jazzy packages in ../shared/third_party/ros2-jazzy
+(scripts/test builds composition_interfaces into the venv).
+"""
+
+import importlib.util
+import os
+import pathlib
+import re
+import shutil
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+import yaml
+
+from msg_adapters.bags import iter_messages
+from vibes_ros.nodes import graph
+
+pytestmark = [pytest.mark.ros, pytest.mark.slow]
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+THIRD_PARTY = ROOT.parent / 'shared' / 'third_party' / 'ros2-jazzy'
+TOOLS = pathlib.Path(sys.prefix) / 'robot-tools'
+#: What setup.py installs from (the rest of the clone is no part of the package).
+PACKAGE_FILES = ('setup.py', 'setup.cfg', 'package.xml', 'resource', 'config', 'launch',
+                 'vibes_ros', 'msg_adapters')
+#: What ``ros2 launch PACKAGE FILE ARG:=VALUE...`` does with launch.LaunchService.
+LAUNCH_RUNNER = '''
+import sys
+from launch import LaunchService
+from launch.actions import IncludeLaunchDescription
+from launch.launch_description_sources import PythonLaunchDescriptionSource
+arguments = [tuple(argument.split(':=', 1)) for argument in sys.argv[2:]]
+service = LaunchService(argv=sys.argv[2:])
+service.include_launch_description(IncludeLaunchDescription(
+    PythonLaunchDescriptionSource(sys.argv[1]), launch_arguments=arguments))
+sys.exit(service.run())
+'''
+#: Seconds a cold start may take (Numba compiles every kernel of the installed copy once).
+START_TIMEOUT_S = 240.0
+#: Seconds from the first ingested events to the first compensated ones in the recorder.
+COMPENSATED_WITHIN_S = 10.0
+#: Seconds each node has to exit after one SIGINT (launch sends SIGTERM after 5).
+STOP_WITHIN_S = 5.0
+
+
+@pytest.fixture(scope='module')
+def install():
+    """Build the package with colcon into build/robot_ws (made anew); return the install prefix.
+
+    The workspace keeps one path so that Numba's cache of the installed modules (keyed by their
+    path and time stamps, which the copies keep) serves the next run.
+    """
+    if not (TOOLS / 'colcon_core').is_dir():
+        pytest.skip(f'colcon is not installed in {TOOLS}: run scripts/robot_tools')
+    workspace = ROOT / 'build' / 'robot_ws'
+    shutil.rmtree(workspace, ignore_errors=True)
+    source = workspace / 'src' / 'vibes_ros'
+    source.mkdir(parents=True)
+    ignore = shutil.ignore_patterns('__pycache__', '*.egg-info')
+    for name in PACKAGE_FILES:
+        path = ROOT / name
+        if path.is_dir():
+            shutil.copytree(path, source / name, ignore=ignore)
+        else:
+            shutil.copy2(path, source / name)
+    env = dict(os.environ, PYTHONPATH=str(TOOLS))
+    result = subprocess.run([sys.executable, '-m', 'colcon', 'build', '--paths', str(source)],
+                            cwd=workspace, env=env, capture_output=True, text=True, timeout=600)
+    assert result.returncode == 0, result.stdout + result.stderr
+    return workspace / 'install' / 'vibes_ros'
+
+
+def _site_packages(prefix):
+    return prefix / 'lib' / f'python{sys.version_info[0]}.{sys.version_info[1]}' / 'site-packages'
+
+
+def test_colcon_install_tree(install, tmp_path):
+    index = install / 'share' / 'ament_index' / 'resource_index' / 'packages' / 'vibes_ros'
+    assert index.is_file(), 'no ament index resource: ros2 launch could not find the package'
+    share = install / 'share' / 'vibes_ros'
+    assert (share / 'package.xml').read_bytes() == (ROOT / 'package.xml').read_bytes()
+    for folder in ('launch', 'config'):
+        shipped = sorted(path.name for path in (ROOT / folder).iterdir())
+        assert sorted(path.name for path in (share / folder).iterdir()) == shipped
+    for executable in [node.executable for node in graph.NODES] + ['vibes']:
+        path = install / 'lib' / 'vibes_ros' / executable
+        assert os.access(path, os.X_OK), f'{path} is missing or not executable'
+        interpreter = path.read_text().splitlines()[0].removeprefix('#!')
+        assert os.path.samefile(interpreter, sys.executable), (path, interpreter)
+    # The installed modules run, not the clone's (a folder outside the clone, as on a robot).
+    result = subprocess.run(
+        [sys.executable, '-c', 'import vibes_ros.nodes.ingest as m; print(m.__file__)'],
+        env=_launch_env(install, with_launch=False), cwd=tmp_path, capture_output=True,
+        text=True, timeout=60)
+    assert result.stdout.strip().startswith(str(_site_packages(install))), result
+
+
+def _launch_env(install, with_launch=True, log_dir=None):
+    """Return the environment of a sourced install tree (and the launch packages)."""
+    paths = [str(_site_packages(install))]
+    if with_launch:
+        paths = [str(THIRD_PARTY / 'launch'), str(THIRD_PARTY / 'launch_ros'), *paths,
+                 str(TOOLS)]
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(paths), AMENT_PREFIX_PATH=str(install))
+    if log_dir is not None:
+        env['ROS_LOG_DIR'] = str(log_dir)
+    return env
+
+
+@pytest.fixture
+def launch_ready():
+    """Skip unless the launch packages and composition_interfaces are there."""
+    if not THIRD_PARTY.is_dir():
+        pytest.skip(f'{THIRD_PARTY} is absent: the ROS 2 launch packages are not beside this '
+                    'clone')
+    if importlib.util.find_spec('composition_interfaces') is None:
+        pytest.skip('composition_interfaces is not installed: scripts/build_interfaces '
+                    f'{THIRD_PARTY / "composition_interfaces"}')
+    if not (TOOLS / 'osrf_pycommon').is_dir():
+        pytest.skip(f'osrf_pycommon is not installed in {TOOLS}: run scripts/robot_tools')
+
+
+def _test_config(tmp_path):
+    """Write config/vibes.yaml with values apart from the nodes' defaults and a short source."""
+    document = yaml.safe_load((ROOT / 'config' / 'vibes.yaml').read_text())
+    changes = {
+        'vibes_ingest': {'sim_seconds': 0.5, 'sim_seed': 3},
+        'vibes_motor': {'voltage': 2.2},
+        'vibes_tracker': {'seeding': {'num_trackers': 6}},
+        'vibes_compensator': {'preview_rate_hz': 5.0},
+        'vibes_recorder': {'output': str(tmp_path / 'bag'), 'queue_depth': 500},
+    }
+    for node, values in changes.items():
+        parameters = document[node]['ros__parameters']
+        for name, value in values.items():
+            if isinstance(value, dict):
+                parameters[name].update(value)
+            else:
+                parameters[name] = value
+    path = tmp_path / 'vibes.yaml'
+    path.write_text(yaml.safe_dump(document))
+    return path, document
+
+
+def _flatten(parameters, prefix=''):
+    """Return ROS parameter names (dotted) and values of a parameter-file section."""
+    flat = {}
+    for name, value in parameters.items():
+        if isinstance(value, dict):
+            flat.update(_flatten(value, f'{prefix}{name}.'))
+        else:
+            flat[f'{prefix}{name}'] = value
+    return flat
+
+
+def _check_graph_parameters(document, timeout):
+    """Wait for every default node; check each one's parameters against the file."""
+    import rclpy
+    from rclpy.parameter import parameter_value_to_python
+
+    from vibes_ros.cli.param import ParameterClient
+    rclpy.init(args=[])
+    node = rclpy.create_node('robot_install_test', start_parameter_services=False)
+    try:
+        deadline = time.monotonic() + timeout
+        while not set(graph.DEFAULT_NODES) <= set(node.get_node_names()):
+            assert time.monotonic() < deadline, f'nodes up: {node.get_node_names()}'
+            time.sleep(0.2)
+        for name in graph.DEFAULT_NODES:
+            expected = _flatten(document[name]['ros__parameters'])
+            values = ParameterClient(node, name, 30.0).get(list(expected))
+            for (parameter, value), message in zip(expected.items(), values):
+                live = parameter_value_to_python(message)
+                live = list(live) if isinstance(live, (list, tuple)) else live
+                assert live == value, f'{name} {parameter}: {live!r}, the file says {value!r}'
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+
+
+def _wait_for_line(log, pattern, timeout, process):
+    """Wait until the text file ``log`` has a line matching ``pattern``; return the match."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        match = re.search(pattern, log.read_text(errors='replace'))
+        if match:
+            return match
+        assert process.poll() is None, log.read_text(errors='replace')
+        time.sleep(0.2)
+    pytest.fail(f'no {pattern!r} within {timeout} s:\n{log.read_text(errors="replace")}')
+
+
+def _interrupt_and_time(process, pids):
+    """SIGINT the process group once, as Ctrl-C in a terminal; return each pid's exit time."""
+    os.killpg(process.pid, signal.SIGINT)
+    sent = time.monotonic()
+    exited = {}
+    while len(exited) < len(pids) and time.monotonic() < sent + 30.0:
+        for name, pid in pids.items():
+            if name not in exited and not _alive(pid):
+                exited[name] = time.monotonic() - sent
+        time.sleep(0.02)
+    process.wait(timeout=30.0)
+    return exited
+
+
+def _alive(pid):
+    """Return True while ``pid`` runs (not yet exited, or a zombie not yet reaped)."""
+    try:
+        state = pathlib.Path(f'/proc/{pid}/stat').read_text().rsplit(')', 1)[1].split()[0]
+    except OSError:
+        return False
+    return state != 'Z'
+
+
+def _run_graph(command, install, tmp_path, document, node_pids):
+    """Start ``command``; check the nodes' parameters; once the source finished, send one SIGINT.
+
+    Return (exit code, output, seconds from the SIGINT to each node's exit); ``node_pids(text)``
+    returns ``{node name: pid}`` from the output.
+    """
+    log = tmp_path / 'launch.log'
+    with open(log, 'wb') as output:
+        # Started outside the clone, so that `python -m` finds the installed modules only.
+        process = subprocess.Popen(command, env=_launch_env(install, log_dir=tmp_path / 'logs'),
+                                   cwd=tmp_path, stdout=output, stderr=subprocess.STDOUT,
+                                   start_new_session=True)
+    try:
+        _check_graph_parameters(document, START_TIMEOUT_S)
+        _wait_for_line(log, r'source finished', START_TIMEOUT_S, process)
+        pids = node_pids(log.read_text(errors='replace'))
+        assert set(pids) == set(graph.DEFAULT_NODES), pids
+        time.sleep(2.0)  # the recorder takes the last messages
+        exited = _interrupt_and_time(process, pids)
+    finally:
+        if process.poll() is None:
+            os.killpg(process.pid, signal.SIGKILL)
+            process.wait()
+    text = log.read_text(errors='replace')
+    assert len(exited) == len(graph.DEFAULT_NODES), (exited, text)
+    assert 'Traceback' not in text, text
+    return process.returncode, text, exited
+
+
+def _check_compensated_recording(bag):
+    """Check that every ingested event reached the recorder compensated, within seconds."""
+    first, events = {}, {}
+    for topic, _, t_ns, record in iter_messages(bag, [graph.EVENTS, graph.COMPENSATED]):
+        first.setdefault(topic, t_ns)
+        events[topic] = events.get(topic, 0) + record.width * record.height
+    assert graph.COMPENSATED in first, f'no compensated events recorded: {events}'
+    latency = (first[graph.COMPENSATED] - first[graph.EVENTS]) * 1e-9
+    print(f'first compensated events {latency:.2f} s after the first ingested; {events}')
+    assert latency < COMPENSATED_WITHIN_S
+    assert events[graph.COMPENSATED] == events[graph.EVENTS] > 0
+
+
+def test_launch_file_runs_the_graph_from_the_install_tree(install, launch_ready, tmp_path):
+    config, document = _test_config(tmp_path)
+    launch_file = install / 'share' / 'vibes_ros' / 'launch' / 'vibes.launch.py'
+    names = {node.executable: node.name for node in graph.NODES}
+
+    def node_pids(text):
+        started = re.findall(r'\[INFO\] \[(\w+)-\d+\]: process started with pid \[(\d+)\]',
+                             text)
+        return {names[executable]: int(pid) for executable, pid in started}
+
+    code, text, exited = _run_graph(
+        [sys.executable, '-c', LAUNCH_RUNNER, str(launch_file), f'config:={config}'],
+        install, tmp_path, document, node_pids)
+    print(f'seconds from one SIGINT to the exit of each node: {exited}')
+    # launch sends SIGTERM to a process still running 5 s after the SIGINT
+    assert max(exited.values()) < STOP_WITHIN_S, (exited, text)
+    assert code == 0, text
+    assert text.count('process has finished cleanly') == len(graph.DEFAULT_NODES), text
+    assert 'SIGTERM' not in text, text
+    # The simulated camera vibrates with the motor's voltage from the file, not a fallback.
+    assert 'simulating 0.5 s of vev at 2.20 V' in text, text
+    _check_compensated_recording(tmp_path / 'bag')
+
+
+def test_vibes_launch_starts_the_same_graph(install, launch_ready, tmp_path):
+    config, document = _test_config(tmp_path)
+    modules = {node.module: node.name for node in graph.NODES}
+
+    def node_pids(text):
+        pids = {}
+        for entry in pathlib.Path('/proc').iterdir():
+            try:
+                argv = (entry / 'cmdline').read_bytes().decode().split('\0')
+            except OSError:
+                continue
+            if str(config) in argv and '-m' in argv:
+                pids[modules[argv[argv.index('-m') + 1]]] = int(entry.name)
+        return pids
+
+    vibes = install / 'lib' / 'vibes_ros' / 'vibes'
+    code, text, exited = _run_graph([str(vibes), 'launch', '--config', str(config)], install,
+                                    tmp_path, document, node_pids)
+    # The launcher interrupts the nodes one by one, each exits cleanly (code 0, no SIGTERM).
+    print(f'seconds from one SIGINT to the exit of each node: {exited}')
+    assert code == 0, text
+    assert re.search(r'exit codes \{[^}]*\}', text).group(0).count(': 0') == len(exited), text
+    assert 'simulating 0.5 s of vev at 2.20 V' in text, text
+    _check_compensated_recording(tmp_path / 'bag')
