@@ -1,6 +1,10 @@
 """Ingestion over real DDS: driver-style EventPacket and dvs EventArray publishers, bags, bad
 input."""
 
+import os
+import signal
+import subprocess
+import sys
 import time
 
 import numpy as np
@@ -238,3 +242,31 @@ def test_simulated_camera_waits_for_the_motor_and_vibrates_with_it(ros):
         scene='checkerboard', recording='sev', seconds=size['sim_seconds'],
         width=size['sim_width'], height=size['sim_height'])).chunks())
     assert ingest.counters['events'] > 10 * max(still, 1)
+
+
+def test_ingest_process_stops_at_once_on_sigint_while_its_source_compiles(tmp_path):
+    # An empty Numba cache: the replay thread spends seconds compiling the simulator, as on the
+    # first launch of an install; one SIGINT must still end the process (launch's SIGTERM
+    # follows 5 s after it).
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / 'numba'))
+    log = tmp_path / 'ingest.log'
+    with open(log, 'wb') as output:
+        process = subprocess.Popen(
+            [sys.executable, '-m', 'vibes_ros.nodes.ingest', '--ros-args', '-p',
+             'sim_follow_motor:=false'], env=env, stdout=output, stderr=subprocess.STDOUT)
+    try:
+        deadline = time.monotonic() + 60
+        while 'simulating' not in log.read_text():
+            assert time.monotonic() < deadline and process.poll() is None, log.read_text()
+            time.sleep(0.05)
+        process.send_signal(signal.SIGINT)
+        sent = time.monotonic()
+        code = process.wait(timeout=30)
+        stopped_s = time.monotonic() - sent
+    finally:
+        if process.poll() is None:
+            process.kill()
+            process.wait()
+    text = log.read_text()
+    assert code == 0 and 'Traceback' not in text, text
+    assert stopped_s < 3.0, f'the ingest took {stopped_s:.1f} s to stop:\n{text}'

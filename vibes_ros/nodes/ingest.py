@@ -364,10 +364,12 @@ class IngestNode(Node):
             message='dropping input' if dropped else 'ok', warn=bool(dropped)))
 
     def close(self):
-        """Stop the replay thread."""
+        """Stop the replay thread (at once after a signal: the process is about to exit)."""
         self._stop.set()
         if self._thread is not None:
-            self._thread.join(timeout=5.0)
+            # The thread sees the stop between chunks; inside one (a first Numba compile takes
+            # seconds) it is a daemon that a signalled process need not wait for.
+            self._thread.join(timeout=5.0 if self.context.ok() else 0.5)
 
 
 def _make_stream(msgtype):
