@@ -1,10 +1,11 @@
 <?xml version="1.0" encoding="UTF-8" ?>
 <!--
-  Fast DDS transports for a graph on one machine: shared memory for the data (large event
-  messages cross processes without UDP fragmentation) and UDP on 127.0.0.1 only, for discovery
-  and for participants without shared memory. `vibes launch`, `vibes demo` and
-  `vibes bench throughput` set FASTRTPS_DEFAULT_PROFILES_FILE to this file (unless it is set)
-  and RMW_FASTRTPS_PUBLICATION_MODE=SYNCHRONOUS; with ros2 launch export both yourself.
+  Fast DDS transports for a graph on one machine, nothing beyond loopback: shared memory for
+  the data (large event messages cross processes without UDP fragmentation) and UDP on 127.0.0.1
+  only, for discovery and for participants without shared memory. For tests and benchmarks:
+  `vibes demo` and `vibes bench throughput` use it, and so do `vibes launch` and
+  `ros2 launch vibes_ros vibes.launch.py` when given the transport local (their default is
+  config/fastdds_robot.xml).
 -->
 <profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
   <transport_descriptors>

@@ -32,7 +32,7 @@ def test_launch_starts_nodes_and_stops_cleanly_on_ctrl_c(tmp_path):
     config = _config(tmp_path)
     launcher = subprocess.Popen(
         [sys.executable, '-m', 'vibes_ros', 'launch', '--config', str(config),
-         '--nodes', 'vibes_recorder,vibes_motor'],
+         '--nodes', 'vibes_recorder,vibes_motor', '--transport', 'local'],
         stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
     try:
         deadline = time.monotonic() + 20
@@ -85,7 +85,8 @@ def test_nodes_stop_when_the_launcher_is_killed(tmp_path):
     config = _config(tmp_path)
     launcher = subprocess.Popen(
         [sys.executable, '-m', 'vibes_ros', 'launch', '--config', str(config),
-         '--nodes', 'vibes_motor'], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+         '--nodes', 'vibes_motor', '--transport', 'local'], stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL)
     try:
         deadline = time.monotonic() + 20
         while not _node_processes(str(config)):

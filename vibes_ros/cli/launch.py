@@ -3,7 +3,9 @@
 The same nodes and parameter file as ``ros2 launch vibes_ros vibes.launch.py``, for machines
 without ros2 launch. Ctrl-C (or SIGTERM) is passed on to the nodes one by one, producers first
 and the recorder last, so each consumer takes what it was sent and the recorder finishes its bag;
-a node still running ``--grace`` seconds after its interrupt is terminated.
+a node still running ``--grace`` seconds after its interrupt is terminated. ``--transport``
+chooses the Fast DDS profile as the launch file's ``transport`` argument does (default robot:
+shared memory on this host, UDP to other hosts).
 """
 
 HELP = 'start the node graph (motor, ingest, tracker, compensator, recorder) as processes'
@@ -27,25 +29,34 @@ def configure(parser):
                         help='stop after this many seconds (0: run until Ctrl-C)')
     parser.add_argument('--grace', type=float, default=DEFAULT_GRACE,
                         help='seconds to wait for a clean stop (default %(default)s)')
+    from vibes_ros.nodes.graph import DEFAULT_TRANSPORT, TRANSPORTS
+    parser.add_argument('--transport', choices=TRANSPORTS, default=DEFAULT_TRANSPORT,
+                        help="Fast DDS profile, as the launch file's transport argument: robot "
+                        '(config/fastdds_robot.xml: shared memory, UDP to other hosts), local '
+                        '(config/fastdds_local.xml: loopback only) or environment (the settings '
+                        'as they are); default %(default)s')
 
 
-def local_transport_env(environ=None):
-    """Return ``environ`` (default: this process's) with the shared-memory Fast DDS profile.
+def transport_env(transport, environ=None):
+    """Return ``environ`` (default: this process's) for the nodes with Fast DDS ``transport``.
 
-    Existing settings win; the profile lies beside the parameter file (config/).
+    ``robot`` and ``local`` set config/fastdds_<transport>.xml (beside the parameter file) and
+    the node settings of ``graph.NODE_ENVIRONMENT`` (existing ones of those win);
+    ``environment`` leaves the environment as it is.
     """
     import os
 
+    from vibes_ros.cli.main import CommandError
     from vibes_ros.core.params import default_config_path
-    env = dict(os.environ if environ is None else environ)
-    config = default_config_path()
-    if config is not None:
-        profile = config.parent / 'fastdds_local.xml'
-        if profile.is_file():
-            env.setdefault('FASTRTPS_DEFAULT_PROFILES_FILE', str(profile))
-    # Synchronous publishing hands large messages to shared memory without a copy thread.
-    env.setdefault('RMW_FASTRTPS_PUBLICATION_MODE', 'SYNCHRONOUS')
     from vibes_ros.nodes.graph import NODE_ENVIRONMENT
+    env = dict(os.environ if environ is None else environ)
+    if transport == 'environment':
+        return env
+    config = default_config_path()
+    profile = None if config is None else config.parent / f'fastdds_{transport}.xml'
+    if profile is None or not profile.is_file():
+        raise CommandError(f'the Fast DDS profile of transport {transport} is missing: {profile}')
+    env['FASTRTPS_DEFAULT_PROFILES_FILE'] = str(profile)
     for name, value in NODE_ENVIRONMENT.items():
         env.setdefault(name, value)
     return env
@@ -75,11 +86,11 @@ def _stop_with_launcher():
 class Graph:
     """The started node processes: start, watch, and stop them cleanly."""
 
-    def __init__(self, nodes, config, overrides=(), env=None, log_dir=None):
+    def __init__(self, nodes, config, overrides=(), env=None, log_dir=None, transport='local'):
         self.nodes = nodes
         self.config = config
         self.overrides = overrides
-        self.env = local_transport_env(env)
+        self.env = transport_env(transport, env)
         self.log_dir = log_dir
         self.processes = {}
 
@@ -186,7 +197,7 @@ def run(args):
     # the background hands it down ignored.
     signal.signal(signal.SIGTERM, _interrupt)
     signal.signal(signal.SIGINT, signal.default_int_handler)
-    graph = Graph(nodes, config, args.param).start()
+    graph = Graph(nodes, config, args.param, transport=args.transport).start()
     print(f'vibes launch: started {", ".join(graph.processes)} with {config}; Ctrl-C stops',
           file=sys.stderr)
     end = time.monotonic() + args.duration if args.duration > 0 else None

@@ -43,10 +43,18 @@ DIAGNOSTICS = '/diagnostics'
 #: instead of being unmapped, so each megabyte message does not page-fault fresh memory in (the
 #: recorder's bag writing is 4x faster). Set by ``vibes launch`` and the launch file.
 MALLOC_TUNABLES = 'glibc.malloc.mmap_threshold=268435456:glibc.malloc.trim_threshold=536870912'
-#: Environment of the node processes (set by ``vibes launch`` and the launch file unless set):
-#: the malloc settings, and one OpenBLAS thread, as the nodes' matrices are tiny and idle
-#: OpenBLAS threads spin on the cores the event streams need.
-NODE_ENVIRONMENT = {'GLIBC_TUNABLES': MALLOC_TUNABLES, 'OPENBLAS_NUM_THREADS': '1'}
+#: Environment of the node processes (set by ``vibes launch`` and the launch file with either
+#: Fast DDS profile of the package): synchronous publishing, which hands large messages to shared
+#: memory without a copy thread; the malloc settings; one OpenBLAS thread, as the nodes' matrices
+#: are tiny and idle OpenBLAS threads spin on the cores the event streams need.
+NODE_ENVIRONMENT = {'RMW_FASTRTPS_PUBLICATION_MODE': 'SYNCHRONOUS',
+                    'GLIBC_TUNABLES': MALLOC_TUNABLES, 'OPENBLAS_NUM_THREADS': '1'}
+#: Fast DDS profiles: config/fastdds_robot.xml (shared memory on the host, UDP to other hosts,
+#: discovery as ROS_AUTOMATIC_DISCOVERY_RANGE and ROS_STATIC_PEERS say), config/fastdds_local.xml
+#: (loopback only: tests, benchmarks), or the environment's settings as they are.
+TRANSPORTS = ('robot', 'local', 'environment')
+#: The profile of ``ros2 launch`` and ``vibes launch`` unless chosen otherwise.
+DEFAULT_TRANSPORT = 'robot'
 #: What metavision_driver publishes (``~/events`` of a node named event_camera).
 DRIVER_EVENTS = '/event_camera/events'
 
