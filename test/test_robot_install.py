@@ -176,7 +176,8 @@ def _check_graph_parameters(document, timeout):
             time.sleep(0.2)
         for name in graph.DEFAULT_NODES:
             expected = _flatten(document[name]['ros__parameters'])
-            values = ParameterClient(node, name, 30.0).get(list(expected))
+            # A node compiling its kernels answers once done: wait as long as for the start.
+            values = ParameterClient(node, name, timeout).get(list(expected))
             for (parameter, value), message in zip(expected.items(), values):
                 live = parameter_value_to_python(message)
                 live = list(live) if isinstance(live, (list, tuple)) else live
@@ -400,7 +401,8 @@ def two_hosts():
                       ('-n', name, 'link', 'set', link, 'up'),
                       # DDS discovers participants by multicast on the veth.
                       ('-n', name, 'route', 'add', '224.0.0.0/4', 'dev', link)]
-        for step in steps:
+        # (ip netns exec also mounts a /sys of the namespace, which some sandboxes refuse.)
+        for step in steps + [('netns', 'exec', robot, sys.executable, '-c', 'pass')]:
             result = _ip(*step)
             if result.returncode != 0:
                 pytest.skip(f'two-host test: ip {" ".join(step)} failed: {result.stderr.strip()}')
