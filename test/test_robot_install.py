@@ -7,6 +7,7 @@ installs them into .venv/robot-tools); ``launch``, ``launch_ros`` and the source
 (scripts/test builds composition_interfaces into the venv).
 """
 
+import contextlib
 import importlib.util
 import os
 import pathlib
@@ -45,8 +46,9 @@ sys.exit(service.run())
 '''
 #: Seconds a cold start may take (Numba compiles every kernel of the installed copy once).
 START_TIMEOUT_S = 240.0
-#: Seconds from the first ingested events to the first compensated ones in the recorder.
-COMPENSATED_WITHIN_S = 10.0
+#: Seconds from the first ingested events to the first compensated ones in the recorder (a cold
+#: start compiles the compensation kernel first: 3.5-8.5 s on the loaded 2-core machine).
+COMPENSATED_WITHIN_S = 15.0
 #: Seconds each node has to exit after one SIGINT (launch sends SIGTERM after 5).
 STOP_WITHIN_S = 5.0
 
@@ -129,10 +131,15 @@ def launch_ready():
 
 
 def _test_config(tmp_path):
-    """Write config/vibes.yaml with values apart from the nodes' defaults and a short source."""
+    """Write config/vibes.yaml with values apart from the nodes' defaults and a short source.
+
+    The source starts once tracker, compensator and recorder take its events and the recorder
+    the compensated ones (as `vibes demo` does), so that every event can be counted through.
+    """
     document = yaml.safe_load((ROOT / 'config' / 'vibes.yaml').read_text())
     changes = {
-        'vibes_ingest': {'sim_seconds': 0.5, 'sim_seed': 3},
+        'vibes_ingest': {'sim_seconds': 0.5, 'sim_seed': 3, 'wait_for_subscribers': 3,
+                         'wait_for_topics': [graph.COMPENSATED], 'start_delay_s': 0.5},
         'vibes_motor': {'voltage': 2.2},
         'vibes_tracker': {'seeding': {'num_trackers': 6}},
         'vibes_compensator': {'preview_rate_hz': 5.0},
@@ -161,15 +168,25 @@ def _flatten(parameters, prefix=''):
     return flat
 
 
-def _check_graph_parameters(document, timeout):
-    """Wait for every default node; check each one's parameters against the file."""
+@contextlib.contextmanager
+def _test_node():
+    """Yield an rclpy node of the test's own (and its context shut down afterwards)."""
     import rclpy
-    from rclpy.parameter import parameter_value_to_python
-
-    from vibes_ros.cli.param import ParameterClient
     rclpy.init(args=[])
     node = rclpy.create_node('robot_install_test', start_parameter_services=False)
     try:
+        yield node
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+
+
+def _check_graph_parameters(document, timeout):
+    """Wait for every default node; check each one's parameters against the file."""
+    from rclpy.parameter import parameter_value_to_python
+
+    from vibes_ros.cli.param import ParameterClient
+    with _test_node() as node:
         deadline = time.monotonic() + timeout
         while not set(graph.DEFAULT_NODES) <= set(node.get_node_names()):
             assert time.monotonic() < deadline, f'nodes up: {node.get_node_names()}'
@@ -182,9 +199,27 @@ def _check_graph_parameters(document, timeout):
                 live = parameter_value_to_python(message)
                 live = list(live) if isinstance(live, (list, tuple)) else live
                 assert live == value, f'{name} {parameter}: {live!r}, the file says {value!r}'
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
+
+
+def _wait_until_compensated(events, timeout):
+    """Wait until the compensator's diagnostics count ``events`` compensated events."""
+    import rclpy
+    from diagnostic_msgs.msg import DiagnosticArray
+
+    from vibes_ros.nodes.common import STATE_QOS
+    counts = {}
+
+    def on_diagnostics(message):
+        for status in message.status:
+            if status.name == 'vibes_compensator':
+                counts.update((value.key, value.value) for value in status.values)
+
+    with _test_node() as node:
+        node.create_subscription(DiagnosticArray, graph.DIAGNOSTICS, on_diagnostics, STATE_QOS)
+        deadline = time.monotonic() + timeout
+        while int(counts.get('events_out', 0)) < events:
+            assert time.monotonic() < deadline, f'{events} ingested, compensator: {counts}'
+            rclpy.spin_once(node, timeout_sec=0.2)
 
 
 def _wait_for_line(log, pattern, timeout, process):
@@ -242,7 +277,10 @@ def _run_graph(command, install, tmp_path, document, node_pids):
                                    start_new_session=True)
     try:
         _check_graph_parameters(document, START_TIMEOUT_S)
-        _wait_for_line(log, r'source finished', START_TIMEOUT_S, process)
+        finished = _wait_for_line(log, r"source finished .*'events': (\d+)", START_TIMEOUT_S,
+                                  process)
+        # ros2 launch interrupts every node at once: the compensator's queue must be empty.
+        _wait_until_compensated(int(finished.group(1)), START_TIMEOUT_S)
         pids = node_pids(log.read_text(errors='replace'))
         assert set(pids) == set(graph.DEFAULT_NODES), pids
         # Tests keep to loopback: every node runs with the local profile of the install.

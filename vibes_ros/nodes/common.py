@@ -1,6 +1,8 @@
 """Quality-of-service profiles and the process boilerplate shared by every vibes_ros node."""
 
 import gc
+import os
+import threading
 
 import rclpy
 from rclpy.executors import ExternalShutdownException
@@ -50,9 +52,29 @@ def ns_to_stamp(t_ns, stamp):
     return stamp
 
 
+#: Seconds a node whose context a signal shut down may stay inside a callback; then it exits.
+STUCK_CALLBACK_S = 2.0
+
+
+def _exit_when_stuck(context, spun):
+    """Exit the process if a signal shut ``context`` down and spinning did not end in time.
+
+    A callback inside a first Numba compile cannot be interrupted (llvmlite ignores the
+    KeyboardInterrupt that lands in its ctypes callbacks), and launch escalates after 5 s.
+    """
+    while context.ok():
+        if spun.wait(0.1):
+            return
+    if not spun.wait(STUCK_CALLBACK_S):
+        os._exit(0)
+
+
 def spin_node(node_class, args=None):
     """Run one node until Ctrl-C / SIGTERM / external shutdown (the Jazzy idiom), then clean up."""
     rclpy.init(args=args)
+    spun = threading.Event()
+    threading.Thread(target=_exit_when_stuck, args=(rclpy.get_default_context(), spun),
+                     name='exit_when_stuck', daemon=True).start()
     node = None
     try:
         node = node_class()
@@ -66,6 +88,7 @@ def spin_node(node_class, args=None):
         if rclpy.ok():
             raise
     finally:
+        spun.set()
         if node is not None:
             node.close()
             node.destroy_node()

@@ -1,0 +1,73 @@
+"""The node process boilerplate: one SIGINT ends a node, also one stuck inside a callback."""
+
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+
+from vibes_ros.nodes.common import STUCK_CALLBACK_S
+
+pytestmark = pytest.mark.ros
+
+#: A node run by spin_node: ``busy`` makes its first callback ignore KeyboardInterrupt for a
+#: minute (as a Numba compile does); its close() takes 3 s, then writes the file named last.
+NODE_SCRIPT = '''
+import pathlib, sys, time
+from rclpy.node import Node
+from vibes_ros.nodes.common import spin_node
+busy, closed = sys.argv[1] == 'busy', pathlib.Path(sys.argv[2])
+
+class Node_(Node):
+    def __init__(self):
+        super().__init__('spin_node_test')
+        self.create_timer(0.1, self.tick)
+
+    def tick(self):
+        end = time.monotonic() + (60.0 if busy else 0.0)
+        print('spinning', flush=True)
+        while time.monotonic() < end:
+            try:
+                while time.monotonic() < end:
+                    time.sleep(0.01)
+            except KeyboardInterrupt:
+                pass
+
+    def close(self):
+        time.sleep(3.0)
+        closed.write_text('closed')
+
+spin_node(Node_)
+'''
+
+
+def _interrupted(tmp_path, mode):
+    """Run the node, SIGINT it once it spins; return (exit code, seconds to exit, closed)."""
+    closed = tmp_path / 'closed'
+    process = subprocess.Popen([sys.executable, '-c', NODE_SCRIPT, mode, str(closed)],
+                               stdout=subprocess.PIPE, text=True)
+    try:
+        assert process.stdout.readline().strip() == 'spinning'
+        time.sleep(0.5)  # inside the callback's loop
+        process.send_signal(signal.SIGINT)
+        sent = time.monotonic()
+        code = process.wait(timeout=90)
+        return code, time.monotonic() - sent, closed.is_file()
+    finally:
+        if process.poll() is None:
+            process.kill()
+            process.wait()
+
+
+def test_node_stuck_in_a_callback_exits_soon_after_sigint(tmp_path):
+    code, seconds, closed = _interrupted(tmp_path, 'busy')
+    # launch sends SIGTERM 5 s after its SIGINT; the callback alone would take a minute
+    assert code == 0 and seconds < STUCK_CALLBACK_S + 2.5, (code, seconds)
+    assert not closed, seconds
+
+
+def test_node_that_left_spinning_finishes_its_cleanup(tmp_path):
+    code, seconds, closed = _interrupted(tmp_path, 'idle')
+    # close() takes longer than STUCK_CALLBACK_S: the guard leaves it alone
+    assert code == 0 and closed and seconds >= 3.0, (code, seconds)
