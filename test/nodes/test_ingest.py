@@ -1,6 +1,10 @@
 """Ingestion over real DDS: driver-style EventPacket and dvs EventArray publishers, bags, bad
 input."""
 
+import os
+import signal
+import subprocess
+import sys
 import time
 
 import numpy as np
@@ -284,3 +288,48 @@ def test_real_libcaer_driver_recordings_replayed_into_ingestion(ros, shared_data
     ros.wait_for(lambda: sum(map(len, clouds)) == len(expected), 10, 'all events out')
     assert np.array_equal(_joined(clouds), expected)
     assert ingest.counters['invalid_packets'] == ingest.counters['decoder_drops'] == 0
+
+
+def test_simulated_camera_waits_for_the_motor_and_vibrates_with_it(ros):
+    from vibes_ros.core.simulation import SimulationConfig, Simulator
+    from vibes_ros.nodes.motor_driver import MotorDriverNode
+    size = {'sim_width': 346, 'sim_height': 260, 'sim_seconds': 0.1}
+    # Without the motor's state the fallback voltage 0 would give a still camera (noise only).
+    ingest = ros.add(IngestNode, source='sim', sim_follow_motor=True, sim_voltage=0.0, rate=0.0,
+                     **size)
+    time.sleep(1.0)
+    assert ingest.counters['packets'] == 0, 'the simulation started before the motor state'
+    ros.add(MotorDriverNode, voltage=2.5)
+    ros.wait_for(ingest.finished.is_set, 120, 'the simulated segment')
+    still = sum(len(chunk) for chunk in Simulator(SimulationConfig(
+        scene='checkerboard', recording='sev', seconds=size['sim_seconds'],
+        width=size['sim_width'], height=size['sim_height'])).chunks())
+    assert ingest.counters['events'] > 10 * max(still, 1)
+
+
+def test_ingest_process_stops_at_once_on_sigint_while_its_source_compiles(tmp_path):
+    # An empty Numba cache: the replay thread spends seconds compiling the simulator, as on the
+    # first launch of an install; one SIGINT must still end the process (launch's SIGTERM
+    # follows 5 s after it).
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / 'numba'))
+    log = tmp_path / 'ingest.log'
+    with open(log, 'wb') as output:
+        process = subprocess.Popen(
+            [sys.executable, '-m', 'vibes_ros.nodes.ingest', '--ros-args', '-p',
+             'sim_follow_motor:=false'], env=env, stdout=output, stderr=subprocess.STDOUT)
+    try:
+        deadline = time.monotonic() + 60
+        while 'simulating' not in log.read_text():
+            assert time.monotonic() < deadline and process.poll() is None, log.read_text()
+            time.sleep(0.05)
+        process.send_signal(signal.SIGINT)
+        sent = time.monotonic()
+        code = process.wait(timeout=30)
+        stopped_s = time.monotonic() - sent
+    finally:
+        if process.poll() is None:
+            process.kill()
+            process.wait()
+    text = log.read_text()
+    assert code == 0 and 'Traceback' not in text, text
+    assert stopped_s < 3.0, f'the ingest took {stopped_s:.1f} s to stop:\n{text}'
