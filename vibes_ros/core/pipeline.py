@@ -10,7 +10,9 @@ compensated with the estimate that includes its own samples. The motion model ha
 States: ``waiting`` (no estimate yet), ``still`` (no vibration: motor off or amplitude under
 ``init.min_amplitude_px``), ``tracking`` and ``recovering`` (the filter lost the vibration).
 Outside ``tracking`` events pass through unchanged: the stream is never held back and never
-compensated with a wrong frequency. The NUFFT initialisation runs on a worker thread
+compensated with a wrong frequency. A filter that has just started is on probation (its
+estimate's state reads ``probation``): its output is computed and watched, the input passes,
+until the first sharpness check (below) finds the output no blurrier than the input. The NUFFT initialisation runs on a worker thread
 (``init.background``), so ``process`` never waits for it; its result starts the EKF at its
 reference time, and the samples gathered meanwhile are filtered to catch up. Every
 ``init.recheck_s`` the same initialisation runs on the latest window. While the spectrum still
@@ -110,6 +112,8 @@ WAITING = 'waiting'
 STILL = 'still'
 ACTIVE = 'tracking'
 RECOVERING = 'recovering'
+#: What the estimate reports while a new filter's output is held back (see the docstring).
+PROBATION = 'probation'
 
 
 @dataclasses.dataclass(frozen=True)
@@ -268,6 +272,9 @@ class VibesPipeline:
         self._sharpness_ratio = None
         self._blurred_checks = 0
         self._sharpness_since_ns = 0
+        #: A new filter's output is held back (the input passes) until one sharpness check
+        #: shows it no blurrier than the input: a start on a motor's ramp can be wrong.
+        self._on_probation = False
         self._executor = (concurrent.futures.ThreadPoolExecutor(1, 'vibes-init')
                           if params.init.background else None)
 
@@ -344,8 +351,10 @@ class VibesPipeline:
             self._output_sharpness.add(output)
         else:
             output = events
+        emitted = events if self._on_probation or not compensating else output
+        if emitted is events:
             stats.events_passed_through = len(events)
-        stats.events_out = len(output)
+        stats.events_out = len(emitted)
         if compensating != self._compensated_frame:
             self._switch_frame(compensating)
         samples = self.trackers.process(output)
@@ -376,7 +385,7 @@ class VibesPipeline:
         if housekeeping:
             self._next_housekeeping_ns = self._now_ns + HOUSEKEEPING_NS
             self._schedule_job()
-        return output, stats
+        return emitted, stats
 
     # -- the trackers' frame -----------------------------------------------------------------
 
@@ -509,6 +518,7 @@ class VibesPipeline:
                 return 1
             return 0
         self._blurred_checks = 0
+        self._on_probation = False
         self._sharpness_ratio = ratio if self._sharpness_ratio is None else (
             0.8 * self._sharpness_ratio + 0.2 * ratio)
         return 0
@@ -610,6 +620,7 @@ class VibesPipeline:
         self._sharpness_since_ns = self._now_ns
         self._sharpness_ratio = None
         self._blurred_checks = 0
+        self._on_probation = True
         catch_up = self._window(2.0 * self.params.init.window_s, since_ns=self._diverged_at)
         self._diverged_at = None
         self.ekf.filter(catch_up[catch_up['t'] > result.t_ref_ns])
@@ -760,8 +771,9 @@ class VibesPipeline:
             return None
         ids, blocks = self.ekf.blocks()
         coefficients, _ = harmonics.split_blocks(blocks, self.orders)
+        state = PROBATION if self.state == ACTIVE and self._on_probation else self.state
         return MotionEstimate(self.ekf.t_ns, self.ekf.omega, float(self.ekf.x[0]),
-                              self._plane(ids, coefficients), self.state)
+                              self._plane(ids, coefficients), state)
 
     @property
     def tracks(self):

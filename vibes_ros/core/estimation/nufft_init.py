@@ -310,8 +310,12 @@ def initialise(samples, params, reference_omega=None, orders=1):
     zero = int(np.argmin(np.abs(omegas)))
     # the spectrum from omega = 0 upwards: grid index i is omega = i step
     line = prominent[:, zero:].max(axis=0)
-    band = np.flatnonzero((omegas[zero:] >= params.omega_min)
-                          & (omegas[zero:] <= params.omega_max))
+    # a line of less than one period over the samples cannot be told from drift (a short
+    # recovery window would otherwise lock onto the scene's slow motion)
+    span_s = 1e-9 * (max(int(c['t'][-1]) for c in groups.values())
+                     - min(int(c['t'][0]) for c in groups.values()))
+    lowest = max(params.omega_min, 2.0 * math.pi / max(span_s, 1e-9))
+    band = np.flatnonzero((omegas[zero:] >= lowest) & (omegas[zero:] <= params.omega_max))
     peaks = band[(line[band] >= line[np.maximum(band - 1, 0)])
                  & (line[band] >= line[np.minimum(band + 1, len(line) - 1)])
                  & (line[band] >= params.peak_ratio)]
@@ -345,6 +349,11 @@ def initialise(samples, params, reference_omega=None, orders=1):
     axis = None if row == 2 else row
     omega = refine_peak(groups, index * step, step, t_mid, series, axis)
     omega = refine_fit(groups, omega, step, t_mid, series, axis, params.omega_min)
+    if not lowest <= omega <= params.omega_max:
+        return InitResult(False, omega, t_ref, float(line[index]), ids,
+                          np.zeros((len(ids), harmonics.block_size(orders))),
+                          f'the line refined out of the band to {omega:.1f} rad/s', reference,
+                          orders)
     fits = [fit_track(groups[k], omega, 0.0, t_ref, orders, params.omega_min) for k in ids]
     coefficients = np.array([block for block, _ in fits])
     shares = np.array([explained(groups[k], left, params.omega_min)

@@ -29,6 +29,10 @@ from vibes_ros.core.estimation import harmonics
 SHARPEN_SCALES = (0.25, 0.5, 1.0)
 #: Evaluations of the variance and its gradient allowed per stage.
 SHARPEN_EVALUATIONS = 20
+#: The first search tries each axis's fundamental at these amplitudes (px) and phases before
+#: the ascent: trackers that lost one axis leave it near zero, outside the ascent's basin.
+START_AMPLITUDES_PX = (1.0, 2.0, 4.0, 8.0)
+START_PHASES = 8
 
 
 def sharpen_plane(events, t_ref_ns, theta_ref, omega, plane, width, height,
@@ -53,15 +57,40 @@ def sharpen_plane(events, t_ref_ns, theta_ref, omega, plane, width, height,
         return -variance, -gradient.ravel()
 
     before = -negative(plane.ravel(), 1.0)[0]
-    best = plane.ravel()
-    for scale in scales:
-        found = minimize(negative, best, args=(scale,), jac=True, method='L-BFGS-B',
-                         options={'maxfun': SHARPEN_EVALUATIONS})
-        best = found.x
-    after = -negative(best, 1.0)[0]
+    starts = [plane]
+    if len(scales) > 1:
+        starts.append(_grid_start(plane, lambda values: -negative(values, scales[0])[0]))
+    after, best = -math.inf, None
+    for start in starts:
+        # a start of its own may ascend to a periodic texture's false match: the sharper wins
+        values = start.ravel()
+        for scale in scales:
+            values = minimize(negative, values, args=(scale,), jac=True, method='L-BFGS-B',
+                              options={'maxfun': SHARPEN_EVALUATIONS}).x
+        variance = -negative(values, 1.0)[0]
+        if variance > after:
+            after, best = variance, values
     if not before > 0.0 or after <= before:
         return plane, 1.0
     return best.reshape(plane.shape), after / before
+
+
+def _grid_start(plane, sharpness):
+    """Return ``plane`` with each axis's fundamental set to the sharpest of a grid (or kept)."""
+    best = plane.copy()
+    angles = np.arange(START_PHASES) * (2.0 * math.pi / START_PHASES)
+    for axis in range(2):
+        columns = slice(2 * axis, 2 * axis + 2)
+        top, chosen = sharpness(best.ravel()), best[0, columns].copy()
+        for amplitude in START_AMPLITUDES_PX:
+            for angle in angles:
+                trial = best.copy()
+                trial[0, columns] = amplitude * math.cos(angle), amplitude * math.sin(angle)
+                value = sharpness(trial.ravel())
+                if value > top:
+                    top, chosen = value, trial[0, columns]
+        best[0, columns] = chosen
+    return best
 
 
 @dataclasses.dataclass(frozen=True)
