@@ -9,7 +9,9 @@ into event arrays, the peers in a throw-away venv. Ours runs on one thread and o
 payloads are split over threads). Runs are interleaved and the best of several (after a warm-up)
 counts. Single-thread rates come from CPU time, as the machine may be shared; multi-thread rates
 from wall-clock time (CPU time adds up the threads), each compared with faery's on the same
-clock. The floor verdict, for the multi-thread figure, is printed per stream.
+clock. The floor verdicts are printed per stream: one thread >= 2x faery (CPU time), and our
+encoder (one thread, writing the synthetic stream's bytes from its events) at least as fast as
+our decoder on one thread.
 """
 
 from functools import partial
@@ -163,6 +165,13 @@ def decode_raw_file(path, threads):
     return sum(result.events.size for result in RawFile(path).iter_chunks(threads=threads))
 
 
+def encode_events(events):
+    """Encode ``events`` with one Evt3Encoder.encode() call; return the event count."""
+    from vibes_ros.core.codecs.evt3 import Evt3Encoder
+    Evt3Encoder(WIDTH, HEIGHT).encode(events)
+    return events.size
+
+
 def decode_one_call(payload, threads):
     """Decode all of ``payload`` with one Evt3Decoder.decode() call; return the event count."""
     from vibes_ros.core.codecs.evt3 import Evt3Decoder
@@ -192,9 +201,15 @@ def time_peer(python, library, path):
     return figures['events'], figures['wall'], figures['cpu']
 
 
-def our_runs(path, payload, threads):
-    """Return {label: (timed run, uses threads)} for ours on one and on ``threads`` threads."""
-    runs = {}
+ENCODER = 'vibes_ros encode(), 1 thread'
+
+
+def our_runs(path, payload, events, threads):
+    """Return {label: (timed run, uses threads)} for ours on one and on ``threads`` threads.
+
+    The encoder's run writes ``events`` (the stream's own events) back into bytes.
+    """
+    runs = {ENCODER: (partial(time_once, partial(encode_events, events)), False)}
     for count in sorted({1, threads}):
         label = f'{count} thread' + ('s' if count > 1 else '')
         runs[f'vibes_ros RawFile, {label}'] = (
@@ -210,10 +225,11 @@ def rate(count, seconds):
 
 
 def run(args):
-    """Build the streams, time ours and the peers, print rates and ratios."""
+    """Build the streams, time ours and the peers, print rates and ratios; return the figures."""
     import numpy as np
     from tqdm import tqdm
 
+    from vibes_ros.bench.figures import Figure
     from vibes_ros.cli.main import CommandError
     from vibes_ros.core.codecs.evt3 import Evt3Decoder, Evt3Encoder
     from vibes_ros.core.codecs.raw_file import write_raw_file
@@ -226,19 +242,19 @@ def run(args):
         raise CommandError(f'cannot set up the peer venv {args.peer_venv}: {error}') from error
     rng = np.random.default_rng(args.seed)
     with tempfile.TemporaryDirectory(prefix='vibes-bench-decode-') as folder:
-        streams = []
         events = vibrating_scene_events(args.events, rng)
-        payload = Evt3Encoder(WIDTH, HEIGHT).encode(events)
-        streams.append((f'synthetic {events.size:,} events', payload))
-        del events
+        streams = [('synthetic', f'synthetic {events.size:,} events',
+                    Evt3Encoder(WIDTH, HEIGHT).encode(events), events)]
         golden = golden_payload()
         if golden is not None:
-            streams.append(('real IMX636 recording', golden))
+            streams.append(('real', 'real IMX636 recording', golden,
+                            Evt3Decoder(WIDTH, HEIGHT).decode(golden).events))
         rows = []
-        for name, payload in tqdm(streams, desc='decoding', unit='stream', file=sys.stderr):
+        for key, name, payload, events in tqdm(streams, desc='decoding', unit='stream',
+                                               file=sys.stderr):
             path = pathlib.Path(folder) / 'stream.raw'
             write_raw_file(path, payload, WIDTH, HEIGHT)
-            ours = our_runs(path, payload, threads)
+            ours = our_runs(path, payload, events, threads)
             # Interleave the runs so every decoder meets the same machine load; keep the best.
             runs = {label: timed_run for label, (timed_run, _) in ours.items()}
             runs['faery'] = partial(time_peer, python, 'faery', path)
@@ -249,40 +265,47 @@ def run(args):
                     results[decoder].append(timed_run())
             timings = {decoder: best_of(found) for decoder, found in results.items()}
             threaded = {label for label, (_, uses_threads) in ours.items() if uses_threads}
-            rows.append((name, payload.size, timings, threaded))
+            rows.append((key, name, payload.size, timings, threaded))
     print(f'EVT 3.0 decode, {WIDTH}x{HEIGHT}, whole .raw file to event arrays, best of '
           f'{args.repeats} after a warm-up; Mev/s from CPU time (wall clock in brackets), '
           f'multi-thread runs ({threads} threads) from wall clock (CPU time in brackets)')
-    verdicts = []
-    for name, size, timings, threaded in rows:
+    verdicts, figures = [], {}
+    single = 'vibes_ros RawFile, 1 thread'
+    for key, name, size, timings, threaded in rows:
         faery_count, faery_wall, faery_cpu = timings['faery']
-        print(f'\n{name} ({size / 1e6:.1f} MB, '
-              f'{timings["vibes_ros RawFile, 1 thread"][0]:,} CD events)')
+        print(f'\n{name} ({size / 1e6:.1f} MB, {timings[single][0]:,} CD events)')
         for decoder, (count, wall, cpu) in timings.items():
             if count is None:
                 print(f'  {decoder:<36} failed: {wall}')
                 continue
             first, second = (wall, cpu) if decoder in threaded else (cpu, wall)
             line = f'  {decoder:<36} {rate(count, first):7.1f} Mev/s ({rate(count, second):5.1f})'
-            if decoder.startswith('vibes_ros') and faery_count is not None:
+            if decoder == ENCODER:
+                ratio = rate(count, cpu) / rate(timings[single][0], timings[single][2])
+                line += f'   {ratio:.2f}x our decode (CPU)'
+                verdicts.append((name, 'encode', ratio, 1.0))
+                figures[f'encode_evt3_{key}'] = Figure(
+                    rate(count, cpu), 'Mev/s', 'vibes_ros decode, 1 thread',
+                    rate(timings[single][0], timings[single][2]))
+            elif decoder.startswith('vibes_ros') and faery_count is not None:
                 faery_first = faery_wall if decoder in threaded else faery_cpu
                 ratio = rate(count, first) / rate(faery_count, faery_first)
                 line += f'   {ratio:.2f}x faery ({"wall" if decoder in threaded else "CPU"})'
                 if decoder.startswith('vibes_ros RawFile'):
-                    verdicts.append((name, decoder, ratio, decoder in threaded))
-            elif not decoder.startswith('vibes_ros') and count != timings[
-                    'vibes_ros RawFile, 1 thread'][0]:
+                    label = decoder.split(', ')[1].replace(' ', '')
+                    figures[f'decode_evt3_{key}_{label}'] = Figure(
+                        rate(count, first), 'Mev/s',
+                        f'faery ({"wall" if decoder in threaded else "CPU"})',
+                        rate(faery_count, faery_first))
+                    if decoder == single:
+                        verdicts.append((name, 'decode', ratio, FLOOR_RATIO))
+            elif not decoder.startswith('vibes_ros') and count != timings[single][0]:
                 line += f' (it found {count:,} events)'
             print(line)
-    print(f'\nfloor: RawFile on {threads} threads >= {FLOOR_RATIO:g}x faery '
-          f'(wall clock; one thread by CPU time for reference)')
-    for name, decoder, ratio, uses_threads in verdicts:
-        label = decoder.split(', ')[1]
-        if uses_threads or threads == 1:
-            verdict = 'met' if ratio >= FLOOR_RATIO else 'NOT met'
-        else:
-            verdict = '(reference)'
-        print(f'  {name:<32} {label:<10} {ratio:.2f}x  {verdict}')
-    if len(verdicts) < len(rows) * len({1, threads}):
-        print('  faery failed on a stream: no verdict for it')
-    return 0
+    print(f'\nfloors: RawFile on 1 thread >= {FLOOR_RATIO:g}x faery (CPU time); encode() >= '
+          f'decode on 1 thread (CPU time)')
+    for name, what, ratio, floor in verdicts:
+        print(f'  {name:<32} {what:<7} {ratio:.2f}x  {"met" if ratio >= floor else "NOT met"}')
+    if sum(what == 'decode' for _, what, _, _ in verdicts) < len(rows):
+        print('  faery failed on a stream: no decode verdict for it')
+    return figures

@@ -26,4 +26,5 @@ def configure(parser):
 
 def run(args):
     """Run the chosen benchmark."""
-    return args.benchmark_run(args)
+    args.benchmark_run(args)
+    return 0

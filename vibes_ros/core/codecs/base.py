@@ -6,7 +6,8 @@ import typing
 
 import numpy as np
 
-from vibes_ros.core.events import as_events, first_backwards
+from vibes_ros.core.events import as_events, EVENT_DTYPE
+from vibes_ros.core.numba_config import kernel
 
 
 class DecodeResult(typing.NamedTuple):
@@ -112,31 +113,75 @@ def check_geometry(width, height, width_limit, height_limit):
     return tuple(checked)
 
 
-def check_encodable(events, width, height):
-    """Return ``events`` as EVENT_DTYPE after checking positions, polarities and times."""
+#: Why an event cannot be encoded (what :func:`first_unencodable` and the encoders report).
+ENCODABLE = 0
+OUTSIDE_SENSOR = 1
+BAD_POLARITY = 2
+NEGATIVE_TIME = 3
+BACKWARDS_IN_TIME = 4
+
+# Bit positions of y and p in the first int64 word of an EVENT_DTYPE record (x is at bit 0).
+HEAD_Y_SHIFT = 8 * EVENT_DTYPE.fields['y'][1]
+HEAD_P_SHIFT = 8 * EVENT_DTYPE.fields['p'][1]
+FIELD_MASK_16 = (1 << 16) - 1
+FIELD_MASK_8 = (1 << 8) - 1
+
+
+def packed_events(events):
+    """Return ``events`` (EVENT_DTYPE) as flat int64 words, two per event, for the kernels.
+
+    The first word holds x, y and p (bytes 5-7 are padding and may hold anything), the second t.
+    """
+    return np.ascontiguousarray(events).view(np.int64)
+
+
+@kernel
+def first_unencodable(packed, width, height):
+    """Return (index, reason) of the first event that cannot be encoded, or (-1, ENCODABLE).
+
+    ``packed`` is :func:`packed_events`' view; one pass, no temporary arrays.
+    """
+    previous_t = 0
+    for index in range(packed.size // 2):
+        head = packed[2 * index]
+        t = packed[2 * index + 1]
+        if (head & FIELD_MASK_16) >= width or ((head >> HEAD_Y_SHIFT) & FIELD_MASK_16) >= height:
+            return index, OUTSIDE_SENSOR
+        # int8 polarities other than 0 and 1 read as bytes above 1.
+        if ((head >> HEAD_P_SHIFT) & FIELD_MASK_8) > 1:
+            return index, BAD_POLARITY
+        if t < previous_t:
+            return index, NEGATIVE_TIME if index == 0 else BACKWARDS_IN_TIME
+        previous_t = t
+    return -1, ENCODABLE
+
+
+def unencodable_message(events, index, reason, width, height):
+    """Return the error text for event ``index`` of ``events`` failing with ``reason``."""
+    event = events[index]
+    if reason == OUTSIDE_SENSOR:
+        return (f'event {index} at x={event["x"]}, y={event["y"]} is outside the '
+                f'{width}x{height} sensor')
+    if reason == BAD_POLARITY:
+        return f'event {index} has polarity {event["p"]}; expected 0 or 1'
+    if reason == NEGATIVE_TIME:
+        return f'event time must be >= 0 ns, got {event["t"]}'
+    return (f'events must be in time order: event {index} at t={event["t"]} ns '
+            f'follows t={events["t"][index - 1]} ns')
+
+
+def check_events_array(events):
+    """Return ``events`` as a 1-D EVENT_DTYPE array; raise ValueError for other shapes."""
     events = as_events(events)
     if events.ndim != 1:
         raise ValueError(f'events must be a 1-D array, got shape {events.shape}')
-    if events.size == 0:
-        return events
-    bad_x = np.flatnonzero(events['x'] >= width)
-    bad_y = np.flatnonzero(events['y'] >= height)
-    if bad_x.size or bad_y.size:
-        first = min(bad_x[:1].tolist() + bad_y[:1].tolist())
-        event = events[first]
-        message = (f'event {first} at x={event["x"]}, y={event["y"]} is outside the '
-                   f'{width}x{height} sensor')
-        raise ValueError(message)
-    bad_p = np.flatnonzero((events['p'] != 0) & (events['p'] != 1))
-    if bad_p.size:
-        message = f'event {bad_p[0]} has polarity {events["p"][bad_p[0]]}; expected 0 or 1'
-        raise ValueError(message)
-    if events['t'][0] < 0:
-        message = f'event time must be >= 0 ns, got {events["t"][0]}'
-        raise ValueError(message)
-    index = first_backwards(events['t'])
+    return events
+
+
+def check_encodable(events, width, height):
+    """Return ``events`` as EVENT_DTYPE after checking positions, polarities and times."""
+    events = check_events_array(events)
+    index, reason = first_unencodable(packed_events(events), width, height)
     if index >= 0:
-        message = (f'events must be in time order: event {index} at t={events["t"][index]} ns '
-                   f'follows t={events["t"][index - 1]} ns')
-        raise ValueError(message)
+        raise ValueError(unencodable_message(events, index, reason, width, height))
     return events

@@ -23,8 +23,8 @@ import numpy as np
 
 from vibes_ros.core.codecs import evt3_words as words
 from vibes_ros.core.codecs.base import (
-    DecodeResult, StreamDecoder, as_payload, check_encodable, check_geometry, new_stat_counters,
-    stat_index)
+    check_encodable, check_geometry, DecodeResult, FIELD_MASK_16, FIELD_MASK_8, HEAD_P_SHIFT,
+    HEAD_Y_SHIFT, new_stat_counters, packed_events, StreamDecoder, stat_index, as_payload)
 from vibes_ros.core.events import EVENT_DTYPE, NS_PER_US, TRIGGER_DTYPE
 from vibes_ros.core.numba_config import kernel
 
@@ -602,17 +602,30 @@ def _word(code, value):
     return (code << words.CODE_SHIFT) | value
 
 
+# Bits of the first packed word that a run of vector events shares: row and polarity.
+_RUN_KEY_MASK = (FIELD_MASK_16 << HEAD_Y_SHIFT) | (FIELD_MASK_8 << HEAD_P_SHIFT)
+
+
 @kernel
-def _encode_evt3_kernel(x, y, p, t_us, state, out):
-    """Write EVT 3.0 words for time-ordered events into ``out``; return the word count."""
+def _encode_evt3_kernel(packed, state, out):
+    """Write the EVT 3.0 words of checked, time-ordered events into ``out``; return their count.
+
+    ``packed`` is :func:`~vibes_ros.core.codecs.base.packed_events`' view of events that
+    :func:`~vibes_ros.core.codecs.base.check_encodable` passed.
+    """
     high = state[_ENC_HIGH]
     low = state[_ENC_LOW]
     row = state[_ENC_ROW]
     n_words = 0
-    n = t_us.size
+    n = packed.size // 2
     i = 0
     while i < n:
-        t = t_us[i]
+        head = packed[2 * i]
+        t_ns = packed[2 * i + 1]
+        x = head & FIELD_MASK_16
+        y = (head >> HEAD_Y_SHIFT) & FIELD_MASK_16
+        # Unsigned division by a constant is a multiply (times are >= 0 once checked).
+        t = np.int64(np.uint64(t_ns) // np.uint64(NS_PER_US))
         target_high = t >> words.TIME_WORD_BITS
         if target_high != high:
             # A decoder starts from TIME_HIGH 0: walk up in strides so every wrap is visible.
@@ -624,44 +637,56 @@ def _encode_evt3_kernel(x, y, p, t_us, state, out):
             out[n_words] = _word(words.TIME_HIGH, target_high & words.TIME_WORD_MASK)
             n_words += 1
             high = target_high
+        # TIME_LOW and ADDR_Y change about as often as not: write them always, keep them if new.
         target_low = t & words.TIME_WORD_MASK
-        if target_low != low:
-            out[n_words] = _word(words.TIME_LOW, target_low)
-            n_words += 1
-            low = target_low
-        if y[i] != row:
-            row = y[i]
-            out[n_words] = _word(words.ADDR_Y, row)
-            n_words += 1
+        out[n_words] = _word(words.TIME_LOW, target_low)
+        n_words += target_low != low
+        low = target_low
+        out[n_words] = _word(words.ADDR_Y, y)
+        n_words += y != row
+        row = y
         # Find the run of same-time, same-row, same-polarity events in rising, unbroken windows.
-        base = np.int64(x[i])
-        window_end = base + words.VECT_12_WIDTH
+        key = head & _RUN_KEY_MASK
+        end_ns = (t + 1) * NS_PER_US
+        column_limit = x + 2 * words.VECT_12_WIDTH
+        window_end = x + words.VECT_12_WIDTH
         windows = 1
+        last_x = x
         j = i + 1
-        while (j < n and t_us[j] == t and y[j] == row and p[j] == p[i] and x[j] > x[j - 1]
-               and x[j] < window_end + words.VECT_12_WIDTH):
-            if x[j] >= window_end:
+        while j < n:
+            other = packed[2 * j]
+            other_t = packed[2 * j + 1]
+            column = other & FIELD_MASK_16
+            if ((other & _RUN_KEY_MASK) != key or other_t >= end_ns or column <= last_x
+                    or column >= column_limit):
+                break
+            if column >= window_end:
                 windows += 1
                 window_end += words.VECT_12_WIDTH
+                column_limit = window_end + words.VECT_12_WIDTH
+            last_x = column
             j += 1
+        polarity_bits = ((head >> HEAD_P_SHIFT) & 1) << _POLARITY_SHIFT
         if j - i <= windows + 1:
-            out[n_words] = _word(words.ADDR_X, (np.int64(p[i]) << _POLARITY_SHIFT) | x[i])
+            out[n_words] = _word(words.ADDR_X, polarity_bits | x)
             n_words += 1
             i += 1
             continue
-        out[n_words] = _word(words.VECT_BASE_X, (np.int64(p[i]) << _POLARITY_SHIFT) | base)
+        out[n_words] = _word(words.VECT_BASE_X, polarity_bits | x)
         n_words += 1
+        vector_base = x
         while i < j:
             mask = 0
-            while i < j and x[i] < base + words.VECT_12_WIDTH:
-                mask |= 1 << (x[i] - base)
+            while i < j and (packed[2 * i] & FIELD_MASK_16) < vector_base + \
+                    words.VECT_12_WIDTH:
+                mask |= 1 << ((packed[2 * i] & FIELD_MASK_16) - vector_base)
                 i += 1
             if i == j and mask < (1 << words.VECT_8_WIDTH):
                 out[n_words] = _word(words.VECT_8, mask)
             else:
                 out[n_words] = _word(words.VECT_12, mask)
             n_words += 1
-            base += words.VECT_12_WIDTH
+            vector_base += words.VECT_12_WIDTH
     state[_ENC_HIGH] = high
     state[_ENC_LOW] = low
     state[_ENC_ROW] = row
@@ -694,15 +719,15 @@ class Evt3Encoder:
         events = check_encodable(events, self.width, self.height)
         if events.size == 0:
             return np.zeros(0, dtype=np.uint8)
-        t_us = events['t'] // NS_PER_US
+        first_us, end_us = int(events['t'][0]) // NS_PER_US, int(events['t'][-1]) // NS_PER_US
         last_us = int(self._state[_ENC_LAST_US])
-        if t_us[0] < last_us:
+        if first_us < last_us:
             message = (f'events must continue the stream in time order: t={events["t"][0]} ns '
                        f'precedes the last encoded microsecond {last_us}')
             raise ValueError(message)
-        walked = int(t_us[-1] >> words.TIME_WORD_BITS) - max(int(self._state[_ENC_HIGH]), 0)
+        # Room for four words per event plus the TIME_HIGH walk up to the last event's time.
+        walked = (end_us >> words.TIME_WORD_BITS) - max(int(self._state[_ENC_HIGH]), 0)
         out = np.empty(4 * events.size + walked // HIGH_STRIDE + 2, dtype='<u2')
-        n_words = _encode_evt3_kernel(events['x'], events['y'], events['p'], t_us,
-                                      self._state, out)
-        self._state[_ENC_LAST_US] = t_us[-1]
+        n_words = _encode_evt3_kernel(packed_events(events), self._state, out)
+        self._state[_ENC_LAST_US] = end_us
         return out[:n_words].view(np.uint8)
