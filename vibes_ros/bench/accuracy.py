@@ -326,7 +326,7 @@ def run(args):
         _figure(rows, args.figure)
     if args.json:
         print(json.dumps(rows, indent=1))
-        return 0
+        return worst_figures(rows)
     print(f'accuracy on {len(cases)} corpus cases (seed {args.seed}):')
     for row in rows:
         if 'index' not in row:
@@ -354,10 +354,23 @@ def run(args):
     for name, (values, failures, judged, floor) in judge(rows).items():
         if not values:
             continue
-        lower_is_worse = name in ('variance_ratio', 'step_settled_ratio', 'step_worst_to_raw')
-        values = np.array(values, np.float64)      # a case without an estimate is inf
-        worst = values.min() if lower_is_worse else values.max()
-        p90 = np.percentile(values, 10 if lower_is_worse else 90, method='nearest')
+        worst, p90 = _worst(name, values)
         print(f'{name:<22}{np.median(values):>10.4g}{p90:>10.4g}{worst:>10.4g}'
               f'{f"{failures}/{judged}":>10}  {floor}')
-    return 0
+    return worst_figures(rows)
+
+
+def _worst(name, values):
+    """Return (worst, 90th percentile towards the worst) of one metric's values."""
+    lower_is_worse = name in ('variance_ratio', 'step_settled_ratio', 'step_worst_to_raw')
+    values = np.array(values, np.float64)      # a case without an estimate is inf
+    worst = values.min() if lower_is_worse else values.max()
+    return worst, np.percentile(values, 10 if lower_is_worse else 90, method='nearest')
+
+
+def worst_figures(rows):
+    """Return ``{accuracy_<metric>_worst: Figure}``; the peer names the floor and its failures."""
+    from vibes_ros.bench.figures import Figure
+    return {f'accuracy_{name}_worst': Figure(float(_worst(name, values)[0]), '',
+                                             f'floor {floor}: {failures}/{judged} fail', None)
+            for name, (values, failures, judged, floor) in judge(rows).items() if values}

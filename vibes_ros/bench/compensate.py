@@ -97,4 +97,7 @@ def run(args):
     for label, seconds in rows:
         print(f'  {label:<46} {args.events / seconds / 1e6:8.1f} Mev/s   '
               f'x{seconds / fastest:6.2f} the time of the kernel')
-    return 0
+    from vibes_ros.bench.figures import Figure
+    rates = {label: args.events / seconds / 1e6 for label, seconds in rows}
+    return {'compensation_kernel': Figure(rates[rows[0][0]], 'Mev/s', 'numpy vectorised',
+                                          rates['numpy vectorised'])}

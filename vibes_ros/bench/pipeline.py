@@ -3,12 +3,16 @@
 Tracking, seeding, EKF and compensation together (decoding excluded), packet by packet in 1 ms
 packets as a driver sends them, timed after a warm-up; in the same run the compensation kernel
 alone on the same events and a plain copy into the same output buffer give the floor of the
-cost.
+cost. The NUFFT initialisation's own latency (it runs on a worker thread, beside the stream) is
+printed beside the paper's.
 """
 
 import time
 
 HELP = 'whole offline pipeline speed (Mev/s) on a simulated vibrating recording'
+
+#: Latency of the NUFFT initialisation reported in the VibES paper.
+PAPER_INIT_MS = 104.8
 
 
 def configure(parser):
@@ -20,29 +24,29 @@ def configure(parser):
     parser.add_argument('--params', default=None, help='ROS parameter file')
 
 
-def run(args):
-    """Simulate, run the pipeline, print Mev/s beside the kernel-only figure."""
-    import numba
+def simulated_packets(scene, seconds, width, height, threads):
+    """Return (recording, 1 ms packets) of a vibrating simulated scene, as a driver sends them."""
     import numpy as np
 
-    from vibes_ros.core.compensation import compensate, global_grid
-    from vibes_ros.core.events import event_buffer
-    from vibes_ros.core.params import default_config_path, load_params
-    from vibes_ros.core.pipeline import VibesPipeline
     from vibes_ros.core.simulation import SimulationConfig, simulate
-
-    numba.set_num_threads(1)
-    width, height = (int(v) for v in args.resolution.split('x'))
-    recording = simulate(SimulationConfig(scene=args.scene, recording='vev',
-                                          seconds=args.seconds, width=width, height=height,
-                                          seed=11, threads=args.threads, frequency_hz=50.0,
-                                          amplitude_px=(2.0, 1.5), scene_motion='static'))
+    recording = simulate(SimulationConfig(scene=scene, recording='vev', seconds=seconds,
+                                          width=width, height=height, seed=11, threads=threads,
+                                          frequency_hz=50.0, amplitude_px=(2.0, 1.5),
+                                          scene_motion='static'))
     events = recording.events
     edges = np.searchsorted(events['t'], np.arange(0, int(events['t'][-1]) + 1_000_001,
                                                    1_000_000))
-    packets = [events[a:b] for a, b in zip(edges[:-1], edges[1:]) if b > a]
-    params = load_params(args.params or default_config_path())
-    # one output buffer for every packet, as `vibes process` runs it
+    return recording, [events[a:b] for a, b in zip(edges[:-1], edges[1:]) if b > a]
+
+
+def time_pipeline(params, width, height, packets):
+    """Return (seconds, totals, state, init seconds) of the pipeline over ``packets``.
+
+    A warm-up run over the first packets compiles the kernels first; one output buffer serves
+    every packet, as ``vibes process`` runs it.
+    """
+    from vibes_ros.core.events import event_buffer
+    from vibes_ros.core.pipeline import VibesPipeline
     buffer = event_buffer(max(len(packet) for packet in packets))
     with VibesPipeline(params, width, height) as warm:
         for packet in packets[:50]:
@@ -52,7 +56,26 @@ def run(args):
         for packet in packets:
             pipeline.process(packet, buffer)
         seconds = time.perf_counter() - start
-        totals, state = pipeline.totals, pipeline.state
+    return seconds, pipeline.totals, pipeline.state, pipeline.init_seconds
+
+
+def run(args):
+    """Simulate, run the pipeline, print Mev/s beside the kernel-only figure; return figures."""
+    import numba
+
+    from vibes_ros.bench.figures import Figure
+    from vibes_ros.core.compensation import compensate, global_grid
+    from vibes_ros.core.events import event_buffer
+    from vibes_ros.core.params import default_config_path, load_params
+
+    numba.set_num_threads(1)
+    width, height = (int(v) for v in args.resolution.split('x'))
+    recording, packets = simulated_packets(args.scene, args.seconds, width, height,
+                                           args.threads)
+    events = recording.events
+    params = load_params(args.params or default_config_path())
+    seconds, totals, state, init_seconds = time_pipeline(params, width, height, packets)
+    buffer = event_buffer(max(len(packet) for packet in packets))
     grid = global_grid(1.0, 0.5, -0.5, 1.0)
     compensate(events[:1000], 0, 0.0, 300.0, grid, width, height)
     start = time.perf_counter()
@@ -72,4 +95,13 @@ def run(args):
                          ('copying the packets', copy)):
         print(f'  {label:<28} {len(events) / value / 1e6:8.1f} Mev/s   '
               f'x{value / seconds:5.2f} the pipeline time')
-    return 0
+    figures = {f'pipeline_{width}x{height}_1ms': Figure(
+        len(events) / seconds / 1e6, 'Mev/s', 'compensation kernel alone',
+        len(events) / kernel / 1e6)}
+    if init_seconds:
+        print(f'  NUFFT initialisation (on its worker thread): first {1e3 * init_seconds[0]:.1f}'
+              f' ms, {len(init_seconds)} runs, longest {1e3 * max(init_seconds):.1f} ms; '
+              f'the paper reports {PAPER_INIT_MS} ms')
+        figures['init_nufft_latency'] = Figure(1e3 * init_seconds[0], 'ms',
+                                               'VibES paper (C++)', PAPER_INIT_MS)
+    return figures

@@ -206,4 +206,5 @@ def run(args):
           f'ingest batch_s {args.batch_s:g} s'
           f'{", EventPacket output on" if args.packets else ""})')
     print(f'ratio to the source alone (same run): {best / source:.2f}')
-    return 0
+    from vibes_ros.bench.figures import Figure
+    return {'graph_zero_loss': Figure(best / 1e6, 'Mev/s', 'source alone', source / 1e6)}

@@ -62,6 +62,7 @@ import collections
 import concurrent.futures
 import dataclasses
 import math
+import time
 
 import numpy as np
 
@@ -266,6 +267,8 @@ class VibesPipeline:
         self._sharpness_since_ns = 0
         self._executor = (concurrent.futures.ThreadPoolExecutor(1, 'vibes-init')
                           if params.init.background else None)
+        #: Wall seconds each of the last 100 initialisation jobs took, in the order they ended.
+        self.init_seconds = collections.deque(maxlen=100)
 
     def close(self):
         """Stop the initialisation worker."""
@@ -539,9 +542,15 @@ class VibesPipeline:
         self._last_check_ns = self._now_ns
         self._job_recovers = self.state == RECOVERING
         if self._executor is None:
-            self._job = _Done(function(*args))
+            self._job = _Done(self._timed(function, *args))
         else:
-            self._job = self._executor.submit(function, *args)
+            self._job = self._executor.submit(self._timed, function, *args)
+
+    def _timed(self, function, *args):
+        started = time.perf_counter()
+        result = function(*args)
+        self.init_seconds.append(time.perf_counter() - started)
+        return result
 
     def _schedule_job(self):
         init = self.params.init
