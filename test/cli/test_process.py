@@ -62,33 +62,54 @@ def test_process_writes_compensated_packets_motion_and_tracks(simulated, tmp_pat
     assert summary['events_in'] == summary['events_out'] + summary['events_dropped']
 
     inputs = [(t, r.events) for t, _, _, r in iter_event_packets(bag, '/event_camera/events')]
-    outputs = [(t, r.events)
-               for t, _, _, r in iter_event_packets(out, '/vibes/events_compensated')]
-    assert [t for t, _ in inputs] == [t for t, _ in outputs]
+    outputs = [(t, r.events) for t, _, _, r in iter_event_packets(out, '/vibes/compensated')]
     assert sum(len(e) for _, e in outputs) == summary['events_out']
+    # 1 ms input messages are gathered into batches of 5 ms, each stamped as its first message
+    starts = [index for index, (t, _) in enumerate(inputs) if t in {t for t, _ in outputs}]
+    assert len(starts) == len(outputs) and starts[0] == 0
+    assert len(outputs) < len(inputs) / 4
     stamps_in = [r.header.stamp for _, _, _, r in iter_messages(bag, ['/event_camera/events'])]
-    stamps_out = [r.header.stamp for _, _, _, r in iter_messages(out,
-                                                                 ['/vibes/events_compensated'])]
-    assert stamps_in == stamps_out
+    stamps_out = [r.header.stamp for _, _, _, r in iter_messages(out, ['/vibes/compensated'])]
+    assert stamps_out == [stamps_in[index] for index in starts]
+    for (start, end), (_, batch) in zip(zip(starts, starts[1:] + [len(inputs)]), outputs[:-1]):
+        spanned = [e for _, e in inputs[start:end]]
+        assert spanned[-1]['t'][-1] - spanned[0]['t'][0] >= 5_000_000
     # before the estimator starts the stream passes unchanged, afterwards events move
-    np.testing.assert_array_equal(outputs[0][1], inputs[0][1])
-    assert any(len(a) != len(b) or np.any(a['x'] != b['x']) for (_, a), (_, b)
-               in zip(inputs[-50:], outputs[-50:]))
+    first = np.concatenate([e for _, e in inputs[:starts[1]]])
+    np.testing.assert_array_equal(outputs[0][1], first)
+    assert any(len(a) != len(b) or np.any(a['x'] != b['x']) for (_, a), b
+               in zip(outputs[-10:], [np.concatenate([e for _, e in inputs[start:end]])
+                                      for start, end in zip(starts[-10:],
+                                                            starts[-9:] + [len(inputs)])]))
     motions = [r for _, _, _, r in iter_messages(out, ['/vibes/motion'])]
-    assert len(motions) == len(inputs)
+    assert len(motions) == len(outputs)
     assert motions[-1].twist.twist.angular.z == pytest.approx(summary['omega_rad_s'])
     tracks = [r for _, _, _, r in iter_messages(out, ['/vibes/tracks'])]
     assert tracks and tracks[-1].width == len(summary['tracks'])
     points = np.frombuffer(tracks[-1].data, dtype=np.float32).reshape(tracks[-1].width, 9)
     np.testing.assert_allclose(points[:, 1], [t['x'] for t in summary['tracks']], rtol=1e-6)
     harmonics = [r for _, _, _, r in iter_messages(out, ['/vibes/harmonics'])]
-    assert len(harmonics) == len(inputs)
+    assert len(harmonics) == len(outputs)
     # the last cloud holds the summary's harmonics, with the motion's stamp
     assert harmonics[-1].header.stamp == motions[-1].header.stamp
     points = np.frombuffer(harmonics[-1].data, dtype=np.float64).reshape(2, 9)
     assert points[:, 0].tolist() == [2.0, 3.0]
     np.testing.assert_allclose(points[:, 5:7], [h['amplitude_px'] for h in summary['harmonics']],
                                rtol=1e-9)
+
+
+def test_batch_s_zero_keeps_one_output_per_input_message(simulated, tmp_path, capsys):
+    from msg_adapters.bags import iter_event_packets, iter_messages
+    bag, params = simulated
+    out = tmp_path / 'out'
+    assert main(['process', bag.as_posix(), out.as_posix(), '--params', params.as_posix(),
+                 '--batch-s', '0']) == 0
+    inputs = [t for t, _, _, _ in iter_event_packets(bag, '/event_camera/events')]
+    assert [t for t, _, _, _ in iter_event_packets(out, '/vibes/compensated')] == inputs
+    assert len(list(iter_messages(out, ['/vibes/motion']))) == len(inputs)
+    assert main(['process', bag.as_posix(), (tmp_path / 'o2').as_posix(),
+                 '--batch-s', '-1']) == 2
+    assert '--batch-s' in capsys.readouterr().err
 
 
 def test_input_without_events_and_bad_paths_are_clear_errors(simulated, tmp_path, capsys):
@@ -108,3 +129,21 @@ def test_input_without_events_and_bad_paths_are_clear_errors(simulated, tmp_path
     assert main(['process', bag.as_posix(), (tmp_path / 'o3').as_posix(), '--topic',
                  '/nothing']) == 2
     assert 'not an event topic' in capsys.readouterr().err
+
+
+def test_prefetched_keeps_order_and_raises_the_readers_error_in_place():
+    from vibes_ros.cli.process import prefetched
+
+    def failing():
+        yield from range(10)
+        raise ValueError('bad message 10')
+
+    seen = []
+    with pytest.raises(ValueError, match='bad message 10'):
+        for item in prefetched(failing(), depth=2):
+            seen.append(item)
+    assert seen == list(range(10))
+    # a consumer that stops early leaves no worker behind
+    for item in prefetched(iter(range(1000)), depth=2):
+        if item == 3:
+            break

@@ -3,7 +3,8 @@
 import numpy as np
 import pytest
 
-from vibes_ros.core.events import EVENT_DTYPE, event_buffer, first_backwards, make_events
+from vibes_ros.core.events import (
+    EVENT_DTYPE, event_buffer, first_backwards, join_events, make_events)
 
 
 def numpy_first_backwards(t):
@@ -38,3 +39,18 @@ def test_event_buffer_is_kept_while_large_enough_and_grows_otherwise():
     grown = event_buffer(21, buffer)
     assert grown is not buffer and len(grown) == 42
     assert len(event_buffer(5, np.zeros(100, np.int64))) == 10
+
+
+def test_join_events_equals_concatenation_with_padding_zeroed():
+    rng = np.random.default_rng(4)
+    chunks = []
+    for size in (3, 0, 5):
+        chunk = np.empty(size, EVENT_DTYPE)
+        chunk.view(np.uint8)[:] = rng.integers(0, 256, chunk.nbytes)   # garbage padding too
+        chunks.append(chunk)
+    joined = join_events(chunks)
+    assert joined.dtype == EVENT_DTYPE and joined.size == 8
+    for name in EVENT_DTYPE.names:
+        np.testing.assert_array_equal(joined[name], np.concatenate([c[name] for c in chunks]))
+    assert not joined.view(np.uint8).reshape(8, 16)[:, 5:8].any()
+    assert join_events([]).size == 0

@@ -3,7 +3,8 @@
 A simulated vibrating recording is written as a driver's bag (EventPacket evt3, 1 ms messages)
 and run through ``vibes process`` end to end: reading, decoding, the pipeline, encoding and
 writing every output topic. In the same run the pipeline alone goes over the same 1 ms packets
-in memory (``vibes bench pipeline``'s figure); the ratio is what the bag around it costs.
+in memory (``vibes bench pipeline``'s figure); the ratio is what the bag around it costs. Both
+are timed after a warm-up run.
 """
 
 import time
@@ -59,10 +60,12 @@ def run(args):
             source = pathlib.Path(folder) / 'driver'
             write_driver_bag(source, packets, width, height)
             in_memory, _, _, _ = time_pipeline(params, width, height, packets)
-            start = time.perf_counter()
-            process(source, pathlib.Path(folder) / 'processed', params,
-                    bag_packets(source, DEFAULT_TOPIC), len(packets), progress=False)
-            end_to_end = time.perf_counter() - start
+            # The first run compiles what the bag path adds (its kernels see read-only views).
+            for run_index in range(2):
+                start = time.perf_counter()
+                process(source, pathlib.Path(folder) / f'processed{run_index}', params,
+                        bag_packets(source, DEFAULT_TOPIC), len(packets), progress=False)
+                end_to_end = time.perf_counter() - start
         ratio = in_memory / end_to_end
         print(f'vibes process, {args.scene} {width}x{height}, {count:,} events in '
               f'{len(packets)} messages of 1 ms: bag -> bag {count / end_to_end / 1e6:.1f} Mev/s,'

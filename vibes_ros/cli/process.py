@@ -1,20 +1,23 @@
 """``vibes process IN OUT``: estimate the vibration of a recording and write it compensated.
 
 IN is a rosbag2 bag (EventPacket evt3/mono or dvs_msgs EventArray on the camera topic) or a
-Prophesee .raw file. OUT is a new rosbag2 MCAP bag with:
+Prophesee .raw file. OUT is a new rosbag2 MCAP bag with the topics and types the node graph
+records (vibes_ros/nodes/graph), so a processed and a recorded bag are interchangeable:
 
 =============================  ==========================================  ==================
 topic                          type                                        when
 =============================  ==========================================  ==================
-/vibes/events_compensated      event_camera_msgs/msg/EventPacket (evt3)    one per input
-                                                                           message, same
-                                                                           stamps
-/vibes/harmonics               sensor_msgs/msg/PointCloud2                 one per packet,
+/vibes/compensated             event_camera_msgs/msg/EventPacket (evt3)    one per batch
+/vibes/harmonics               sensor_msgs/msg/PointCloud2                 one per batch,
                                                                            before the motion
-/vibes/motion                  geometry_msgs/msg/TwistWithCovarianceStamped  one per packet
+/vibes/motion                  geometry_msgs/msg/TwistWithCovarianceStamped  one per batch
 /vibes/tracks                  sensor_msgs/msg/PointCloud2                 every 50 ms
                                                                            and at the end
 =============================  ==========================================  ==================
+
+Consecutive input messages are gathered into batches of at least ``--batch-s`` of event time
+(5 ms; 0: one batch per message) before the pipeline sees them, so the cost per event does not
+grow as messages shrink; each batch's outputs carry the stamp of its first message.
 
 /vibes/motion, /vibes/harmonics and /vibes/tracks use the tracker node's layout
 (vibes_ros/nodes/motion_messages): twist.linear = (a_x, b_x, a_y), twist.angular = (b_y, theta,
@@ -40,11 +43,9 @@ from vibes_ros.cli.main import CommandError
 
 HELP = 'estimate the vibration of a bag or .raw recording and write it compensated'
 
-OUT_EVENTS = '/vibes/events_compensated'
-OUT_MOTION = '/vibes/motion'
-OUT_HARMONICS = '/vibes/harmonics'
-OUT_TRACKS = '/vibes/tracks'
 DEFAULT_TOPIC = '/event_camera/events'
+#: Event time gathered into one pipeline call and one output message by default.
+DEFAULT_BATCH_S = 0.005
 FRAME_ID = 'event_camera'
 TRACKS_PERIOD_NS = 50_000_000
 RAW_CHUNK_BYTES = 1 << 20
@@ -59,6 +60,9 @@ def configure(parser):
                         help='ROS parameter file (default: config/vibes.yaml)')
     parser.add_argument('--topic', default=None,
                         help=f'event topic of a bag (default {DEFAULT_TOPIC}, or the only one)')
+    parser.add_argument('--batch-s', type=float, default=DEFAULT_BATCH_S,
+                        help='event time per pipeline call and output message (default '
+                        '%(default)s s; 0: one per input message)')
     parser.add_argument('--json', action='store_true', help='print the summary as JSON')
 
 
@@ -200,15 +204,108 @@ def summary(pipeline, seconds):
     }
 
 
-def process(input_path, output_path, params, packets, total, progress=True):
-    """Run the pipeline over ``packets`` into the bag ``output_path``; return the summary."""
+def batches(packets, batch_ns):
+    """Yield (bag time ns, stamp ns, width, height, events, messages) per batch of ``packets``.
+
+    A batch gathers consecutive messages until their events span ``batch_ns`` (0: one message
+    each) and carries its first message's times; ``messages`` counts the messages it holds.
+    """
+    from vibes_ros.core.events import join_events
+    pending = []
+    for packet in packets:
+        pending.append(packet)
+        events = [part[4] for part in pending if len(part[4])]
+        if events and int(events[-1]['t'][-1]) - int(events[0]['t'][0]) >= batch_ns:
+            yield (*pending[0][:4], join_events(events) if len(events) > 1 else events[0],
+                   len(pending))
+            pending = []
+    if pending:
+        events = [part[4] for part in pending]
+        yield *pending[0][:4], join_events(events), len(pending)
+
+
+def prefetched(items, depth=4):
+    """Yield ``items`` while a worker thread produces the next ``depth`` of them.
+
+    Reading and decoding (whose kernels release the GIL) then overlap the pipeline on another
+    core. The worker's exception is raised here, where its item would have come.
+    """
+    import queue
+    import threading
+    ready = queue.Queue(depth)
+    stop = threading.Event()
+    end = object()
+
+    def produce():
+        try:
+            for item in items:
+                while not stop.is_set():
+                    try:
+                        ready.put((item, None), timeout=0.1)
+                        break
+                    except queue.Full:
+                        pass
+                if stop.is_set():
+                    return
+            ready.put((end, None))
+        except Exception as error:  # handed to the consumer, which raises it
+            ready.put((end, error))
+
+    worker = threading.Thread(target=produce, name='vibes-process-read', daemon=True)
+    worker.start()
+    try:
+        while True:
+            item, error = ready.get()
+            if error is not None:
+                raise error
+            if item is end:
+                return
+            yield item
+    finally:
+        stop.set()
+        worker.join()
+
+
+class _OrderedWriter:
+    """Run bag writes on one worker thread, in submission order, at most ``depth`` behind."""
+
+    def __init__(self, depth=4):
+        import collections
+        import concurrent.futures
+        self._executor = concurrent.futures.ThreadPoolExecutor(1, 'vibes-process-write')
+        self._pending = collections.deque()
+        self._depth = depth
+
+    def submit(self, function, *args):
+        """Queue ``function(*args)``; wait for the oldest write while too many are queued."""
+        self._pending.append(self._executor.submit(function, *args))
+        while len(self._pending) > self._depth:
+            self._pending.popleft().result()
+
+    def close(self):
+        """Wait for every queued write (raising the first failure) and stop the worker."""
+        try:
+            while self._pending:
+                self._pending.popleft().result()
+        finally:
+            self._executor.shutdown(wait=True)
+
+
+def process(input_path, output_path, params, packets, total, progress=True,
+            batch_s=DEFAULT_BATCH_S):
+    """Run the pipeline over ``packets`` in batches of ``batch_s`` into the bag ``output_path``.
+
+    Reading and decoding run ahead on one worker thread, encoding and writing behind on
+    another; return the summary.
+    """
     from tqdm import tqdm
 
     from msg_adapters.bags import BagWriter
     from msg_adapters.event_packet import PacketWriter
     from msg_adapters.typestore import EVENT_PACKET, get_typestore, make_header
-    from vibes_ros.core.events import event_buffer
+    from vibes_ros.core.events import event_buffer, join_events
     from vibes_ros.core.pipeline import VibesPipeline
+    from vibes_ros.nodes.graph import COMPENSATED, HARMONICS, MOTION, TRACKS
 
     types = get_typestore().types
     pipeline = writer = buffer = None
@@ -216,36 +313,48 @@ def process(input_path, output_path, params, packets, total, progress=True):
     elapsed = 0.0
     bar = tqdm(total=total, unit='msg', file=sys.stderr, disable=None if progress else True,
                desc='process')
+
+    def write(bag, t_ns, stamp_ns, events, records):
+        bag.write(COMPENSATED, t_ns, writer.pack(events, stamp_ns, record=True))
+        for topic, record in records:
+            bag.write(topic, t_ns, record)
+
     try:
         with BagWriter(output_path) as bag:
-            bag.add_topic(OUT_EVENTS, EVENT_PACKET)
-            bag.add_topic(OUT_HARMONICS, 'sensor_msgs/msg/PointCloud2')
-            bag.add_topic(OUT_MOTION, 'geometry_msgs/msg/TwistWithCovarianceStamped')
-            bag.add_topic(OUT_TRACKS, 'sensor_msgs/msg/PointCloud2')
-            for t_ns, stamp_ns, width, height, events in packets:
-                if pipeline is None:
-                    pipeline = VibesPipeline(params, width, height)
-                    writer = PacketWriter(width, height, 'evt3', FRAME_ID)
-                    next_tracks = t_ns
-                started = time.perf_counter()
-                buffer = event_buffer(len(events), buffer)
-                out, _ = pipeline.process(events, buffer)
-                elapsed += time.perf_counter() - started
-                bag.write(OUT_EVENTS, t_ns, writer.pack(out, stamp_ns, record=True))
-                bag.write(OUT_HARMONICS, t_ns, _harmonics_record(types, make_header, pipeline,
-                                                                 stamp_ns))
-                bag.write(OUT_MOTION, t_ns, _motion_record(types, make_header,
-                                                           pipeline.estimate, stamp_ns))
-                if t_ns >= next_tracks:
-                    bag.write(OUT_TRACKS, t_ns, _tracks_record(types, make_header,
-                                                               pipeline.tracks, stamp_ns))
-                    next_tracks = t_ns + TRACKS_PERIOD_NS
-                last = (t_ns, stamp_ns)
-                bar.update(1)
+            bag.add_topic(COMPENSATED, EVENT_PACKET)
+            bag.add_topic(HARMONICS, 'sensor_msgs/msg/PointCloud2')
+            bag.add_topic(MOTION, 'geometry_msgs/msg/TwistWithCovarianceStamped')
+            bag.add_topic(TRACKS, 'sensor_msgs/msg/PointCloud2')
+            writes = _OrderedWriter()
+            try:
+                for t_ns, stamp_ns, width, height, events, messages in prefetched(
+                        batches(packets, int(batch_s * 1e9))):
+                    if pipeline is None:
+                        pipeline = VibesPipeline(params, width, height)
+                        writer = PacketWriter(width, height, 'evt3', FRAME_ID)
+                        next_tracks = t_ns
+                    started = time.perf_counter()
+                    buffer = event_buffer(len(events), buffer)
+                    out, _ = pipeline.process(events, buffer)
+                    elapsed += time.perf_counter() - started
+                    records = [(HARMONICS, _harmonics_record(types, make_header, pipeline,
+                                                             stamp_ns)),
+                               (MOTION, _motion_record(types, make_header, pipeline.estimate,
+                                                       stamp_ns))]
+                    if t_ns >= next_tracks:
+                        records.append((TRACKS, _tracks_record(types, make_header,
+                                                               pipeline.tracks, stamp_ns)))
+                        next_tracks = t_ns + TRACKS_PERIOD_NS
+                    # ``out`` lies in the reused buffer: the writer gets its own copy
+                    writes.submit(write, bag, t_ns, stamp_ns, join_events([out]), records)
+                    last = (t_ns, stamp_ns)
+                    bar.update(messages)
+            finally:
+                writes.close()
             if pipeline is not None and next_tracks != last[0] + TRACKS_PERIOD_NS:
                 # the final tracks, so the bag ends with what the summary reports
-                bag.write(OUT_TRACKS, last[0], _tracks_record(types, make_header,
-                                                              pipeline.tracks, last[1]))
+                bag.write(TRACKS, last[0], _tracks_record(types, make_header, pipeline.tracks,
+                                                          last[1]))
     finally:
         bar.close()
         if pipeline is not None:
@@ -275,7 +384,10 @@ def run(args):
         else:
             topic, total = _choose_topic(args.input, args.topic)
             packets = bag_packets(args.input, topic)
-        result = process(args.input, args.output, params, packets, total)
+        if args.batch_s < 0:
+            raise CommandError(f'--batch-s must be >= 0 s, got {args.batch_s}')
+        result = process(args.input, args.output, params, packets, total,
+                         batch_s=args.batch_s)
     except (BagError, ValueError) as error:
         shutil.rmtree(args.output, ignore_errors=True)
         raise CommandError(str(error)) from error

@@ -49,6 +49,23 @@ def event_buffer(count, buffer=None):
     return np.empty(2 * count, EVENT_DTYPE)
 
 
+#: Bits of an event's first int64 word that hold x, y and p (the rest is padding).
+_FIELD_BITS = (1 << (8 * (EVENT_DTYPE.fields['p'][1] + 1))) - 1
+
+
+def join_events(chunks):
+    """Concatenate event arrays with zeroed padding (np.concatenate leaves it undefined).
+
+    The copy goes through int64 views: numpy copies padded records several times slower.
+    """
+    if not chunks:
+        return empty_events()
+    words = np.concatenate([np.ascontiguousarray(as_events(chunk)).view(np.int64)
+                            for chunk in chunks])
+    words[0::2] &= _FIELD_BITS
+    return words.view(EVENT_DTYPE)
+
+
 def empty_triggers(count=0):
     """Return a zeroed trigger array of ``count`` triggers."""
     return np.zeros(count, dtype=TRIGGER_DTYPE)

@@ -7,7 +7,7 @@ import time
 
 import numpy as np
 
-from vibes_ros.core.events import empty_events
+from vibes_ros.core.events import empty_events, join_events
 from vibes_ros.core.motor_model import (DcMotor, MassSpringDamper, MotorState,
                                         integrate_vibration, steady_vibration)
 from vibes_ros.core.simulation.camera import CameraModel
@@ -437,16 +437,6 @@ class Simulator:
         events['p'] = p[keep]
         events['t'] = stamp[keep]
         return events
-
-
-def join_events(chunks):
-    """Concatenate event arrays with zeroed padding (np.concatenate leaves it undefined)."""
-    events = empty_events(sum(chunk.size for chunk in chunks))
-    start = 0
-    for chunk in chunks:
-        events[start:start + chunk.size] = chunk
-        start += chunk.size
-    return events
 
 
 def simulate(config):
