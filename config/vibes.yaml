@@ -114,7 +114,7 @@ vibes_motor:
 vibes_compensator:
   ros__parameters:
     enable: true
-    publish_packets: true
+    publish_cloud: false      # PointCloud2 copy on /vibes/compensated_cloud
     preview_rate_hz: 10.0
     preview_window_s: 0.02
     preview_column: -1

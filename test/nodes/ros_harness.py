@@ -129,3 +129,16 @@ def ros():
         yield harness
     finally:
         harness.shutdown()
+
+
+def collect_event_packets(node, topic, outputs, qos):
+    """Subscribe ``node`` to the EventPacket stream ``topic``; append each packet's events.
+
+    Skips the test where event_camera_msgs is not built (scripts/build_interfaces builds it).
+    """
+    from msg_adapters.event_packet import PacketStream
+    messages = pytest.importorskip('event_camera_msgs.msg', reason='event_camera_msgs is not '
+                                   'installed: build it with scripts/build_interfaces')
+    stream = PacketStream()
+    return node.create_subscription(messages.EventPacket, topic,
+                                    lambda msg: outputs.append(stream.decode(msg).events), qos)

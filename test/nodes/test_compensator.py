@@ -9,6 +9,7 @@ from rclpy.parameter import Parameter
 from sensor_msgs.msg import CameraInfo, Image, PointCloud2
 
 from msg_adapters.pointcloud import camera_info, events_to_pointcloud, pointcloud_to_events
+from nodes.ros_harness import collect_event_packets
 from vibes_ros.core.events import make_events
 from vibes_ros.nodes import graph
 from vibes_ros.nodes.common import EVENT_QOS, LATCHED_QOS, PREVIEW_QOS, STATE_QOS
@@ -29,15 +30,13 @@ def test_motion_message_round_trip():
 
 
 def test_compensator_removes_displacement_and_switches_off_live(ros):
-    compensator = ros.add(CompensatorNode, preview_rate_hz=20.0, publish_packets=False)
+    compensator = ros.add(CompensatorNode, preview_rate_hz=20.0)
     talker = ros.plain_node('talker')
     info_pub = talker.create_publisher(CameraInfo, graph.CAMERA_INFO, LATCHED_QOS)
     motion_pub = talker.create_publisher(TwistWithCovarianceStamped, graph.MOTION, STATE_QOS)
     events_pub = talker.create_publisher(PointCloud2, graph.EVENTS, EVENT_QOS)
     outputs, previews = [], []
-    talker.create_subscription(
-        PointCloud2, graph.COMPENSATED,
-        lambda msg: outputs.append(pointcloud_to_events(msg).copy()), EVENT_QOS)
+    collect_event_packets(talker, graph.COMPENSATED, outputs, EVENT_QOS)
     talker.create_subscription(Image, graph.PREVIEW_COMPENSATED, previews.append, PREVIEW_QOS)
     info_pub.publish(camera_info(320, 240))
     # d_x = 2 sin(theta + omega (t - t_ref)) px, d_y = 1 cos(...) px, theta = 0 at t_ref = 0.
@@ -45,7 +44,8 @@ def test_compensator_removes_displacement_and_switches_off_live(ros):
     ros.wait_for(lambda: compensator.motion is not None and compensator._size == (320, 240),
                  10, 'the estimate and the sensor size')
     rng = np.random.default_rng(2)
-    t = np.sort(rng.integers(0, 20_000_000, 500))
+    # microsecond stamps, as EVT 3.0 carries them
+    t = np.sort(rng.integers(0, 20_000, 500)) * 1000
     events = make_events(rng.integers(10, 300, 500), rng.integers(10, 220, 500), 1, t)
     ros.wait_for(lambda: events_pub.get_subscription_count() >= 1, 10, 'the subscription')
     events_pub.publish(events_to_pointcloud(events, 0, 'cam'))
@@ -64,10 +64,35 @@ def test_compensator_removes_displacement_and_switches_off_live(ros):
 
     result = compensator.set_parameters([Parameter('enable', value=False)])[0]
     assert result.successful
-    events_pub.publish(events_to_pointcloud(events, 0, 'cam'))
+    later = events.copy()
+    later['t'] += 20_000_000
+    events_pub.publish(events_to_pointcloud(later, 0, 'cam'))
     ros.wait_for(lambda: len(outputs) == 2, 10, 'the passed-through packet')
-    assert np.array_equal(outputs[1], events)
+    assert np.array_equal(outputs[1], later)
     ros.wait_for(lambda: previews, 5, 'a preview image')
     assert (previews[-1].width, previews[-1].height, previews[-1].encoding) == (320, 240, 'mono8')
     rejected = compensator.set_parameters([Parameter('preview_rate_hz', value=500.0)])[0]
     assert not rejected.successful and compensator.params.config['preview_rate_hz'] == 20.0
+
+
+def test_packets_before_the_camera_info_are_counted_drops_and_the_cloud_is_optional(ros):
+    compensator = ros.add(CompensatorNode, preview_rate_hz=0.0, publish_cloud=True)
+    talker = ros.plain_node('talker')
+    info_pub = talker.create_publisher(CameraInfo, graph.CAMERA_INFO, LATCHED_QOS)
+    events_pub = talker.create_publisher(PointCloud2, graph.EVENTS, EVENT_QOS)
+    packets, clouds = [], []
+    collect_event_packets(talker, graph.COMPENSATED, packets, EVENT_QOS)
+    talker.create_subscription(PointCloud2, graph.COMPENSATED_CLOUD,
+                               lambda msg: clouds.append(pointcloud_to_events(msg).copy()),
+                               EVENT_QOS)
+    events = make_events(np.arange(50) % 64, 7, 1, np.arange(50) * 1000)
+    ros.wait_for(lambda: events_pub.get_subscription_count() >= 1, 10, 'the subscription')
+    events_pub.publish(events_to_pointcloud(events, 0, 'cam'))
+    ros.wait_for(lambda: compensator.counters['before_camera_info'] == 1, 10, 'the counted drop')
+    info_pub.publish(camera_info(64, 48))
+    ros.wait_for(lambda: compensator._size == (64, 48), 10, 'the sensor size')
+    events_pub.publish(events_to_pointcloud(events, 0, 'cam'))
+    ros.wait_for(lambda: len(packets) == 1 and len(clouds) == 1, 10, 'both outputs')
+    # no estimate yet: both carry the events unchanged
+    assert np.array_equal(packets[0], events) and np.array_equal(clouds[0], events)
+    assert compensator.counters['messages'] == 1

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from msg_adapters.bags import iter_messages
+from msg_adapters.bags import iter_event_packets, iter_messages, topic_types
 from msg_adapters.pointcloud import pointcloud_to_events
 from vibes_ros.core.compensation import compensate, global_grid
 from vibes_ros.core.events import EVENT_DTYPE
@@ -79,14 +79,15 @@ def test_graph_recovers_vibration_and_sharpens_events(ros, simulated_bag, tmp_pa
     ros.wait_for(lambda: recorder.counts.get('/vibes/compensated', 0) == packets, 10,
                  'the recorder to write every compensated packet')
     ros.remove(recorder)
-    streams = {'/vibes/events': [], '/vibes/compensated': []}
-    motion = []
-    for topic, _, _, record in iter_messages(out):
-        if topic == '/vibes/motion':
-            motion.append(record.twist.twist.angular.z)
-        else:
-            streams[topic].append(pointcloud_to_events(record).copy())
-    raw, compensated = (np.concatenate(streams[topic], dtype=EVENT_DTYPE) for topic in streams)
+    raw = np.concatenate([pointcloud_to_events(record) for _, _, _, record
+                          in iter_messages(out, ['/vibes/events'])], dtype=EVENT_DTYPE)
+    motion = [record.twist.twist.angular.z
+              for _, _, _, record in iter_messages(out, ['/vibes/motion'])]
+    # the compensated stream is recorded as the driver would send it: EventPacket evt3
+    assert topic_types(out)['/vibes/compensated'] == 'event_camera_msgs/msg/EventPacket'
+    compensated = np.concatenate([result.events for _, _, _, result
+                                  in iter_event_packets(out, '/vibes/compensated')],
+                                 dtype=EVENT_DTYPE)
     assert len(raw) == total
     assert motion and motion[-1] / (2 * np.pi) == pytest.approx(truth.frequency_hz, abs=0.02)
     # Judge the second half, where the estimator has long been initialised.

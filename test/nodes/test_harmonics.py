@@ -9,7 +9,8 @@ from geometry_msgs.msg import TwistWithCovarianceStamped
 from sensor_msgs.msg import CameraInfo, PointCloud2
 from std_msgs.msg import Float64MultiArray
 
-from msg_adapters.pointcloud import camera_info, events_to_pointcloud, pointcloud_to_events
+from msg_adapters.pointcloud import camera_info, events_to_pointcloud
+from nodes.ros_harness import collect_event_packets
 from vibes_ros.core.events import make_events
 from vibes_ros.nodes import graph
 from vibes_ros.nodes.common import EVENT_QOS, LATCHED_QOS, STATE_QOS
@@ -35,16 +36,14 @@ def test_harmonics_message_round_trip():
 
 
 def test_the_compensator_removes_every_order_whose_stamp_matches(ros):
-    compensator = ros.add(CompensatorNode, preview_rate_hz=0.0, publish_packets=False)
+    compensator = ros.add(CompensatorNode, preview_rate_hz=0.0)
     talker = ros.plain_node('talker')
     info_pub = talker.create_publisher(CameraInfo, graph.CAMERA_INFO, LATCHED_QOS)
     motion_pub = talker.create_publisher(TwistWithCovarianceStamped, graph.MOTION, STATE_QOS)
     harmonics_pub = talker.create_publisher(PointCloud2, graph.HARMONICS, STATE_QOS)
     events_pub = talker.create_publisher(PointCloud2, graph.EVENTS, EVENT_QOS)
     outputs = []
-    talker.create_subscription(
-        PointCloud2, graph.COMPENSATED,
-        lambda msg: outputs.append(pointcloud_to_events(msg).copy()), EVENT_QOS)
+    collect_event_packets(talker, graph.COMPENSATED, outputs, EVENT_QOS)
     info_pub.publish(camera_info(320, 240))
     ros.wait_for(lambda: harmonics_pub.get_subscription_count() >= 1, 10, 'the subscription')
     # the tracker's order: the harmonics, then the motion estimate with the same stamp
@@ -53,7 +52,7 @@ def test_the_compensator_removes_every_order_whose_stamp_matches(ros):
     ros.wait_for(lambda: compensator.motion is not None and compensator.harmonics is not None
                  and compensator._size == (320, 240), 10, 'the estimate and its harmonics')
     rng = np.random.default_rng(5)
-    t = np.sort(rng.integers(0, 30_000_000, 800))
+    t = np.sort(rng.integers(0, 30_000, 800)) * 1000   # microseconds, as EVT 3.0 carries them
     events = make_events(rng.integers(10, 300, 800), rng.integers(10, 220, 800), 1, t)
     ros.wait_for(lambda: events_pub.get_subscription_count() >= 1, 10, 'the event subscription')
     events_pub.publish(events_to_pointcloud(events, 0, 'cam'))
@@ -70,6 +69,8 @@ def test_the_compensator_removes_every_order_whose_stamp_matches(ros):
     ros.wait_for(lambda: compensator.motion[0] == 5_000_000, 10, 'the newer estimate')
     events_pub.publish(events_to_pointcloud(events, 0, 'cam'))
     ros.wait_for(lambda: len(outputs) == 2, 10, 'the second packet')
+    # the same times again: the evt3 stream starts over, counted
+    assert compensator.counters['stream_restarts'] == 1
     theta = OMEGA * (t - 5_000_000) * 1e-9
     np.testing.assert_array_equal(outputs[1]['x'], np.floor(
         events['x'] - 2.0 * np.sin(theta) + 0.5))

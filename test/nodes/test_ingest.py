@@ -217,7 +217,8 @@ def test_replay_waits_for_a_subscriber_on_each_named_topic(ros, tmp_path):
                      wait_for_topics=[graph.COMPENSATED])
     time.sleep(1.0)
     assert not ingest.finished.is_set() and ingest.counters['events'] == 0
-    ros.plain_node('recorder').create_subscription(PointCloud2, graph.COMPENSATED,
-                                                   lambda msg: None, RELIABLE)
+    ros.plain_node('recorder').create_subscription(
+        _message_module('event_camera_msgs').EventPacket, graph.COMPENSATED, lambda msg: None,
+        RELIABLE)
     ros.wait_for(ingest.finished.is_set, 10, 'the replay once /vibes/compensated is recorded')
     assert ingest.counters['events'] == 100

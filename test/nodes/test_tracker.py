@@ -36,3 +36,18 @@ def test_tracker_follows_the_sampled_topic_within_its_budget(ros):
     ros.wait_for(lambda: tracker.counters['events'] + tracker.counters['skipped_events']
                  == 200_000, 10, 'every packet taken or skipped')
     assert tracker.counters['events'] == pytest.approx(0.25 * 200_000, abs=2000)
+
+
+def test_tracker_gathers_small_messages_into_batches_and_runs_the_rest_when_idle(ros):
+    tracker = ros.add(TrackerNode, batch_s=0.005)
+    talker = ros.plain_node('talker')
+    talker.create_publisher(CameraInfo, graph.CAMERA_INFO, LATCHED_QOS).publish(
+        camera_info(320, 240))
+    events = talker.create_publisher(PointCloud2, graph.EVENTS, EVENT_QOS)
+    ros.wait_for(lambda: events.get_subscription_count() == 1 and tracker.pipeline is not None,
+                 10, 'the tracker')
+    for index in range(9):
+        events.publish(events_to_pointcloud(_packet(index), 0, 'cam'))
+    # every packet reaches the estimator: a batch of 6 ms, then the last 3 ms after the idle wait
+    ros.wait_for(lambda: tracker.pipeline.totals.events_in == 9000, 10, 'all events estimated')
+    assert tracker.counters['messages'] == 9

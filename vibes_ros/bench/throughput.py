@@ -27,9 +27,6 @@ def configure(parser):
                         '0: the tracker takes the whole stream)')
     parser.add_argument('--batch-s', type=float, default=0.005,
                         help='batch_s of the ingest node: event time per message (0.005 s)')
-    parser.add_argument('--packets', action='store_true',
-                        help='the compensator also publishes EventPacket evt3 (its default; '
-                        'off here: the recorder takes the PointCloud2 stream)')
     parser.add_argument('--out', help='working folder (default: a temporary folder)')
 
 
@@ -67,8 +64,7 @@ def synthesize(path, rate_mev_s, seconds, width=1280, height=720, seed=0):
     return total
 
 
-def _run_graph(folder, bag, nodes, rate_factor, recorded_topic, tracker_rate, batch_s,
-               packets=False):
+def _run_graph(folder, bag, nodes, rate_factor, recorded_topic, tracker_rate, batch_s):
     """Run ``nodes`` on ``bag``; return (events recorded, replay s, ingest counters, CPU s)."""
     # Every node but ingest subscribes to /vibes/events, except the recorder (it records
     # ``recorded_topic``, None: no recorder).
@@ -80,8 +76,7 @@ def _run_graph(folder, bag, nodes, rate_factor, recorded_topic, tracker_rate, ba
 
     import yaml
 
-    from msg_adapters.bags import iter_messages
-    from msg_adapters.pointcloud import pointcloud_to_events
+    from msg_adapters.bags import iter_event_packets
     from vibes_ros.cli.launch import Graph, wait_for_recording_to_settle
     from vibes_ros.nodes.graph import EVENTS, EVENTS_SAMPLED, node_by_name
     if folder.exists():
@@ -96,7 +91,6 @@ def _run_graph(folder, bag, nodes, rate_factor, recorded_topic, tracker_rate, ba
         # the tracker takes the sampled copy: the rest of the stream never crosses to it
         'vibes_tracker': {'ros__parameters': {
             'events_topic': EVENTS_SAMPLED if tracker_rate > 0 else EVENTS}},
-        'vibes_compensator': {'ros__parameters': {'publish_packets': bool(packets)}},
         'vibes_recorder': {'ros__parameters': {
             'output': str(folder / 'bag'), 'topics': [recorded_topic or '/unused'],
             'discovery_period': 0.05}},
@@ -132,8 +126,8 @@ def _run_graph(folder, bag, nodes, rate_factor, recorded_topic, tracker_rate, ba
     cpu['vibes_ingest'] = (float(found.group(2)), float(found.group(3)))
     counters['recorder_lag_s'] = lag
     recorded = 0 if recorded_topic is None else sum(
-        len(pointcloud_to_events(record)) for _, _, _, record in
-        iter_messages(folder / 'bag', [recorded_topic]))
+        len(result.events) for _, _, _, result in iter_event_packets(folder / 'bag',
+                                                                     recorded_topic))
     return recorded, seconds, counters, cpu
 
 
@@ -185,7 +179,7 @@ def run(args):
     for rate in rates:
         recorded, seconds, counters, cpu = _run_graph(
             work / f'rate_{rate:g}', bag, nodes, rate / args.native_rate, '/vibes/compensated',
-            args.tracker_rate, args.batch_s, args.packets)
+            args.tracker_rate, args.batch_s)
         achieved = counters['events'] / seconds
         lossless = recorded == counters['events'] == total
         # The source kept the pace and the recorder was done within a second of it.
@@ -203,8 +197,7 @@ def run(args):
     print(f'sustained zero-loss rate: {best / 1e6:.1f} Mev/s through ingest -> tracker -> '
           f'compensator -> recorder (tracker on the ingest\'s sampled copy at '
           f'{args.tracker_rate:g} ev/s, '
-          f'ingest batch_s {args.batch_s:g} s'
-          f'{", EventPacket output on" if args.packets else ""})')
+          f'ingest batch_s {args.batch_s:g} s)')
     print(f'ratio to the source alone (same run): {best / source:.2f}')
     from vibes_ros.bench.figures import Figure
     return {'graph_zero_loss': Figure(best / 1e6, 'Mev/s', 'source alone', source / 1e6)}

@@ -4,17 +4,21 @@ Consumes ``/vibes/events``, the latest ``/vibes/motion`` estimate and its ``/vib
 (the harmonics apply when their stamp equals the estimate's; the model is valid before and after
 its stamp, so packets are compensated on arrival, never held back) and publishes
 
-* ``/vibes/compensated``: PointCloud2 in the event layout (events moved off the sensor are
-  dropped and counted);
-* ``/vibes/compensated_packets``: ``event_camera_msgs/EventPacket`` evt3 where that package is
-  importable (``publish_packets``), so event_camera_renderer and other driver tools work;
+* ``/vibes/compensated``: ``event_camera_msgs/EventPacket`` evt3, as a driver publishes it, so
+  event_camera_renderer and other driver tools work (events moved off the sensor are dropped
+  and counted; packets before the CameraInfo, which gives the sensor size, are dropped and
+  counted too);
+* ``/vibes/compensated_cloud``: PointCloud2 in the event layout for point-cloud viewers, only
+  with ``publish_cloud`` (16 bytes per event where evt3 takes 2-4);
 * ``/vibes/preview/raw``, ``/vibes/preview/compensated`` (``sensor_msgs/Image`` mono8 event
   counts over the last ``preview_window_s``) and ``/vibes/preview/yt`` (y-t slice at column
   ``preview_column``: raw on top, compensated below) at ``preview_rate_hz`` (0: off);
 * ``/diagnostics``: event rates in and out, drops, estimate age, latency.
 
 Messages are received and sent as serialized CDR: the event payload is copied once into the
-outgoing message and never converted element by element.
+outgoing message and never converted element by element. The EventPacket type comes from the
+event_camera_msgs package (scripts/build_interfaces builds it where the distribution's package
+is absent); without it the node stops at start with that advice.
 """
 
 import array
@@ -27,11 +31,11 @@ from geometry_msgs.msg import TwistWithCovarianceStamped
 from rclpy.node import Node
 from sensor_msgs.msg import CameraInfo, Image, PointCloud2
 
+from msg_adapters.event_packet import PacketWriter
 from msg_adapters.pointcloud import cdr_to_events, events_to_cdr
-from msg_adapters.typestore import (
-    EVENT_PACKET, get_typestore, MessagePackageMissingError, rclpy_type)
+from msg_adapters.typestore import EVENT_PACKET, get_typestore, rclpy_type
 from vibes_ros.core.compensation import compensate, global_grid
-from vibes_ros.core.events import EVENT_DTYPE, empty_events, event_buffer
+from vibes_ros.core.events import EVENT_DTYPE, empty_events, event_buffer, join_events
 from vibes_ros.core.metrics.accumulation import EventsOutsideSensorError, accumulate_counts
 from vibes_ros.nodes import graph
 from vibes_ros.nodes.common import (
@@ -43,8 +47,8 @@ NODE_NAME = 'vibes_compensator'
 
 SPECS = (
     Spec('enable', True, 'compensate (false: pass events through unchanged)'),
-    Spec('publish_packets', True, 'also publish EventPacket evt3 (when event_camera_msgs is '
-         'installed)', live=False),
+    Spec('publish_cloud', False, 'also publish the compensated events as PointCloud2 on '
+         '/vibes/compensated_cloud (for point-cloud viewers)', live=False),
     Spec('preview_rate_hz', 10.0, 'preview images per second (0: none)', low=0.0, high=100.0),
     Spec('preview_window_s', 0.02, 'event time accumulated in a preview frame (s)',
          low=0.001, high=1.0),
@@ -76,20 +80,17 @@ class CompensatorNode(Node):
         self._motion_received = None
         #: Counters for the diagnostics.
         self.counters = {'messages': 0, 'events_in': 0, 'events_out': 0, 'dropped_off_sensor': 0,
-                         'invalid_messages': 0, 'before_camera_info': 0}
+                         'invalid_messages': 0, 'before_camera_info': 0, 'stream_restarts': 0}
         self._latency_s = 0.0
         self._recent = collections.deque()
         #: Output buffer reused for every packet (event_buffer).
         self._out = None
         self._rates = [0, 0, time.monotonic()]
-        self._cloud_pub = self.create_publisher(PointCloud2, graph.COMPENSATED, EVENT_QOS)
-        self._packet_pub = self._packet_writer = None
-        if config['publish_packets']:
-            try:
-                self._packet_pub = self.create_publisher(
-                    rclpy_type(EVENT_PACKET), graph.COMPENSATED_PACKETS, EVENT_QOS)
-            except MessagePackageMissingError as error:
-                self.get_logger().warning(f'not publishing EventPacket: {error}')
+        self._packet_pub = self.create_publisher(rclpy_type(EVENT_PACKET), graph.COMPENSATED,
+                                                 EVENT_QOS)
+        self._packet_writer = None
+        self._cloud_pub = (self.create_publisher(PointCloud2, graph.COMPENSATED_CLOUD, EVENT_QOS)
+                           if config['publish_cloud'] else None)
         self._preview_pubs = {name: self.create_publisher(Image, topic, PREVIEW_QOS) for name,
                               topic in (('raw', graph.PREVIEW_RAW),
                                         ('compensated', graph.PREVIEW_COMPENSATED),
@@ -124,9 +125,7 @@ class CompensatorNode(Node):
             self._size = size
             self._frame_id = message.header.frame_id
             _load_kernels(self._frame_id)
-            if self._packet_pub is not None:
-                from msg_adapters.event_packet import PacketWriter
-                self._packet_writer = PacketWriter(*size, 'evt3', self._frame_id)
+            self._packet_writer = PacketWriter(*size, 'evt3', self._frame_id)
 
     def _on_harmonics(self, message):
         """Keep the newest harmonics (they come just before the estimate they belong to)."""
@@ -150,25 +149,43 @@ class CompensatorNode(Node):
             self.counters['invalid_messages'] += 1
             self.get_logger().warning(f'dropped a message: {error}', throttle_duration_sec=2.0)
             return
-        if self._size is None:
-            # Without the sensor size nothing can be compensated: pass the packet on unchanged.
-            self.counters['before_camera_info'] += 1
         events = cloud.events
+        if self._size is None:
+            # Without the sensor size nothing can be compensated nor encoded: a counted drop.
+            self.counters['before_camera_info'] += 1
+            self.get_logger().warning('dropped a packet that came before the CameraInfo',
+                                      throttle_duration_sec=2.0)
+            return
         out = self.compensate(events)
-        compensated = events_to_cdr(out, cloud.stamp_ns, cloud.frame_id)
-        self._cloud_pub.publish(compensated)
-        if self._packet_writer is not None and len(out):
-            packet = self._packet_writer.pack(out, cloud.stamp_ns, record=True)
-            self._packet_pub.publish(bytes(self._typestore.serialize_cdr(packet, EVENT_PACKET)))
+        if len(out):
+            self._publish_packet(out, cloud.stamp_ns)
+        if self._cloud_pub is not None:
+            self._cloud_pub.publish(events_to_cdr(out, cloud.stamp_ns, cloud.frame_id))
         if self.params.config['preview_rate_hz'] > 0.0:
-            # the published bytes are immutable; ``out`` may be the reused buffer
-            self._remember(events, cdr_to_events(compensated).events)
+            # ``out`` may lie in the reused buffer: the preview keeps its own copy
+            self._remember(events, join_events([out]))
         self.counters['messages'] += 1
         self.counters['events_in'] += len(events)
         self.counters['events_out'] += len(out)
         self._rates[0] += len(events)
         self._rates[1] += len(out)
         self._latency_s = time.perf_counter() - started
+
+    def _publish_packet(self, out, stamp_ns):
+        """Encode ``out`` into the next EventPacket and publish it.
+
+        A packet earlier than the last one (a replay that started over) restarts the encoder's
+        stream, counted and logged: EVT 3.0 cannot step back in time.
+        """
+        try:
+            packet = self._packet_writer.pack(out, stamp_ns, record=True)
+        except ValueError as error:
+            self.counters['stream_restarts'] += 1
+            self.get_logger().warning(f'restarting the evt3 stream: {error}',
+                                      throttle_duration_sec=2.0)
+            self._packet_writer.encoder.reset()
+            packet = self._packet_writer.pack(out, stamp_ns, record=True)
+        self._packet_pub.publish(bytes(self._typestore.serialize_cdr(packet, EVENT_PACKET)))
 
     def compensate(self, events):
         """Return ``events`` with the current estimate's displacement removed."""

@@ -13,8 +13,8 @@ topic                       type                                    publisher
 /vibes/motion               geometry_msgs/TwistWithCovarianceStamped vibes_tracker
 /vibes/harmonics            sensor_msgs/PointCloud2 (orders >= 2)   vibes_tracker
 /vibes/tracks               sensor_msgs/PointCloud2 (track layout)  vibes_tracker
-/vibes/compensated          sensor_msgs/PointCloud2 (event layout)  vibes_compensator
-/vibes/compensated_packets  event_camera_msgs/EventPacket (evt3)    vibes_compensator
+/vibes/compensated          event_camera_msgs/EventPacket (evt3)    vibes_compensator
+/vibes/compensated_cloud    sensor_msgs/PointCloud2 (event layout)  vibes_compensator (optional)
 /vibes/preview/*            sensor_msgs/Image (mono8)               vibes_compensator
 /vibes/motor/state          std_msgs/Float64MultiArray              vibes_motor
 /vibes/motor/command        std_msgs/Float32 (volts)                vibes_motor (topic backend)
@@ -32,7 +32,7 @@ MOTION = '/vibes/motion'
 HARMONICS = '/vibes/harmonics'
 TRACKS = '/vibes/tracks'
 COMPENSATED = '/vibes/compensated'
-COMPENSATED_PACKETS = '/vibes/compensated_packets'
+COMPENSATED_CLOUD = '/vibes/compensated_cloud'
 PREVIEW_RAW = '/vibes/preview/raw'
 PREVIEW_COMPENSATED = '/vibes/preview/compensated'
 PREVIEW_YT = '/vibes/preview/yt'

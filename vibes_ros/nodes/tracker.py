@@ -25,6 +25,7 @@ from std_msgs.msg import Float64MultiArray
 from msg_adapters.pointcloud import cdr_to_events
 from vibes_ros.core.budget import EventBudget
 from vibes_ros.core.estimation import harmonics
+from vibes_ros.core.events import join_events
 from vibes_ros.core.motor_model import DcMotor
 from vibes_ros.core.params import params_from_dict, params_to_dict, VibesParams
 from vibes_ros.core.pipeline import ACTIVE, VibesPipeline
@@ -45,6 +46,9 @@ NODE_SPECS = (
     Spec('max_event_rate', 0.0, 'events per second of event time the estimator takes (whole '
          'packets; 0: all); above it packets are skipped so tracking keeps up with the stream',
          low=0.0, high=1e10),
+    Spec('batch_s', 0.005, 'event time of consecutive messages gathered into one estimator '
+         'call (s; 0: one call per message); what is left is run after batch_s without news',
+         low=0.0, high=1.0),
     Spec('events_topic', graph.EVENTS, f'event stream to track ({graph.EVENTS_SAMPLED}: the '
          f'packets vibes_ingest samples at its sampled_rate, so the tracker does not receive '
          f'the rest)', live=False),
@@ -93,6 +97,9 @@ class TrackerNode(Node):
                          'skipped_events': 0, 'motor_hints': 0}
         self._budget = EventBudget()
         self._latency_s = 0.0
+        #: Admitted packets not yet given to the estimator, and when the last one came.
+        self._pending = []
+        self._pending_since = time.monotonic()
         self._motion_pub = self.create_publisher(
             TwistWithCovarianceStamped, graph.MOTION, STATE_QOS)
         self._harmonics_pub = self.create_publisher(PointCloud2, graph.HARMONICS, STATE_QOS)
@@ -107,6 +114,7 @@ class TrackerNode(Node):
         self.create_subscription(Float64MultiArray, graph.MOTOR_STATE, self._on_motor_state,
                                  STATE_QOS)
         self.create_timer(1.0, self._publish_diagnostics)
+        self.create_timer(0.01, self._flush_if_idle)
 
     def _on_camera_info(self, message):
         """Start (or restart) the estimator for the announced sensor size."""
@@ -140,6 +148,7 @@ class TrackerNode(Node):
             return
         if self.pipeline is not None:
             self.pipeline.close()
+        self._pending = []
         _, params = self.params.config
         self.pipeline = VibesPipeline(params, *self._size)
         self._next_publish_ns = None
@@ -160,11 +169,28 @@ class TrackerNode(Node):
                                   self.params.config[0]['max_event_rate']):
             self.counters['skipped_events'] = self._budget.skipped
             return
+        self.counters['events'] += len(events)
+        self.counters['messages'] += 1
+        # Small messages are gathered: the estimator's cost per call stays off each message.
+        self._pending.append(events)
+        self._pending_since = time.monotonic()
+        batch_ns = self.params.config[0]['batch_s'] * 1e9
+        if int(events['t'][-1]) - int(self._pending[0]['t'][0]) >= batch_ns:
+            self._update()
+
+    def _flush_if_idle(self):
+        """Run the estimator on what waits once ``batch_s`` passed without a message."""
+        if self._pending and self.pipeline is not None and (
+                time.monotonic() - self._pending_since >= self.params.config[0]['batch_s']):
+            self._update()
+
+    def _update(self):
+        """Give the gathered packets to the estimator; publish once a period passed."""
+        pending, self._pending = self._pending, []
+        events = pending[0] if len(pending) == 1 else join_events(pending)
         started = time.perf_counter()
         self.pipeline.update(events)
         self._latency_s = time.perf_counter() - started
-        self.counters['events'] += len(events)
-        self.counters['messages'] += 1
         t_last = int(events['t'][-1])
         if self._next_publish_ns is None or t_last >= self._next_publish_ns:
             period_ns = int(self.params.config[0]['publish_period_s'] * 1e9)
