@@ -4,6 +4,7 @@ import math
 
 import numpy as np
 import pytest
+from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import TwistWithCovarianceStamped
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import CameraInfo, Image, PointCloud2
@@ -80,8 +81,12 @@ def test_packets_before_the_camera_info_are_counted_drops_and_the_cloud_is_optio
     talker = ros.plain_node('talker')
     info_pub = talker.create_publisher(CameraInfo, graph.CAMERA_INFO, LATCHED_QOS)
     events_pub = talker.create_publisher(PointCloud2, graph.EVENTS, EVENT_QOS)
-    packets, clouds = [], []
+    packets, clouds, reports = [], [], []
     collect_event_packets(talker, graph.COMPENSATED, packets, EVENT_QOS)
+    talker.create_subscription(
+        DiagnosticArray, graph.DIAGNOSTICS,
+        lambda message: reports.append({item.key: item.value
+                                        for item in message.status[0].values}), STATE_QOS)
     talker.create_subscription(PointCloud2, graph.COMPENSATED_CLOUD,
                                lambda msg: clouds.append(pointcloud_to_events(msg).copy()),
                                EVENT_QOS)
@@ -96,3 +101,9 @@ def test_packets_before_the_camera_info_are_counted_drops_and_the_cloud_is_optio
     # no estimate yet: both carry the events unchanged
     assert np.array_equal(packets[0], events) and np.array_equal(clouds[0], events)
     assert compensator.counters['messages'] == 1
+    # /diagnostics reports the stamp-to-publish latency of that packet (stamped at 0: the epoch)
+    ros.wait_for(lambda: [values for values in reports if values['latency_p50_s'] != 'nan'], 5,
+                 'a report with the latency')
+    timed = [values for values in reports if values['latency_p50_s'] != 'nan'][0]
+    assert float(timed['latency_p50_s']) == float(timed['latency_p99_s'])
+    assert float(timed['latency_p50_s']) == pytest.approx(1.0001)   # beyond 1 s: the last bin

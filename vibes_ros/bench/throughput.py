@@ -8,10 +8,15 @@ pace and the recorder finished within a second of the source (no backlog buildin
 baseline in the same run is the source alone (bag reading, EVT 3.0 decoding and publishing by
 ``vibes_ingest`` without subscribers, as fast as possible); the printed ratio is graph / source.
 Each node's CPU seconds per million events are counted from just before the replay (process
-start-up left out; in brackets with it), the share of the two cores each stage needs.
+start-up left out; in brackets with it), the share of the two cores each stage needs. The
+compensator's latency p50/p99 (from a packet's stamp at the ingest to its compensated publish)
+is printed per rate.
 """
 
 HELP = 'sustained zero-loss event rate through ingest, tracker, compensator and recorder'
+
+#: Stamp-to-publish latency p99 the compensated stream must stay under (ms).
+LATENCY_FLOOR_MS = 10.0
 
 
 def configure(parser):
@@ -125,6 +130,11 @@ def _run_graph(folder, bag, nodes, rate_factor, recorded_topic, tracker_rate, ba
     seconds, counters = float(found.group(1)), ast.literal_eval(found.group(4))
     cpu['vibes_ingest'] = (float(found.group(2)), float(found.group(3)))
     counters['recorder_lag_s'] = lag
+    # the compensator logs its stamp-to-publish latency percentiles when it stops
+    latency = re.search(r"stopping: .* (\{'latency_p50_ms'.*\})",
+                        _read(folder / 'vibes_compensator.log'))
+    if latency is not None:
+        counters.update(ast.literal_eval(latency.group(1)))
     recorded = 0 if recorded_topic is None else sum(
         len(result.events) for _, _, _, result in iter_event_packets(folder / 'bag',
                                                                      recorded_topic))
@@ -151,6 +161,7 @@ def _cpu_seconds(pid):
 
 def run(args):
     """Synthesize the recording, measure the transport baseline, then each target rate."""
+    import math
     import pathlib
     import sys
     import tempfile
@@ -174,7 +185,7 @@ def run(args):
     total = counters['events']
     source = total / seconds
     print(f'source alone: {source / 1e6:.1f} Mev/s')
-    best = 0.0
+    best, best_p99 = 0.0, math.nan
     nodes = ['vibes_recorder', 'vibes_compensator', 'vibes_tracker', 'vibes_ingest']
     for rate in rates:
         recorded, seconds, counters, cpu = _run_graph(
@@ -187,17 +198,21 @@ def run(args):
         print(f'target {rate:5.1f} Mev/s: achieved {achieved / 1e6:5.1f} Mev/s, recorded '
               f'{recorded}/{total} compensated events, recorder lag '
               f'{counters["recorder_lag_s"]:.1f} s'
-              f'{"" if lossless else " (LOSS)"}{"" if kept_pace else " (fell behind)"}')
+              f'{"" if lossless else " (LOSS)"}{"" if kept_pace else " (fell behind)"}; '
+              f'latency p50 {counters.get("latency_p50_ms", math.nan):.1f} ms, p99 '
+              f'{counters.get("latency_p99_ms", math.nan):.1f} ms')
         # CPU per million events while replaying shows which stage limits the rate.
         print('    CPU s per Mev while replaying (with start-up): ' + ', '.join(
             f'{name.replace("vibes_", "")} {window / (total / 1e6):.3f} '
             f'({whole / (total / 1e6):.3f})' for name, (window, whole) in cpu.items()))
-        if lossless and kept_pace:
-            best = max(best, achieved)
+        if lossless and kept_pace and achieved > best:
+            best, best_p99 = achieved, counters.get('latency_p99_ms', math.nan)
     print(f'sustained zero-loss rate: {best / 1e6:.1f} Mev/s through ingest -> tracker -> '
           f'compensator -> recorder (tracker on the ingest\'s sampled copy at '
           f'{args.tracker_rate:g} ev/s, '
           f'ingest batch_s {args.batch_s:g} s)')
     print(f'ratio to the source alone (same run): {best / source:.2f}')
     from vibes_ros.bench.figures import Figure
-    return {'graph_zero_loss': Figure(best / 1e6, 'Mev/s', 'source alone', source / 1e6)}
+    print(f'latency p99 at that rate: {best_p99:.1f} ms (floor {LATENCY_FLOOR_MS:g} ms)')
+    return {'graph_zero_loss': Figure(best / 1e6, 'Mev/s', 'source alone', source / 1e6),
+            'graph_latency_p99': Figure(best_p99, 'ms', 'floor', LATENCY_FLOOR_MS)}

@@ -13,7 +13,9 @@ its stamp, so packets are compensated on arrival, never held back) and publishes
 * ``/vibes/preview/raw``, ``/vibes/preview/compensated`` (``sensor_msgs/Image`` mono8 event
   counts over the last ``preview_window_s``) and ``/vibes/preview/yt`` (y-t slice at column
   ``preview_column``: raw on top, compensated below) at ``preview_rate_hz`` (0: off);
-* ``/diagnostics``: event rates in and out, drops, estimate age, latency.
+* ``/diagnostics``: event rates in and out, drops, estimate age, the processing time of the
+  last packet and the latency p50/p99 since the last report: from a packet's stamp (its host
+  time at the source) to its compensated publish.
 
 Messages are received and sent as serialized CDR: the event payload is copied once into the
 outgoing message and never converted element by element. The EventPacket type comes from the
@@ -36,6 +38,7 @@ from msg_adapters.pointcloud import cdr_to_events, events_to_cdr
 from msg_adapters.typestore import EVENT_PACKET, get_typestore, rclpy_type
 from vibes_ros.core.compensation import compensate, global_grid
 from vibes_ros.core.events import EVENT_DTYPE, empty_events, event_buffer, join_events
+from vibes_ros.core.latency import LatencyHistogram
 from vibes_ros.core.metrics.accumulation import EventsOutsideSensorError, accumulate_counts
 from vibes_ros.nodes import graph
 from vibes_ros.nodes.common import (
@@ -82,6 +85,9 @@ class CompensatorNode(Node):
         self.counters = {'messages': 0, 'events_in': 0, 'events_out': 0, 'dropped_off_sensor': 0,
                          'invalid_messages': 0, 'before_camera_info': 0, 'stream_restarts': 0}
         self._latency_s = 0.0
+        #: Stamp-to-publish latencies since the last diagnostics, and over the whole run.
+        self._latency = LatencyHistogram()
+        self._latency_run = LatencyHistogram()
         self._recent = collections.deque()
         #: Output buffer reused for every packet (event_buffer).
         self._out = None
@@ -170,6 +176,9 @@ class CompensatorNode(Node):
         self._rates[0] += len(events)
         self._rates[1] += len(out)
         self._latency_s = time.perf_counter() - started
+        latency_s = (self.get_clock().now().nanoseconds - cloud.stamp_ns) * 1e-9
+        self._latency.add(latency_s)
+        self._latency_run.add(latency_s)
 
     def _publish_packet(self, out, stamp_ns):
         """Encode ``out`` into the next EventPacket and publish it.
@@ -242,9 +251,12 @@ class CompensatorNode(Node):
         values = dict(self.counters)
         values.update(rate_in_ev_s=self._rates[0] / span, rate_out_ev_s=self._rates[1] / span,
                       latency_s=self._latency_s,
+                      latency_p50_s=self._latency.percentile(50),
+                      latency_p99_s=self._latency.percentile(99),
                       estimate_age_s=(now - self._motion_received
                                       if self._motion_received is not None else -1.0))
         self._rates = [0, 0, now]
+        self._latency.reset()
         message = 'compensating' if self.motion is not None else 'no estimate yet'
         if not self.params.config['enable']:
             message = 'disabled (passing through)'
@@ -252,8 +264,9 @@ class CompensatorNode(Node):
                                            warn=self.counters['invalid_messages'] > 0))
 
     def close(self):
-        """Log the final counters."""
-        self.get_logger().info(f'stopping: {self.counters}')
+        """Log the final counters and the run's stamp-to-publish latency percentiles."""
+        latency = {f'latency_p{q}_ms': 1e3 * self._latency_run.percentile(q) for q in (50, 99)}
+        self.get_logger().info(f'stopping: {self.counters} {latency}')
 
 
 def _load_kernels(frame_id):
