@@ -31,7 +31,7 @@ QUICK = {
     'pipeline': ['--seconds', '0.5'],
     'process': ['--seconds', '0.5', '--resolutions', '640x480'],
     'throughput': ['--rates', '10', '--seconds', '1'],
-    'accuracy': ['--cases', '4', '--no-depth'],
+    'accuracy': ['--only', '0', '--no-depth'],
 }
 
 
