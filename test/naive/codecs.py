@@ -204,3 +204,20 @@ def naive_mono_encode(events):
     words = [(int(e['p']) << 63) | (int(e['y']) << 48) | (int(e['x']) << 32)
              | (int(e['t']) - base) for e in events]
     return np.array(words, dtype='<u8').view(np.uint8), base
+
+
+def naive_first_unencodable(events, width, height):
+    """Return (index, reason) of the first event an encoder must reject, or (-1, 0).
+
+    Reasons: 1 outside the sensor, 2 polarity not 0/1, 3 negative first time, 4 time backwards.
+    """
+    for index, event in enumerate(events):
+        if event['x'] >= width or event['y'] >= height:
+            return index, 1
+        if event['p'] not in (0, 1):
+            return index, 2
+        if index == 0 and event['t'] < 0:
+            return index, 3
+        if index > 0 and event['t'] < events['t'][index - 1]:
+            return index, 4
+    return -1, 0

@@ -3,11 +3,12 @@
 import numpy as np
 import pytest
 
-from naive.codecs import NaiveEvt3Decoder, naive_evt3_encode
+from naive.codecs import naive_first_unencodable, NaiveEvt3Decoder, naive_evt3_encode
 from vibes_ros.bench.decode import vibrating_scene_events
 from vibes_ros.core.codecs import evt3_words as words
+from vibes_ros.core.codecs.base import first_unencodable, packed_events
 from vibes_ros.core.codecs.evt3 import Evt3Decoder, Evt3Encoder
-from vibes_ros.core.events import empty_events, make_events
+from vibes_ros.core.events import empty_events, EVENT_DTYPE, make_events
 
 WIDTH, HEIGHT = 1280, 720
 CLOCK_US = 1 << 24
@@ -343,3 +344,35 @@ def test_strided_payload_and_a_limit_beyond_int64_are_handled():
     result, reached, consumed = Evt3Decoder(WIDTH, HEIGHT).decode_until(strided, 1 << 70)
     assert (reached, consumed) == (False, data.size)
     np.testing.assert_array_equal(result.events, events)
+
+
+@pytest.mark.parametrize('fault', ['none', 'x', 'y', 'p', 'negative', 'backwards'])
+def test_the_encodable_check_matches_the_oracle_whatever_the_padding(fault):
+    rng = np.random.default_rng(len(fault))
+    events = np.empty(300, EVENT_DTYPE)
+    events.view(np.uint8)[:] = rng.integers(0, 256, events.nbytes)   # padding is garbage
+    events['x'], events['y'] = rng.integers(0, WIDTH, 300), rng.integers(0, HEIGHT, 300)
+    events['p'] = rng.integers(0, 2, 300)
+    events['t'] = np.sort(rng.integers(0, 10**9, 300))
+    at = int(rng.integers(1, 300))
+    if fault == 'x':
+        events['x'][at] = WIDTH
+    elif fault == 'y':
+        events['y'][at] = HEIGHT + 5
+    elif fault == 'p':
+        events['p'][at] = -1
+    elif fault == 'negative':
+        events['t'][0] = -1
+    elif fault == 'backwards':
+        events['t'][at] = events['t'][at - 1] - 1
+    expected = naive_first_unencodable(events, WIDTH, HEIGHT)
+    assert first_unencodable(packed_events(events), WIDTH, HEIGHT) == expected
+    assert (expected[0] < 0) == (fault == 'none')
+
+
+def test_the_encoder_ignores_what_the_padding_bytes_hold():
+    events = vibrating_scene_events(20_000, np.random.default_rng(8))
+    dirty = events.copy()
+    dirty.view(np.uint8).reshape(-1, 16)[:, 5:8] = 0xA5
+    expected, _ = naive_evt3_encode(events)
+    np.testing.assert_array_equal(Evt3Encoder(WIDTH, HEIGHT).encode(dirty), expected)

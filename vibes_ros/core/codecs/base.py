@@ -113,7 +113,7 @@ def check_geometry(width, height, width_limit, height_limit):
     return tuple(checked)
 
 
-#: Why an event cannot be encoded (what :func:`first_unencodable` and the encoders report).
+#: Why an event cannot be encoded (what :func:`first_unencodable` reports).
 ENCODABLE = 0
 OUTSIDE_SENSOR = 1
 BAD_POLARITY = 2
@@ -156,32 +156,26 @@ def first_unencodable(packed, width, height):
     return -1, ENCODABLE
 
 
-def unencodable_message(events, index, reason, width, height):
-    """Return the error text for event ``index`` of ``events`` failing with ``reason``."""
-    event = events[index]
-    if reason == OUTSIDE_SENSOR:
-        return (f'event {index} at x={event["x"]}, y={event["y"]} is outside the '
-                f'{width}x{height} sensor')
-    if reason == BAD_POLARITY:
-        return f'event {index} has polarity {event["p"]}; expected 0 or 1'
-    if reason == NEGATIVE_TIME:
-        return f'event time must be >= 0 ns, got {event["t"]}'
-    return (f'events must be in time order: event {index} at t={event["t"]} ns '
-            f'follows t={events["t"][index - 1]} ns')
+def check_encodable(events, width, height):
+    """Return ``events`` as a 1-D EVENT_DTYPE array after checking positions, polarities, times.
 
-
-def check_events_array(events):
-    """Return ``events`` as a 1-D EVENT_DTYPE array; raise ValueError for other shapes."""
+    Raises ValueError naming the first event that cannot be encoded and why.
+    """
     events = as_events(events)
     if events.ndim != 1:
         raise ValueError(f'events must be a 1-D array, got shape {events.shape}')
-    return events
-
-
-def check_encodable(events, width, height):
-    """Return ``events`` as EVENT_DTYPE after checking positions, polarities and times."""
-    events = check_events_array(events)
     index, reason = first_unencodable(packed_events(events), width, height)
-    if index >= 0:
-        raise ValueError(unencodable_message(events, index, reason, width, height))
-    return events
+    if index < 0:
+        return events
+    event = events[index]
+    if reason == OUTSIDE_SENSOR:
+        message = (f'event {index} at x={event["x"]}, y={event["y"]} is outside the '
+                   f'{width}x{height} sensor')
+    elif reason == BAD_POLARITY:
+        message = f'event {index} has polarity {event["p"]}; expected 0 or 1'
+    elif reason == NEGATIVE_TIME:
+        message = f'event time must be >= 0 ns, got {event["t"]}'
+    else:
+        message = (f'events must be in time order: event {index} at t={event["t"]} ns '
+                   f'follows t={events["t"][index - 1]} ns')
+    raise ValueError(message)
