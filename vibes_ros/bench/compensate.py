@@ -2,8 +2,10 @@
 
 Synthetic time-ordered events with microsecond stamps (EVT 3.0 resolution) at a given event
 rate; the kernel (displacement once per distinct timestamp) runs beside, in the same run, the
-same kernel recomputing sin/cos for every event and the same maths vectorised in numpy.
-Figures are the best of ``--repeat`` runs, in millions of events per second.
+same kernel recomputing sin/cos for every event and the same maths vectorised in numpy. The
+same events as EVT 3.0 bytes are then compensated both ways a node can: decoded, compensated
+and encoded again, or shifted in their words (compensation_evt3). Figures are the best of
+``--repeat`` runs, in millions of events per second.
 """
 
 import time
@@ -89,6 +91,21 @@ def run(args):
         compensate(events[:1000], *call, undistort_lut=lut)
         rows.insert(2, ('kernel + undistortion LUT, output reused', best_of(
             args.repeat, lambda: compensate(events, *call, undistort_lut=lut, out=reused))))
+    from vibes_ros.core.codecs.evt3 import Evt3Decoder, Evt3Encoder
+    from vibes_ros.core.compensation_evt3 import Evt3Shifter
+    payload = Evt3Encoder(width, height).encode(events)
+
+    def through_events():
+        decoded = Evt3Decoder(width, height, threads=1).decode(payload).events
+        Evt3Encoder(width, height).encode(compensate(decoded, *call, out=reused)[0])
+
+    def in_words():
+        Evt3Shifter(width, height).shift(payload, 0, 0, 0.3, call[2], grid[0, 0])
+    through_events()
+    in_words()
+    evt3_rows = [('evt3 bytes: words shifted in place', best_of(args.repeat, in_words)),
+                 ('evt3 bytes: decode, compensate, encode', best_of(args.repeat, through_events))]
+    rows.extend(evt3_rows)
     distinct = len(np.unique(events['t'][:100_000]))
     print(f'compensation, {args.events:,} events at {width}x{height}, '
           f'{args.rate_mev:g} Mev/s of sensor time (~{distinct} distinct stamps per 100k), '
@@ -100,4 +117,7 @@ def run(args):
     from vibes_ros.bench.figures import Figure
     rates = {label: args.events / seconds / 1e6 for label, seconds in rows}
     return {'compensation_kernel': Figure(rates[rows[0][0]], 'Mev/s', 'numpy vectorised',
-                                          rates['numpy vectorised'])}
+                                          rates['numpy vectorised']),
+            'compensation_evt3_words': Figure(rates[evt3_rows[0][0]], 'Mev/s',
+                                              'evt3 decode, compensate, encode',
+                                              rates[evt3_rows[1][0]])}

@@ -85,6 +85,17 @@ _Y_SHIFT = 8 * EVENT_DTYPE.fields['y'][1]
 
 
 @kernel(fast=True)
+def pixel_shift(t, t_ref, theta_ref, omega, coefficients):
+    """Return the integer (x, y) shift that compensates one plane (K, 4) at time ``t`` (ns).
+
+    round(x - d) = x + floor(0.5 - d) for an integer pixel x.
+    """
+    theta = theta_ref + omega * ((t - t_ref) * 1e-9)
+    dx, dy = _displacement_kernel(coefficients, np.sin(theta), np.cos(theta))
+    return np.int64(np.floor(0.5 - dx)), np.int64(np.floor(0.5 - dy))
+
+
+@kernel(fast=True)
 def _shift_kernel(words, t_ref, theta_ref, omega, coefficients, width, height, out):
     """Compensate one plane (K, 4) on raw pixels: one integer shift per distinct timestamp.
 
@@ -104,11 +115,7 @@ def _shift_kernel(words, t_ref, theta_ref, omega, coefficients, width, height, o
         word = words[2 * i]
         t = words[2 * i + 1]
         if t != last_t:
-            theta = theta_ref + omega * ((t - t_ref) * 1e-9)
-            dx, dy = _displacement_kernel(coefficients, np.sin(theta), np.cos(theta))
-            # round(x - d) = x + floor(0.5 - d) for an integer pixel x
-            shift_x = np.int64(np.floor(0.5 - dx))
-            shift_y = np.int64(np.floor(0.5 - dy))
+            shift_x, shift_y = pixel_shift(t, t_ref, theta_ref, omega, coefficients)
             last_t = t
         x = word & _X_MASK
         y = (word >> _Y_SHIFT) & _X_MASK
