@@ -106,4 +106,4 @@ def test_packets_before_the_camera_info_are_counted_drops_and_the_cloud_is_optio
                  'a report with the latency')
     timed = [values for values in reports if values['latency_p50_s'] != 'nan'][0]
     assert float(timed['latency_p50_s']) == float(timed['latency_p99_s'])
-    assert float(timed['latency_p50_s']) == pytest.approx(1.0001)   # beyond 1 s: the last bin
+    assert float(timed['latency_p50_s']) == pytest.approx(10.0001)   # beyond 10 s: the last bin

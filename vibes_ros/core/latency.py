@@ -1,7 +1,8 @@
 """Latency percentiles of a stream in bounded memory: a histogram of fixed-width bins.
 
-A node that runs for days cannot keep every latency; a 0.1 ms histogram up to one second keeps
-the p50 and p99 a robot cares about to within one bin, whatever the message count.
+A node that runs for days cannot keep every latency; a 0.1 ms histogram up to ten seconds keeps
+the p50 and p99 a robot cares about to within one bin, whatever the message count, and still
+says how far behind a node that fell behind is.
 """
 
 import numpy as np
@@ -10,7 +11,7 @@ import numpy as np
 class LatencyHistogram:
     """Count latencies (seconds) into ``bin_s`` bins up to ``limit_s`` (above: the last bin)."""
 
-    def __init__(self, bin_s=1e-4, limit_s=1.0):
+    def __init__(self, bin_s=1e-4, limit_s=10.0):
         """Start empty; the last bin also takes everything at or above ``limit_s``."""
         if not 0.0 < bin_s < limit_s:
             raise ValueError(f'need 0 < bin_s < limit_s, got {bin_s} and {limit_s}')
