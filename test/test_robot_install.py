@@ -21,7 +21,7 @@ import time
 import pytest
 import yaml
 
-from msg_adapters.bags import iter_messages
+from msg_adapters.bags import iter_event_packets, iter_messages
 from vibes_ros.nodes import graph
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
@@ -304,9 +304,12 @@ def _run_graph(command, install, tmp_path, document, node_pids):
 def _check_compensated_recording(bag):
     """Check that every ingested event reached the recorder compensated, within seconds."""
     first, events = {}, {}
-    for topic, _, t_ns, record in iter_messages(bag, [graph.EVENTS, graph.COMPENSATED]):
-        first.setdefault(topic, t_ns)
-        events[topic] = events.get(topic, 0) + record.width * record.height
+    for _, _, t_ns, record in iter_messages(bag, [graph.EVENTS]):
+        first.setdefault(graph.EVENTS, t_ns)
+        events[graph.EVENTS] = events.get(graph.EVENTS, 0) + record.width * record.height
+    for t_ns, _, _, result in iter_event_packets(bag, graph.COMPENSATED):
+        first.setdefault(graph.COMPENSATED, t_ns)
+        events[graph.COMPENSATED] = events.get(graph.COMPENSATED, 0) + len(result.events)
     assert graph.COMPENSATED in first, f'no compensated events recorded: {events}'
     latency = (first[graph.COMPENSATED] - first[graph.EVENTS]) * 1e-9
     print(f'first compensated events {latency:.2f} s after the first ingested; {events}')
@@ -372,14 +375,16 @@ OBSERVER = '''
 import json, sys, time
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
-from sensor_msgs.msg import PointCloud2
+from event_camera_msgs.msg import EventPacket
+from msg_adapters.event_packet import PacketStream
 from vibes_ros.cli.param import ParameterClient
 from vibes_ros.nodes import graph
 from vibes_ros.nodes.common import EVENT_QOS, STATE_QOS
 wait_s, watch = float(sys.argv[1]), sys.argv[2] == 'watch'
 rclpy.init(args=[])
 node = rclpy.create_node('laptop', start_parameter_services=False)
-seen = {'nodes': [], 'events': 0, 'diagnostics': set(), 'set': None, 'read_back': None}
+seen = {'nodes': [], 'events': 0, 'payload_bytes': 0, 'diagnostics': set(), 'set': None,
+        'read_back': None}
 deadline = time.monotonic() + wait_s
 while time.monotonic() < deadline:
     seen['nodes'] = sorted(set(node.get_node_names()) & set(graph.DEFAULT_NODES))
@@ -387,9 +392,12 @@ while time.monotonic() < deadline:
         break
     time.sleep(0.2)
 if watch and len(seen['nodes']) == len(graph.DEFAULT_NODES):
+    stream = PacketStream()
+
     def on_events(message):
-        seen['events'] += message.width * message.height
-    node.create_subscription(PointCloud2, graph.COMPENSATED, on_events, EVENT_QOS)
+        seen['events'] += len(stream.decode(message).events)
+        seen['payload_bytes'] += len(message.events)
+    node.create_subscription(EventPacket, graph.COMPENSATED, on_events, EVENT_QOS)
     node.create_subscription(DiagnosticArray, graph.DIAGNOSTICS, lambda message: seen[
         'diagnostics'].update(status.name for status in message.status), STATE_QOS)
     client = ParameterClient(node, 'vibes_compensator', 30.0)
@@ -499,7 +507,7 @@ def test_robot_profile_reaches_a_second_host(install, launch_ready, two_hosts, t
         sent = _sent_bytes(robot, robot_link) - sent_before
         print(f'the laptop saw over the veth pair ({sent} bytes sent by the robot): {seen}')
         # The events crossed the veth pair (16 bytes each), not shared memory.
-        assert sent > 16 * seen['events'], (sent, seen)
+        assert sent > seen['payload_bytes'], (sent, seen)
         assert seen['nodes'] == sorted(graph.DEFAULT_NODES), seen
         assert seen['events'] > 0, seen
         assert seen['set'] is True and seen['read_back'] == 2.5, seen
