@@ -124,7 +124,7 @@ def evaluate_case(simulated, params):
     """Return the error row of one simulated corpus case."""
     from vibes_ros.bench.corpus import WINDOW_NS
     from vibes_ros.core.estimation import harmonics
-    from vibes_ros.core.pipeline import ACTIVE, VibesPipeline
+    from vibes_ros.core.pipeline import VibesPipeline
 
     case, truth = simulated.case, simulated.truth
     count = len(simulated.oracle_variance)
@@ -133,7 +133,7 @@ def evaluate_case(simulated, params):
     with VibesPipeline(params, case.width, case.height) as pipeline:
         for packet in _packets(simulated.events):
             out, _ = pipeline.process(packet)
-            if pipeline.state == ACTIVE and first_active is None:
+            if pipeline.compensating and first_active is None:
                 first_active = int(packet['t'][0])
             output.add(out)
         estimate = pipeline.estimate

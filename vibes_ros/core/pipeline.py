@@ -354,9 +354,10 @@ class VibesPipeline:
             self._output_sharpness.add(output)
         else:
             output = events
-        emitted = events if self._on_probation or not compensating else output
+        emitted = output if compensating and not self._on_probation else events
         if emitted is events:
             stats.events_passed_through = len(events)
+            stats.events_dropped = 0
         stats.events_out = len(emitted)
         if compensating != self._compensated_frame:
             self._switch_frame(compensating)
@@ -769,6 +770,11 @@ class VibesPipeline:
         return grid, (1 if grid.shape[:2] == (1, 1) else p.grid_cell)
 
     # -- results -----------------------------------------------------------------------------
+
+    @property
+    def compensating(self):
+        """Return whether the packets ``process`` returns are compensated (off probation)."""
+        return self.state == ACTIVE and not self._on_probation
 
     @property
     def estimate(self):

@@ -180,7 +180,7 @@ def check_encodable(events, width, height):
     else:
         message = (f'events must be in time order: event {index} at t={event["t"]} ns '
                    f'follows t={events["t"][index - 1]} ns')
-        raise ValueError(message)
+    raise ValueError(message)
 
 
 #: Largest event time in ns: "no limit" for the kernels.
