@@ -80,7 +80,7 @@ def configure(parser):
     parser.add_argument('--scene-frequency', type=float, default=10.0, metavar='HZ',
                         help='circle scene: object frequency (default 10)')
     parser.add_argument('--depth-ratio', type=float, default=0.5,
-                        help='stagger scene: Z_near / Z_far (default 0.5)')
+                        help='stagger and side_by_side scenes: Z_near / Z_far (default 0.5)')
     parser.add_argument('--voltage', type=float, default=2.0, help='motor voltage (default 2.0)')
     parser.add_argument('--frequency', type=float, metavar='HZ',
                         help='vibration frequency instead of the motor model')

@@ -39,6 +39,7 @@ from msg_adapters.pointcloud import camera_info, events_to_cdr
 from msg_adapters.typestore import (
     DVS_EVENT_ARRAY, EVENT_PACKET, MessagePackageMissingError, rclpy_type)
 from vibes_ros.core.budget import EventBudget
+from vibes_ros.core.simulation.names import SCENE_NAMES
 from vibes_ros.nodes import graph
 from vibes_ros.nodes.common import (
     diagnostics, DRIVER_QOS, EVENT_QOS, LATCHED_QOS, STATE_QOS, spin_node)
@@ -60,7 +61,7 @@ SPECS = (
     Spec('chunk_bytes', 65536, 'bytes per decoded chunk of a .raw file', low=64,
          high=1 << 28, live=False),
     Spec('sim_scene', 'checkerboard', 'simulated scene',
-         choices=('logo', 'checkerboard', 'pattern', 'circle', 'stagger'), live=False),
+         choices=SCENE_NAMES, live=False),
     Spec('sim_seconds', 1.0, 'seconds simulated per segment (then the next, or the end)',
          low=0.05, high=3600.0, live=False),
     Spec('sim_width', 346, 'simulated sensor width', low=16, high=4096, live=False),

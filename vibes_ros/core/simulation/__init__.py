@@ -19,6 +19,7 @@ API (stable)::
     recording, oracle = simulate_with_oracle(config)   # V-EV and its oracle from one run
     image_scene(load_image('photo.png'), config.camera_model(), rng)   # a photograph as scene
     load_ground_truth(bag_folder)         # GroundTruth of a `vibes simulate` bag
+    simulator.inverse_depth_map()         # per-pixel ground truth: 1/Z (1/m) seen at rest
 
 ``Recording.stats`` / ``Simulator.stats`` (SimulationStats): events, signal_events,
 noise_events, refractory_dropped, oracle_dropped, render_samples, chunks, wall_s, mev_per_s,
@@ -26,11 +27,14 @@ samples_per_s.
 
 ``SimulationConfig`` fields (all keyword, frozen):
 
-- ``scene``: 'logo' | 'checkerboard' | 'pattern' | 'circle' | 'stagger', or a
-  :class:`~vibes_ros.core.simulation.scenes.Scene`; ``scene_motion``: 'robot' | 'robot_fast' |
-  'static' | None (scene default: robot for logo/checkerboard, robot_fast for pattern, static for
-  circle/stagger); ``scene_frequency_hz`` (circle object, 10), ``circle_radius_px`` (None: 1.5 %
-  of the height), ``depth_ratio`` (stagger Z_near / Z_far, 0.5).
+- ``scene``: 'logo' | 'checkerboard' | 'pattern' | 'circle' | 'stagger' | 'side_by_side' |
+  'three_planes' | 'tilted', or a :class:`~vibes_ros.core.simulation.scenes.Scene`;
+  ``scene_motion``: 'robot' | 'robot_fast' | 'static' | None (scene default: robot for
+  logo/checkerboard, robot_fast for pattern, static for the others); ``scene_frequency_hz``
+  (circle object, 10), ``circle_radius_px`` (None: 1.5 % of the height), ``depth_ratio``
+  (stagger and side_by_side Z_near / Z_far, 0.5). side_by_side: the left half of the view near,
+  the right half far; three_planes: thirds at 0.5, 0.7 and 1.0 of the far depth; tilted: one
+  plane whose inverse depth falls linearly from 1.25 to 0.75 of its centre's, left to right.
 - ``recording``: 'sev' (static camera) | 'vev' (vibrating) | 'oracle' (vev with each event's true
   image motion removed). The three share scene, scene motion, threshold mismatch and noise for a
   seed.

@@ -1,10 +1,15 @@
-"""Procedural scenes: textured fronto-parallel planes at given depths, and their motion.
+"""Procedural scenes: textured planes at given depths (fronto-parallel or tilted), and their motion.
 
 Textures are linear intensities in (0, 1], generated here (no downloads) at ``texels_per_px``
 texels per image pixel and blurred by the lens point-spread function, so bilinear sampling at
 pixel spacing is smooth. The paper's three patterns are stood in for by a text-rich logo board,
 a checkerboard and a high-contrast shape pattern; the application scenes are an object on a
-circle in front of a static camera and two staggered planes at a depth ratio.
+circle in front of a static camera and two staggered planes at a depth ratio; for relative depth,
+two planes side by side, three staggered planes and one plane tilted about the vertical axis.
+
+A tilted plane's inverse depth is affine in the image (true of any plane seen by a pinhole
+camera), so the image motion a camera translation causes is affine in the pixel and the plane
+still renders through one affine pixel-to-texel map per sample.
 """
 
 import dataclasses
@@ -18,7 +23,12 @@ from vibes_ros.core.simulation.names import SCENE_MOTIONS, SCENE_NAMES
 
 #: Default motion per scene (the paper's *Pattern* sequence is the fast one).
 DEFAULT_SCENE_MOTION = {'logo': 'robot', 'checkerboard': 'robot', 'pattern': 'robot_fast',
-                        'circle': 'static', 'stagger': 'static'}
+                        'circle': 'static', 'stagger': 'static', 'side_by_side': 'static',
+                        'three_planes': 'static', 'tilted': 'static'}
+#: Depths of the three staggered planes over the far one's (near, middle, far).
+THREE_PLANE_RATIOS = (0.5, 0.7, 1.0)
+#: Inverse depth of the tilted plane at its left and right image edges over its centre's.
+TILT_INVERSE_DEPTH = (1.25, 0.75)
 #: Depth of the pattern board and of the wall behind it (m).
 BOARD_DEPTH_M, WALL_DEPTH_M = 0.4, 2.0
 #: Far plane of the staggered scene (paper's synthetic table, 64.1 cm).
@@ -35,9 +45,11 @@ class SceneError(ValueError):
 
 @dataclasses.dataclass(frozen=True, eq=False)
 class Plane:
-    """A textured fronto-parallel plane; its texture centre sits at ``anchor_px`` (ideal px).
+    """A textured plane; its texture centre sits at ``anchor_px`` (ideal px), at ``depth_m``.
 
     ``motion.pose(t)`` gives its in-plane translation (px) and rotation (rad) about the anchor.
+    ``tilt_per_px`` (r_x, r_y): the plane's inverse depth at ideal pixel p over the anchor's is
+    1 + r . (p - anchor) (0, 0: fronto-parallel).
     """
 
     name: str
@@ -46,27 +58,42 @@ class Plane:
     anchor_px: tuple
     texels_per_px: float = 2.0
     motion: object = StaticPose()
+    tilt_per_px: tuple = (0.0, 0.0)
+
+    def inverse_depth_scale(self, x, y):
+        """Return the inverse depth at ideal pixels (x, y) over the anchor's."""
+        return (1.0 + self.tilt_per_px[0] * (np.asarray(x, float) - self.anchor_px[0])
+                + self.tilt_per_px[1] * (np.asarray(y, float) - self.anchor_px[1]))
 
     def transforms(self, t_s, shift_px):
         """Return (N, 6) maps from ideal pixel to texel coordinates at times ``t_s``.
 
-        ``shift_px`` (N, 2) is the image motion of this plane caused by the camera.
-        q = c_tex + s R(-rot) (p - anchor - translation - shift).
+        ``shift_px`` (N, 2) is the image motion of the plane's anchor caused by the camera;
+        at pixel p it is shift (1 + r . (p - anchor)).
+        q = c_tex + s R(-rot) ((I - shift r^T) (p - anchor) - translation - shift).
         """
         pose = self.motion.pose(t_s)
         cos_r, sin_r = np.cos(pose[:, 2]), np.sin(pose[:, 2])
         scale = self.texels_per_px
         centre_u = (self.texture.shape[1] - 1) / 2
         centre_v = (self.texture.shape[0] - 1) / 2
-        origin_x = self.anchor_px[0] + pose[:, 0] + shift_px[:, 0]
-        origin_y = self.anchor_px[1] + pose[:, 1] + shift_px[:, 1]
+        rotation = np.empty((pose.shape[0], 2, 2))
+        rotation[:, 0, 0] = scale * cos_r
+        rotation[:, 0, 1] = scale * sin_r
+        rotation[:, 1, 0] = -scale * sin_r
+        rotation[:, 1, 1] = scale * cos_r
+        # I - shift r^T: the camera moves nearer parts of a tilted plane further
+        stretch = np.eye(2)[None] - shift_px[:, :, None] * np.asarray(self.tilt_per_px)[None, None]
+        linear = rotation @ stretch
+        anchor = np.asarray(self.anchor_px, float)
+        moved = pose[:, :2] + shift_px
         out = np.empty((pose.shape[0], 6))
-        out[:, 0] = scale * cos_r
-        out[:, 1] = scale * sin_r
-        out[:, 3] = -scale * sin_r
-        out[:, 4] = scale * cos_r
-        out[:, 2] = centre_u - out[:, 0] * origin_x - out[:, 1] * origin_y
-        out[:, 5] = centre_v - out[:, 3] * origin_x - out[:, 4] * origin_y
+        out[:, [0, 1]] = linear[:, 0]
+        out[:, [3, 4]] = linear[:, 1]
+        out[:, 2] = (centre_u - linear[:, 0] @ anchor
+                     - (rotation[:, 0] * moved).sum(axis=1))
+        out[:, 5] = (centre_v - linear[:, 1] @ anchor
+                     - (rotation[:, 1] * moved).sum(axis=1))
         return out
 
 
@@ -160,7 +187,8 @@ def pattern_texture(width_px, height_px, rng, texels_per_px=2.0, psf_px=0.6):
             r = centre[0] + radius * np.sin(angles) * (stretch if kind == 2 else 1.0)
             c = centre[1] + radius * np.cos(angles)
             rr, cc = draw.polygon(r, c, shape=canvas.shape)
-        canvas[rr, cc] = DARK if canvas[rr, cc].mean() > (DARK + BRIGHT) / 2 else BRIGHT
+        if rr.size:     # a shape may miss a narrow canvas
+            canvas[rr, cc] = DARK if canvas[rr, cc].mean() > (DARK + BRIGHT) / 2 else BRIGHT
     return _finish(canvas, texels_per_px, psf_px)
 
 
@@ -315,7 +343,7 @@ def build_scene(name, camera, rng, seconds, *, scene_motion=None, scene_frequenc
 
     ``scene_motion`` overrides the scene's default motion (see :data:`DEFAULT_SCENE_MOTION`);
     ``scene_frequency_hz`` and ``circle_radius_px`` set the circle scene's object motion;
-    ``depth_ratio`` is Z_near / Z_far of the staggered scene.
+    ``depth_ratio`` is Z_near / Z_far of the staggered and side-by-side scenes.
     """
     if name not in SCENE_NAMES:
         message = f'unknown scene {name!r}; choose one of {", ".join(SCENE_NAMES)}'
@@ -350,9 +378,28 @@ def build_scene(name, camera, rng, seconds, *, scene_motion=None, scene_frequenc
                         MONITOR_DEPTH_M, centre, scale, _scene_motion(kind, seconds, rng, width))
         return Scene(name, (triangle, monitor), background=0.3, reference_plane=1,
                      scene_frequency_hz=float(scene_frequency_hz))
+    if name == 'tilted':
+        # texture beyond the view, so the vibrating plane always fills it
+        texture = pattern_texture(width + 2 * margin, height + 2 * margin, rng, scale)
+        left, right = TILT_INVERSE_DEPTH
+        tilt = ((right - left) / width, 0.0)
+        plane = Plane('tilted', texture, BOARD_DEPTH_M, centre, scale,
+                      _scene_motion(kind, seconds, rng, width), tilt)
+        return Scene(name, (plane,), background=0.3)
+    if name == 'three_planes':
+        return _three_planes(camera, rng, seconds, kind, scale)
     if not 0 < depth_ratio <= 1:
         message = f'depth_ratio must be in (0, 1], got {depth_ratio}'
         raise SceneError(message)
+    if name == 'side_by_side':
+        # the left half of the view near, the right half (and what lies behind) far
+        near = Plane('near', pattern_texture(0.5 * width + margin, height + 2 * margin, rng,
+                                             scale),
+                     depth_ratio * STAGGER_FAR_DEPTH_M, (0.25 * width - 0.5 * margin, centre[1]),
+                     scale, _scene_motion(kind, seconds, rng, width))
+        far = Plane('far', pattern_texture(width + 2 * margin, height + 2 * margin, rng, scale),
+                    STAGGER_FAR_DEPTH_M, centre, scale, _scene_motion(kind, seconds, rng, width))
+        return Scene(name, (near, far), background=0.3, depth_ratio=float(depth_ratio))
     near_w, near_h = 0.42 * width, 0.7 * height
     near_anchor = (0.27 * width, centre[1])
     near = Plane('near', checkerboard_texture(near_w, near_h, height / 12, scale),
@@ -362,3 +409,23 @@ def build_scene(name, camera, rng, seconds, *, scene_motion=None, scene_frequenc
                 STAGGER_FAR_DEPTH_M, centre, scale, _scene_motion(kind, seconds, rng, width))
     return Scene(name, (near, far), background=0.3, reference_plane=1,
                  depth_ratio=float(depth_ratio))
+
+
+def _three_planes(camera, rng, seconds, kind, scale):
+    """Return three staggered planes: near on the left, middle in the centre, far behind."""
+    width, height = camera.width, camera.height
+    margin = 0.25 * width
+    planes = []
+    for index, ratio in enumerate(THREE_PLANE_RATIOS[:2]):
+        # each nearer plane covers a third of the view, the far plane shows in the last third
+        left = -margin if index == 0 else width / 3
+        right = (index + 1) * width / 3
+        texture = pattern_texture(right - left, height + 2 * margin, rng, scale)
+        planes.append(Plane(('near', 'middle')[index], texture,
+                            ratio * STAGGER_FAR_DEPTH_M, ((left + right) / 2, camera.cy), scale,
+                            _scene_motion(kind, seconds, rng, width)))
+    planes.append(Plane('far', pattern_texture(width + 2 * margin, height + 2 * margin, rng,
+                                               scale),
+                        THREE_PLANE_RATIOS[2] * STAGGER_FAR_DEPTH_M, (camera.cx, camera.cy),
+                        scale, _scene_motion(kind, seconds, rng, width)))
+    return Scene('three_planes', tuple(planes), background=0.3)

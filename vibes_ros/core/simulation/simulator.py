@@ -424,7 +424,8 @@ class Simulator:
             return events
         # Background (-1) is infinitely far: it does not move with the camera.
         depth_scale = np.vstack([self._depth_scale, np.zeros((1, 2))])
-        shift = self.vibration.displacement(t * 1e-9) * depth_scale[plane]
+        shift = (self.vibration.displacement(t * 1e-9) * depth_scale[plane]
+                 * self._tilt_scale(pixel, plane)[:, None])
         x_sensor, y_sensor = self.camera.distort(self.ideal_x[pixel] - shift[:, 0],
                                                  self.ideal_y[pixel] - shift[:, 1])
         x = np.rint(x_sensor)
@@ -437,6 +438,33 @@ class Simulator:
         events['p'] = p[keep]
         events['t'] = stamp[keep]
         return events
+
+
+    def _tilt_scale(self, pixel, plane):
+        """Return each pixel's inverse depth over its plane anchor's (1 off tilted planes)."""
+        scale = np.ones(pixel.size)
+        for j, scene_plane in enumerate(self.scene.planes):
+            if any(scene_plane.tilt_per_px):
+                on = plane == j
+                scale[on] = scene_plane.inverse_depth_scale(self.ideal_x[pixel[on]],
+                                                            self.ideal_y[pixel[on]])
+        return scale
+
+    def inverse_depth_map(self):
+        """Return the (height, width) inverse depth (1/m) of what each pixel sees at rest.
+
+        Per-pixel ground truth of relative depth: 0 where the background (infinitely far)
+        shows; a pixel's vibration amplitude over another's is the ratio of their values.
+        """
+        rest = np.stack([plane.transforms(np.zeros(1), np.zeros((1, 2)))[0]
+                         for plane in self.scene.planes])
+        _, plane = render_log_intensity(self.ideal_x, self.ideal_y, self.planes, rest)
+        pixel = np.arange(self.ideal_x.size)
+        inverse = np.zeros(self.ideal_x.size)
+        seen = plane >= 0
+        depths = np.array([p.depth_m for p in self.scene.planes])
+        inverse[seen] = self._tilt_scale(pixel[seen], plane[seen]) / depths[plane[seen]]
+        return inverse.reshape(self.camera.height, self.camera.width)
 
 
 def join_events(chunks):
