@@ -16,6 +16,8 @@ vibes_tracker:
       seed_events: 200000
       seed_after_s: 0.05
       min_separation: 48
+      grid_columns: 4
+      grid_rows: 3
       border: 24
       min_score: 0.001
       lost_after_us: 200000

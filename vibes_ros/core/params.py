@@ -49,6 +49,9 @@ class SeedingParams:
     seed_events: int = 200000         # events accumulated before choosing seeds, or
     seed_after_s: float = 0.05        # this much sensor time with a tenth of them (sparse scenes)
     min_separation: int = 48          # minimum distance between two seeds in pixels
+    # seeds are spread over this grid: each textured cell gets one before any gets two
+    grid_columns: int = 4
+    grid_rows: int = 3
     border: int = 24                  # seeds keep this far from the sensor edge
     min_score: float = 1e-3           # texture score below which a region is not used
     lost_after_us: int = 200000       # a tracker without events this long is re-seeded
@@ -64,6 +67,8 @@ class SeedingParams:
         _check(self.seed_events >= 100, 'seeding.seed_events', '>= 100', self.seed_events)
         _check(self.seed_after_s > 0.0, 'seeding.seed_after_s', '> 0', self.seed_after_s)
         _check(self.min_separation >= 1, 'seeding.min_separation', '>= 1', self.min_separation)
+        _check(self.grid_columns >= 1, 'seeding.grid_columns', '>= 1', self.grid_columns)
+        _check(self.grid_rows >= 1, 'seeding.grid_rows', '>= 1', self.grid_rows)
         _check(0.0 <= self.min_quality < 1.0, 'seeding.min_quality', 'in [0, 1)',
                self.min_quality)
         for seed in self.seeds:

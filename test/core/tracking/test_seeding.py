@@ -76,3 +76,54 @@ def test_explicit_seeds_are_used_and_restored():
     trackers.last_event_t[1] = 5_000_000
     assert keeper.update(trackers, make_events([80], [60], 1, [5_000_000]), 160, 120) == [0]
     assert (trackers.cx[0], trackers.cy[0]) == (30, 40)
+
+
+def _two_textures(width=320, height=240):
+    """Return a count image: many strong corners on the right half, fainter ones on the left."""
+    image = np.zeros((height, width))
+    for x in range(30, width - 30, 30):
+        for y in range(30, height - 30, 30):
+            strength = 1.0 if x < width // 2 else 20.0
+            image[y - 6:y + 6, x - 6] += strength
+            image[y - 6, x - 6:x + 6] += strength
+    return image
+
+
+def test_grid_gives_every_textured_cell_trackers_before_any_gets_more():
+    image = _two_textures()
+    best_first = choose_seeds(image, 8, 15, 30, 16, 1e-6)
+    assert all(x >= 150 for x, _ in best_first)       # one plane outshines the other
+    spread = choose_seeds(image, 8, 15, 30, 16, 1e-6, grid=(2, 1))
+    assert len(spread) == 8
+    assert sum(x < 160 for x, _ in spread) == 4
+    covered = choose_seeds(image, 12, 15, 30, 16, 1e-6, grid=(4, 3))
+    cells = {(min(x * 4 // 320, 3), min(y * 3 // 240, 2)) for x, y in covered}
+    assert len(cells) == 12
+    for x, y in covered:
+        for u, v in covered:
+            assert (x, y) == (u, v) or (x - u) ** 2 + (y - v) ** 2 >= 30 ** 2
+
+
+def test_grid_counts_running_trackers_and_skips_cells_without_texture():
+    image = _two_textures()
+    image[:, :160] = 0.0                               # the left half shows nothing
+    running = [(200, 60), (260, 60), (200, 180)]
+    seeds = choose_seeds(image, 4, 15, 30, 16, 1e-6, exclude=running, grid=(2, 2))
+    assert len(seeds) == 4 and all(x >= 150 for x, _ in seeds)
+    # the right-hand cell below held one tracker, the one above two: it is filled first
+    assert seeds[0][1] >= 120
+
+
+def test_keeper_spreads_trackers_over_both_planes_of_a_simulated_scene():
+    from vibes_ros.core.simulation import SimulationConfig, simulate
+    recording = simulate(SimulationConfig(
+        scene='side_by_side', recording='vev', width=320, height=240, seconds=0.06, threads=1,
+        frequency_hz=44.0, amplitude_px=(2.2, 1.7), seed=1))
+    params = SeedingParams(num_trackers=12, seed_events=20000)
+    keeper = SeedKeeper(params, 31)
+    trackers = HasteTrackers(12, HasteParams(), 320, 240)
+    keeper.update(trackers, recording.events, 320, 240)
+    started = np.flatnonzero(trackers.status != FREE)
+    near = int((trackers.cx[started] < 160 - 16).sum())
+    far = int((trackers.cx[started] >= 160 + 16).sum())
+    assert near >= 3 and far >= 3

@@ -5,9 +5,17 @@ event-count image (Poisson counts made evenly noisy, so dense regions do not out
 ones) summed over a window half as wide as the tracker's gate (Shi-Tomasi), so the seed carries
 edges in both directions near its centre and can be tracked along x and y. A window as large as
 the patch would also rank a spot between two stripes, whose edges lie at the gate's rim: its
-tracker sees one axis only and reports no motion on the other. Seeds are taken greedily by score
-with a minimum separation.
+tracker sees one axis only and reports no motion on the other.
+
+Seeds cover the view: the candidates (the best pixel of each half-patch cell) are bucketed over a
+grid of ``grid_columns`` x ``grid_rows`` cells, and the next seed always comes from the textured
+cell that holds the fewest trackers (ties: its best remaining candidate), with a minimum
+separation. Every cell whose texture allows gets a tracker before any gets a second, so every
+textured region, and every depth plane in it, is tracked; best-first alone put all trackers on
+the most textured plane.
 """
+
+import heapq
 
 import numpy as np
 
@@ -44,8 +52,13 @@ def texture_score(image, patch_size):
     return (0.5 * trace - np.sqrt(np.maximum(0.25 * trace * trace - det, 0.0))) / patch_size ** 2
 
 
-def choose_seeds(image, count, patch_size, min_separation, border, min_score, exclude=()):
-    """Return up to ``count`` (x, y) seeds, best first, far from ``exclude`` and each other."""
+def choose_seeds(image, count, patch_size, min_separation, border, min_score, exclude=(),
+                 grid=(1, 1)):
+    """Return up to ``count`` (x, y) seeds spread over ``grid`` (columns, rows) of cells.
+
+    Seeds keep ``min_separation`` from ``exclude`` (running trackers, avoided spots) and each
+    other; a cell's points in ``exclude`` count as its trackers (see the module docstring).
+    """
     score = texture_score(np.sqrt(image), gate_radius(patch_size) | 1)
     h, w = image.shape
     edge = max(border, patch_size // 2 + 2)
@@ -63,16 +76,38 @@ def choose_seeds(image, count, patch_size, min_separation, border, min_score, ex
     cell_row, cell_col = np.mgrid[0:rows, 0:cols]
     ys = edge + cell_row * step + best // step
     xs = edge + cell_col * step + best % step
+    columns, grid_rows = grid
+    textured = values.ravel() >= min_score
+    order = np.flatnonzero(textured)[np.argsort(values.ravel()[textured])[::-1]]
+    cell_of = (np.minimum(xs.ravel() * columns // w, columns - 1) * grid_rows
+               + np.minimum(ys.ravel() * grid_rows // h, grid_rows - 1))
+    # per grid cell its candidates, best last (popped first)
+    candidates = [[] for _ in range(columns * grid_rows)]
+    for flat in order[::-1]:
+        candidates[cell_of[flat]].append(flat)
     chosen = [tuple(point) for point in exclude]
+    trackers = np.zeros(columns * grid_rows, np.int64)
+    for px, py in chosen:
+        trackers[min(int(px) * columns // w, columns - 1) * grid_rows
+                 + min(int(py) * grid_rows // h, grid_rows - 1)] += 1
+    queue = [(trackers[cell], -values.flat[found[-1]], cell)
+             for cell, found in enumerate(candidates) if found]
+    heapq.heapify(queue)
     seeds = []
     separation2 = min_separation * min_separation
-    for flat in np.argsort(values, axis=None)[::-1]:
-        if len(seeds) == count or values.flat[flat] < min_score:
-            break
-        x, y = int(xs.flat[flat]), int(ys.flat[flat])
-        if all((x - px) ** 2 + (y - py) ** 2 >= separation2 for px, py in chosen):
-            seeds.append((x, y))
-            chosen.append((x, y))
+    while queue and len(seeds) < count:
+        held, _, cell = heapq.heappop(queue)
+        found = candidates[cell]
+        while found:
+            flat = found.pop()
+            x, y = int(xs.flat[flat]), int(ys.flat[flat])
+            if all((x - px) ** 2 + (y - py) ** 2 >= separation2 for px, py in chosen):
+                seeds.append((x, y))
+                chosen.append((x, y))
+                held += 1
+                break
+        if found:
+            heapq.heappush(queue, (held, -values.flat[found[-1]], cell))
     return seeds
 
 
@@ -139,7 +174,8 @@ class SeedKeeper:
                        for k in range(trackers.capacity) if trackers.status[k] != FREE]
             exclude += [(x, y) for x, y, _ in self._rejected]
             seeds = choose_seeds(self._image, len(free), self.patch_size, params.min_separation,
-                                 params.border, params.min_score, exclude)
+                                 params.border, params.min_score, exclude,
+                                 (params.grid_columns, params.grid_rows))
             self._image[:] = 0.0
             self._accumulated = 0
             self._accumulating_since = None
