@@ -68,6 +68,7 @@ import numpy as np
 from vibes_ros.core.compensation import (
     amplitude_grid, compensate, global_grid, interleaved_lut)
 from vibes_ros.core.estimation import harmonics
+from vibes_ros.core.estimation.depth import relative_to_plane
 from vibes_ros.core.estimation.ekf import SharedPhaseEkf
 from vibes_ros.core.estimation.fusion import fuse, fusion_weights
 from vibes_ros.core.estimation.nufft_init import fit_coefficients, initialise
@@ -113,7 +114,10 @@ class Track:
     """One tracked region: rest position, fundamental amplitude and phase per axis, all orders.
 
     ``plane``: (K, 4) coefficients (see MotionEstimate); ``quality``: the share of the track's
-    recent sample variance its fit explains, per axis (0 until first judged).
+    recent sample variance its fit explains, per axis (0 until first judged);
+    ``relative_depth``: its fundamental's amplitude over the dominant plane's (the inverse-depth
+    ratio Z_plane / Z_track: 2 is twice as near), ``relative_depth_std`` its standard deviation
+    from the filter's covariance (estimation/depth.py ``relative_to_plane``).
     """
 
     id: int
@@ -123,6 +127,8 @@ class Track:
     phase_rad: tuple
     plane: np.ndarray = dataclasses.field(repr=False, default=None)
     quality: tuple = (0.0, 0.0)
+    relative_depth: float = math.nan
+    relative_depth_std: float = math.nan
 
     @property
     def harmonic_amplitude_px(self):
@@ -749,15 +755,27 @@ class VibesPipeline:
     def tracks(self):
         """Return every filtered Track: rest position, amplitude and phase per axis."""
         ids, blocks = self.ekf.blocks()
+        if not len(ids):
+            return []
         coefficients, rest = harmonics.split_blocks(blocks, self.orders)
+        variances = harmonics.split_blocks(self.ekf.block_variances()[1], self.orders)[0][:, 0]
         theta = float(self.ekf.x[0])
+        corrected = np.array([self._correction_of(k).apply(plane)
+                              for k, plane in zip(ids, coefficients)])
+        scales = np.array([self._correction_of(k).scale for k in ids])
+        variances = variances * (scales ** 2)[:, None]
+        weights = fusion_weights(corrected, self.quality[ids])
+        per_column = np.repeat(weights, 2, axis=1)              # (N, 4): a_x, b_x, a_y, b_y
+        reference = fuse(corrected, self.quality[ids])[0]
+        ratios, stds = relative_to_plane(corrected[:, 0], variances, reference,
+                                         (per_column ** 2 * variances).sum(axis=0))
         tracks = []
-        for k, plane, (x, y) in zip(ids, coefficients, rest):
-            plane = self._correction_of(k).apply(plane)
+        for k, plane, (x, y), ratio, std in zip(ids, corrected, rest, ratios, stds):
             tracks.append(Track(int(k), float(x), float(y),
                                 tuple(float(v) for v in harmonics.amplitudes(plane)[0]),
                                 tuple(float(v) for v in harmonics.phases(plane, theta)[0]),
-                                plane, tuple(float(v) for v in self.quality[k])))
+                                plane, tuple(float(v) for v in self.quality[k]),
+                                float(ratio), float(std)))
         return tracks
 
     def _correction_of(self, k):

@@ -45,7 +45,10 @@ equals the motion estimate's.
 
 Tracks: ``sensor_msgs/PointCloud2`` on ``/vibes/tracks``, one point per filtered track with
 FLOAT32 fields id, x, y (rest position, px), amplitude_x, amplitude_y (px), phase_x, phase_y
-(rad at the stamp), quality_x, quality_y (share of the track's motion its fit explains).
+(rad at the stamp), quality_x, quality_y (share of the track's motion its fit explains),
+relative_depth (the track's amplitude over the dominant plane's: the inverse-depth ratio
+Z_plane / Z_track, 1 on the dominant plane, 2 at half its depth) and relative_depth_std (its
+standard deviation); point_step 44 bytes.
 """
 
 import array

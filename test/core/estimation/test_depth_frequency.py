@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from vibes_ros.core.estimation.depth import (cluster_depth_ratio, depth_ratio, dominant_plane,
-                                             relative_depths)
+                                             relative_depths, relative_to_plane)
 from vibes_ros.core.estimation.frequency import scene_frequency
 from vibes_ros.core.params import HasteParams, InitParams, SeedingParams, VibesParams
 
@@ -25,6 +25,26 @@ def test_depth_ratio_is_the_inverse_amplitude_ratio():
     near = [(3.0, 0.1, 1.0, 0.0), (2.9, 0.0, 1.1, 0.0), (3.1, 0.0, 0.9, 0.1)]
     assert dominant_plane(near + [(0.6, 0.0, 0.2, 0.0)] * 2).tolist() == [0, 1, 2]
     assert dominant_plane([]).tolist() == []
+
+
+def test_relative_to_plane_is_the_amplitude_ratio_with_its_propagated_spread():
+    reference = np.array([2.0, -1.0, 0.5, 1.5])
+    tracks = np.array([reference, 0.5 * reference, 2.0 * reference])
+    variances = np.array([[1e-3] * 4, [4e-4] * 4, [2e-3, 1e-3, 1e-3, 5e-4]])
+    reference_variance = np.full(4, 2e-4)
+    ratio, std = relative_to_plane(tracks, variances, reference, reference_variance)
+    np.testing.assert_allclose(ratio, [1.0, 0.5, 2.0])
+    # the spread of the ratio of noisy draws, to first order
+    rng = np.random.default_rng(0)
+    draws = 200000
+    for k in range(3):
+        noisy = tracks[k] + rng.standard_normal((draws, 4)) * np.sqrt(variances[k])
+        noisy_reference = reference + rng.standard_normal((draws, 4)) * np.sqrt(
+            reference_variance)
+        sampled = (noisy * noisy_reference).sum(axis=1) / (noisy_reference ** 2).sum(axis=1)
+        assert std[k] == pytest.approx(sampled.std(), rel=0.05)
+    ratio, std = relative_to_plane(tracks, variances, np.zeros(4), reference_variance)
+    assert np.isnan(ratio).all() and np.isnan(std).all()
 
 
 def test_depth_ratio_of_two_simulated_planes():

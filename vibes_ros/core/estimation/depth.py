@@ -63,3 +63,26 @@ def dominant_plane(coefficients, tolerance=0.2, weights=None):
     alike = distance <= tolerance * np.maximum(scale[:, None], scale[None])
     weights = np.ones(len(coefficients)) if weights is None else np.asarray(weights, float)
     return np.flatnonzero(alike[int(np.argmax(alike @ weights))])
+
+
+def relative_to_plane(coefficients, variances, reference, reference_variance):
+    """Return (ratio, std) of each track's fundamental amplitude over the reference plane's.
+
+    ``coefficients`` / ``variances``: (N, 4) a_x, b_x, a_y, b_y per track and their variances;
+    ``reference`` / ``reference_variance``: (4,) of the dominant plane. The ratio is the
+    least-squares scale r with c_i ~ r c_ref (the inverse-depth ratio Z_ref / Z_i for a
+    translating camera); its std propagates both variances to first order.
+    """
+    coefficients = np.asarray(coefficients, np.float64).reshape(-1, 4)
+    variances = np.asarray(variances, np.float64).reshape(-1, 4)
+    reference = np.asarray(reference, np.float64).reshape(4)
+    norm2 = float(reference @ reference)
+    if not norm2 > 0.0:
+        nothing = np.full(len(coefficients), np.nan)
+        return nothing, nothing
+    ratio = coefficients @ reference / norm2
+    # d r / d c_i = c_ref / |c_ref|^2; d r / d c_ref = (c_i - 2 r c_ref) / |c_ref|^2
+    from_track = variances @ (reference ** 2) / norm2 ** 2
+    slope = (coefficients - 2.0 * ratio[:, None] * reference[None]) / norm2
+    from_reference = (slope ** 2) @ np.asarray(reference_variance, np.float64).reshape(4)
+    return ratio, np.sqrt(from_track + from_reference)

@@ -8,7 +8,7 @@ from vibes_ros.core.estimation import harmonics
 #: One point per filtered track (FLOAT32).
 TRACK_DTYPE = np.dtype([(name, '<f4') for name in (
     'id', 'x', 'y', 'amplitude_x', 'amplitude_y', 'phase_x', 'phase_y', 'quality_x',
-    'quality_y')])
+    'quality_y', 'relative_depth', 'relative_depth_std')])
 #: One point per harmonic order k >= 2 (FLOAT64).
 HARMONIC_DTYPE = np.dtype([(name, '<f8') for name in (
     'order', 'a_x', 'b_x', 'a_y', 'b_y', 'amplitude_x', 'amplitude_y', 'phase_x', 'phase_y')])
@@ -19,7 +19,7 @@ def track_points(tracks):
     points = np.zeros(len(tracks), TRACK_DTYPE)
     for index, track in enumerate(tracks):
         points[index] = (track.id, track.x, track.y, *track.amplitude_px, *track.phase_rad,
-                         *track.quality)
+                         *track.quality, track.relative_depth, track.relative_depth_std)
     return points
 
 

@@ -1,4 +1,4 @@
-"""Procedural scenes: textured planes at given depths (fronto-parallel or tilted), and their motion.
+"""Procedural scenes: textured planes at given depths (fronto-parallel or tilted) and their motion.
 
 Textures are linear intensities in (0, 1], generated here (no downloads) at ``texels_per_px``
 texels per image pixel and blurred by the lens point-spread function, so bilinear sampling at

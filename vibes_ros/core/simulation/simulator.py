@@ -439,7 +439,6 @@ class Simulator:
         events['t'] = stamp[keep]
         return events
 
-
     def _tilt_scale(self, pixel, plane):
         """Return each pixel's inverse depth over its plane anchor's (1 off tilted planes)."""
         scale = np.ones(pixel.size)
