@@ -65,6 +65,11 @@ vibes_tracker:
       cx: 641.74
       cy: 366.11
       distortion: [-0.4353, 0.1981, 0.00103, -0.00042, 0.0]
+    depth:
+      enable: true
+      tile_px: 24
+      window_s: 0.1
+      period_s: 1.0
 
 # Node sections (vibes_ros/nodes/*; `vibes param list NODE` shows ranges and which are live).
 vibes_ingest:
@@ -126,7 +131,8 @@ vibes_recorder:
   ros__parameters:
     output: vibes_out/recording
     topics: [/vibes/events, /vibes/compensated, /vibes/camera_info, /vibes/motion,
-             /vibes/harmonics, /vibes/tracks, /vibes/motor/state, /diagnostics]
+             /vibes/harmonics, /vibes/tracks, /vibes/depth, /vibes/motor/state,
+             /diagnostics]
     queue_depth: 1000
     discovery_period: 0.2
 

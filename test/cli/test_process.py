@@ -57,8 +57,12 @@ def test_process_writes_compensated_packets_motion_and_tracks(simulated, tmp_pat
     assert summary['omega_rad_s'] == pytest.approx(2 * math.pi * summary['frequency_hz'])
     np.testing.assert_allclose(summary['amplitude_px'], truth['planes'][0]['amplitude_px'],
                                atol=0.15)
-    assert summary['tracks'] and set(summary['tracks'][0]) == {'x', 'y', 'amplitude_px',
-                                                               'phase_rad', 'quality'}
+    assert summary['tracks'] and set(summary['tracks'][0]) == {
+        'x', 'y', 'amplitude_px', 'phase_rad', 'quality', 'relative_depth', 'relative_depth_std'}
+    # one plane: every track moves as the dominant plane
+    for track in summary['tracks']:
+        assert track['relative_depth'] == pytest.approx(1.0, abs=0.1)
+        assert 0.0 < track['relative_depth_std'] < 0.1
     assert summary['events_in'] == summary['events_out'] + summary['events_dropped']
 
     inputs = [(t, r.events) for t, _, _, r in iter_event_packets(bag, '/event_camera/events')]
@@ -79,8 +83,12 @@ def test_process_writes_compensated_packets_motion_and_tracks(simulated, tmp_pat
     assert motions[-1].twist.twist.angular.z == pytest.approx(summary['omega_rad_s'])
     tracks = [r for _, _, _, r in iter_messages(out, ['/vibes/tracks'])]
     assert tracks and tracks[-1].width == len(summary['tracks'])
-    points = np.frombuffer(tracks[-1].data, dtype=np.float32).reshape(tracks[-1].width, 9)
+    names = [field.name for field in tracks[-1].fields]
+    assert names[-2:] == ['relative_depth', 'relative_depth_std']
+    points = np.frombuffer(tracks[-1].data, dtype=np.float32).reshape(tracks[-1].width, 11)
     np.testing.assert_allclose(points[:, 1], [t['x'] for t in summary['tracks']], rtol=1e-6)
+    np.testing.assert_allclose(points[:, 9], [t['relative_depth'] for t in summary['tracks']],
+                               rtol=1e-6)
     harmonics = [r for _, _, _, r in iter_messages(out, ['/vibes/harmonics'])]
     assert len(harmonics) == len(inputs)
     # the last cloud holds the summary's harmonics, with the motion's stamp
@@ -89,6 +97,43 @@ def test_process_writes_compensated_packets_motion_and_tracks(simulated, tmp_pat
     assert points[:, 0].tolist() == [2.0, 3.0]
     np.testing.assert_allclose(points[:, 5:7], [h['amplitude_px'] for h in summary['harmonics']],
                                rtol=1e-9)
+
+
+def test_process_gives_each_track_its_depth_and_writes_the_depth_map(tmp_path, capsys):
+    bag = tmp_path / 'planes'
+    assert main(['simulate', '--scene', 'side_by_side', '--recording', 'vev', '--seconds', '0.6',
+                 '--resolution', '320x240', '--seed', '1', '--frequency', '44', '--amplitude',
+                 '4.0', '3.0', bag.as_posix()]) == 0
+    params = tmp_path / 'params.yaml'
+    params.write_text(PARAMS_YAML.replace('num_trackers: 4', 'num_trackers: 12'))
+    png = tmp_path / 'depth.png'
+    capsys.readouterr()
+    assert main(['process', bag.as_posix(), (tmp_path / 'out').as_posix(), '--params',
+                 params.as_posix(), '--json', '--depth-map', png.as_posix()]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    # the near plane (left half) moves twice as far as the far one (right half)
+    ratios = {side: [t['relative_depth'] for t in summary['tracks']
+                     if (t['x'] < 140) == (side == 'near') and not 140 <= t['x'] < 180]
+              for side in ('near', 'far')}
+    near, far = np.median(ratios['near']), np.median(ratios['far'])
+    assert len(ratios['near']) >= 3 and len(ratios['far']) >= 3
+    assert far / near == pytest.approx(0.5, abs=0.05)
+    assert summary['depth_map']['png'] == png.as_posix() and png.stat().st_size > 0
+    scale = np.load(tmp_path / 'depth.npy')
+    assert scale.shape == (10, 13) and scale.dtype == np.float32
+    assert summary['depth_map']['confident_tiles'] == int(np.isfinite(scale).sum()) > 20
+    left, right = scale[:, :6], scale[:, 7:]
+    assert (np.nanmedian(right) / np.nanmedian(left)) == pytest.approx(0.5, abs=0.05)
+    # the output bag holds the same map, and vibes eval draws it
+    from msg_adapters.bags import iter_messages
+    images = [r for _, _, _, r in iter_messages(tmp_path / 'out', ['/vibes/depth'])]
+    assert len(images) == 1 and images[0].encoding == '32FC1'
+    np.testing.assert_array_equal(
+        np.frombuffer(bytes(images[0].data), '<f4').reshape(10, 13), scale)
+    figures = tmp_path / 'figures'
+    assert main(['eval', (tmp_path / 'out').as_posix(), '--out', figures.as_posix(),
+                 '--no-niqe', '--json']) == 0
+    assert (figures / 'depth_map.png').stat().st_size > 0
 
 
 def test_input_without_events_and_bad_paths_are_clear_errors(simulated, tmp_path, capsys):

@@ -36,3 +36,39 @@ def test_tracker_follows_the_sampled_topic_within_its_budget(ros):
     ros.wait_for(lambda: tracker.counters['events'] + tracker.counters['skipped_events']
                  == 200_000, 10, 'every packet taken or skipped')
     assert tracker.counters['events'] == pytest.approx(0.25 * 200_000, abs=2000)
+
+
+def test_tracker_publishes_the_relative_depth_map_of_two_planes(ros):
+    from sensor_msgs.msg import Image
+
+    from vibes_ros.core.simulation import SimulationConfig, simulate
+    from vibes_ros.nodes.common import STATE_QOS
+    recording = simulate(SimulationConfig(
+        scene='side_by_side', recording='vev', width=320, height=240, seconds=0.6, threads=2,
+        frequency_hz=44.0, amplitude_px=(4.0, 3.0), seed=1))
+    tracker = ros.add(TrackerNode, **{'depth.period_s': 0.1, 'seeding.num_trackers': 12,
+                                      'init.background': False})
+    talker = ros.plain_node('talker')
+    maps = []
+    talker.create_subscription(Image, graph.DEPTH, maps.append, STATE_QOS)
+    talker.create_publisher(CameraInfo, graph.CAMERA_INFO, LATCHED_QOS).publish(
+        camera_info(320, 240))
+    events = talker.create_publisher(PointCloud2, graph.EVENTS, EVENT_QOS)
+    ros.wait_for(lambda: events.get_subscription_count() == 1 and tracker.pipeline is not None,
+                 10, 'the tracker')
+    ms = recording.events['t'] // 1_000_000
+    edges = np.flatnonzero(np.diff(ms)) + 1
+    for packet in np.split(recording.events, edges):
+        events.publish(events_to_pointcloud(packet, 0, 'cam'))
+    ros.wait_for(lambda: tracker.counters['events'] == len(recording.events), 30,
+                 'every event tracked')
+    ros.wait_for(lambda: maps, 10, 'a depth map')
+    message = maps[-1]
+    assert (message.encoding, message.width, message.height, message.step) == ('32FC1', 13, 10,
+                                                                               52)
+    scale = np.frombuffer(bytes(message.data), '<f4').reshape(10, 13)
+    assert np.isfinite(scale).sum() > 20
+    # the left half of the view is twice as near as the right half
+    assert np.nanmedian(scale[:, 7:]) / np.nanmedian(scale[:, :6]) == pytest.approx(0.5, abs=0.05)
+    stamp_ns = message.header.stamp.sec * 1_000_000_000 + message.header.stamp.nanosec
+    assert 0 < stamp_ns <= int(recording.events['t'][-1])

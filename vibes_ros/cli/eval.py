@@ -6,7 +6,9 @@ NIQE of high-pass-filter reconstructions at 100 Hz (a model-free stand-in for th
 see :mod:`vibes_ros.core.metrics.reconstruction`). Prints mean +- std per metric and bag and a
 Markdown table in the paper's layout, or with ``--json`` one object
 ``{"<bag>": {"entropy": [mean, std], ...}}`` (null where a metric has no value). ``--out DIR``
-writes PNG figures: count frames beside y-t slices, entropy and NIQE over time, reconstructions.
+writes PNG figures: count frames beside y-t slices, entropy and NIQE over time, reconstructions,
+and the last relative-depth map of each bag that holds ``/vibes/depth`` (the tracker node's, or
+``vibes process --depth-map``'s) in ``depth_map.png``.
 
 ``vibes eval --paper [--size WxH] [--seconds S] [--repetitions N] [--tables ...]`` regenerates
 the paper's tables on simulated scenes (see :mod:`vibes_ros.core.metrics.paper`) and prints our
@@ -118,14 +120,41 @@ def _json_value(value):
     return None if math.isnan(value) else value
 
 
-def write_figures(out, evaluators):
-    """Write the evaluation figures of ``{label: StreamEvaluator}`` into ``out``."""
+#: The tracker node's (and ``vibes process --depth-map``'s) relative-depth map topic.
+DEPTH_TOPIC = '/vibes/depth'
+
+
+def last_depth_map(path, width):
+    """Return the last DepthMap on DEPTH_TOPIC of bag ``path`` (None when it holds none)."""
+    import numpy as np
+
+    from msg_adapters.bags import iter_messages
+    from vibes_ros.core.estimation.depth_map import from_image
+    last = None
+    for _, _, _, record in iter_messages(path, [DEPTH_TOPIC]):
+        last = record
+    if last is None or last.encoding != '32FC1' or not last.width:
+        return None
+    rows = np.frombuffer(bytes(last.data), '<f4').reshape(last.height, last.width)
+    return from_image(rows, width)
+
+
+def write_figures(out, evaluators, depth_maps=None):
+    """Write the evaluation figures of ``{label: StreamEvaluator}`` into ``out``.
+
+    ``depth_maps``: ``{label: DepthMap}`` of the bags that hold one (a figure when not empty).
+    """
     from vibes_ros.core.metrics import figures
     series = {label: evaluator.series() for label, evaluator in evaluators.items()}
     samples = {label: evaluator.samples for label, evaluator in evaluators.items()}
-    return [figures.plot_frames_and_slices(samples, out / 'frames_and_slices.png'),
-            figures.plot_metrics_over_time(series, out / 'entropy_niqe_over_time.png'),
-            figures.plot_reconstructions(samples, out / 'reconstructions.png')]
+    written = [figures.plot_frames_and_slices(samples, out / 'frames_and_slices.png'),
+               figures.plot_metrics_over_time(series, out / 'entropy_niqe_over_time.png'),
+               figures.plot_reconstructions(samples, out / 'reconstructions.png')]
+    if depth_maps:
+        first = evaluators[next(iter(depth_maps))]
+        written.append(figures.plot_depth_maps(depth_maps, first.width, first.height,
+                                               out / 'depth_map.png'))
+    return written
 
 
 def _paper_run(args):
@@ -226,7 +255,10 @@ def run(args):
             print(f'{label}: sorted {evaluator.unsorted_chunks} messages whose events were out '
                   'of time order', file=sys.stderr)
     if args.out is not None:
-        for figure in write_figures(args.out, evaluators):
+        depth_maps = {label: depth for label, depth in
+                      ((str(path), last_depth_map(path, evaluators[str(path)].width))
+                       for path in args.bags) if depth is not None}
+        for figure in write_figures(args.out, evaluators, depth_maps):
             print(f'wrote {figure}', file=sys.stderr)
     if args.json:
         print(json.dumps({label: {name: [_json_value(value) for value in summary[name]]

@@ -14,19 +14,29 @@ topic                          type                                        when
 /vibes/motion                  geometry_msgs/msg/TwistWithCovarianceStamped  one per packet
 /vibes/tracks                  sensor_msgs/msg/PointCloud2                 every 50 ms
                                                                            and at the end
+/vibes/depth                   sensor_msgs/msg/Image (32FC1, per tile)     with --depth-map,
+                                                                           once at the end
 =============================  ==========================================  ==================
 
 /vibes/motion, /vibes/harmonics and /vibes/tracks use the tracker node's layout
 (vibes_ros/nodes/motion_messages): twist.linear = (a_x, b_x, a_y), twist.angular = (b_y, theta,
 omega), stamp = the time theta refers to; the harmonics cloud carries FLOAT64 order, a_x, b_x,
 a_y, b_y, amplitude_x, amplitude_y, phase_x, phase_y of the orders 2..K with the motion's stamp;
-tracks carry FLOAT32 id, x, y, amplitude_x, amplitude_y, phase_x, phase_y, quality_x, quality_y.
+tracks carry FLOAT32 id, x, y, amplitude_x, amplitude_y, phase_x, phase_y, quality_x, quality_y,
+relative_depth, relative_depth_std.
 A .raw input is cut into 1 ms packets stamped with their first event's time. Until the
 estimator has initialised (and while the camera is still) events pass through unchanged.
 
+``--depth-map OUT.png`` writes the dense relative-depth map of the last ``depth.window_s`` of
+events under the final estimate (estimation/depth_map.py): a colour map with its scale bar, and
+OUT.npy beside it, the (rows, cols) float32 amplitude over the dominant plane per
+``depth.tile_px`` tile (NaN where not confident).
+
 ``--json`` prints frequency_hz, omega_rad_s, amplitude_px [x, y] and phase_rad [x, y] of the
 fundamental, harmonics (for each order k >= 2: order, amplitude_px [x, y], phase_rad [x, y] at
-the estimate's time), tracks (x, y, amplitude_px, phase_rad, quality) and the event counts.
+the estimate's time), tracks (x, y, amplitude_px, phase_rad, quality, relative_depth: the
+track's amplitude over the dominant plane's, the inverse-depth ratio Z_plane / Z_track, and
+relative_depth_std) and the event counts.
 """
 
 import json
@@ -44,6 +54,7 @@ OUT_EVENTS = '/vibes/events_compensated'
 OUT_MOTION = '/vibes/motion'
 OUT_HARMONICS = '/vibes/harmonics'
 OUT_TRACKS = '/vibes/tracks'
+OUT_DEPTH = '/vibes/depth'
 DEFAULT_TOPIC = '/event_camera/events'
 FRAME_ID = 'event_camera'
 TRACKS_PERIOD_NS = 50_000_000
@@ -60,6 +71,9 @@ def configure(parser):
     parser.add_argument('--topic', default=None,
                         help=f'event topic of a bag (default {DEFAULT_TOPIC}, or the only one)')
     parser.add_argument('--json', action='store_true', help='print the summary as JSON')
+    parser.add_argument('--depth-map', type=pathlib.Path, metavar='OUT.png', default=None,
+                        help='write the relative-depth map of the last events (colour map '
+                             'with a scale bar; the per-tile float32 array beside it as .npy)')
 
 
 def _choose_topic(path, topic):
@@ -172,6 +186,11 @@ def _harmonics_record(types, make_header, pipeline, t_ns):
                          estimate.t_ns)
 
 
+def _number(value):
+    """Return ``value`` for JSON: None where it is not finite (JSON has no NaN)."""
+    return float(value) if math.isfinite(value) else None
+
+
 def summary(pipeline, seconds):
     """Return the --json summary of a finished pipeline run."""
     estimate = pipeline.estimate
@@ -190,7 +209,9 @@ def summary(pipeline, seconds):
         'harmonics': harmonics,
         'state': pipeline.state,
         'tracks': [{'x': track.x, 'y': track.y, 'amplitude_px': list(track.amplitude_px),
-                    'phase_rad': list(track.phase_rad), 'quality': list(track.quality)}
+                    'phase_rad': list(track.phase_rad), 'quality': list(track.quality),
+                    'relative_depth': _number(track.relative_depth),
+                    'relative_depth_std': _number(track.relative_depth_std)}
                    for track in pipeline.tracks],
         'events_in': totals.events_in,
         'events_out': totals.events_out,
@@ -200,18 +221,23 @@ def summary(pipeline, seconds):
     }
 
 
-def process(input_path, output_path, params, packets, total, progress=True):
-    """Run the pipeline over ``packets`` into the bag ``output_path``; return the summary."""
+def process(input_path, output_path, params, packets, total, progress=True, depth_path=None):
+    """Run the pipeline over ``packets`` into the bag ``output_path``; return the summary.
+
+    ``depth_path``: where to write the depth map of the last ``depth.window_s`` of events
+    (a PNG and the .npy beside it), under the final estimate.
+    """
     from tqdm import tqdm
 
     from msg_adapters.bags import BagWriter
     from msg_adapters.event_packet import PacketWriter
     from msg_adapters.typestore import EVENT_PACKET, get_typestore, make_header
+    from vibes_ros.core.estimation.depth_map import DepthMapper
     from vibes_ros.core.events import event_buffer
     from vibes_ros.core.pipeline import VibesPipeline
 
     types = get_typestore().types
-    pipeline = writer = buffer = None
+    pipeline = writer = buffer = mapper = None
     next_tracks = None
     elapsed = 0.0
     bar = tqdm(total=total, unit='msg', file=sys.stderr, disable=None if progress else True,
@@ -225,12 +251,16 @@ def process(input_path, output_path, params, packets, total, progress=True):
             for t_ns, stamp_ns, width, height, events in packets:
                 if pipeline is None:
                     pipeline = VibesPipeline(params, width, height)
+                    mapper = (DepthMapper(params.depth, width, height, background=False)
+                              if depth_path is not None else None)
                     writer = PacketWriter(width, height, 'evt3', FRAME_ID)
                     next_tracks = t_ns
                 started = time.perf_counter()
                 buffer = event_buffer(len(events), buffer)
                 out, _ = pipeline.process(events, buffer)
                 elapsed += time.perf_counter() - started
+                if mapper is not None:
+                    mapper.add(events)
                 bag.write(OUT_EVENTS, t_ns, writer.pack(out, stamp_ns, record=True))
                 bag.write(OUT_HARMONICS, t_ns, _harmonics_record(types, make_header, pipeline,
                                                                  stamp_ns))
@@ -246,6 +276,10 @@ def process(input_path, output_path, params, packets, total, progress=True):
                 # the final tracks, so the bag ends with what the summary reports
                 bag.write(OUT_TRACKS, last[0], _tracks_record(types, make_header,
                                                               pipeline.tracks, last[1]))
+            if mapper is not None:
+                depth = final_depth_map(mapper, pipeline)
+                bag.add_topic(OUT_DEPTH, 'sensor_msgs/msg/Image')
+                bag.write(OUT_DEPTH, last[0], _depth_record(types, make_header, depth))
     finally:
         bar.close()
         if pipeline is not None:
@@ -253,7 +287,47 @@ def process(input_path, output_path, params, packets, total, progress=True):
     if pipeline is None or pipeline.totals.events_in == 0:
         shutil.rmtree(output_path, ignore_errors=True)
         raise CommandError(f'{input_path} holds no events')
-    return summary(pipeline, elapsed)
+    result = summary(pipeline, elapsed)
+    if mapper is not None:
+        result['depth_map'] = write_depth_map(depth, mapper.width, mapper.height, depth_path)
+    return result
+
+
+def final_depth_map(mapper, pipeline):
+    """Return the DepthMap of ``mapper``'s window under the final estimate (unknown without)."""
+    import numpy as np
+
+    from vibes_ros.core.estimation.depth_map import DepthMap
+    from vibes_ros.core.pipeline import ACTIVE
+    estimate = pipeline.estimate
+    if estimate is not None and estimate.state == ACTIVE and mapper.request(estimate):
+        return mapper.collect()
+    rows, cols = mapper.height // mapper.tile, mapper.width // mapper.tile
+    return DepthMap(np.full((rows, cols), np.nan, np.float32), np.zeros((rows, cols), np.float32),
+                    mapper.tile)
+
+
+def _depth_record(types, make_header, depth):
+    """Return the 32FC1 sensor_msgs/Image record of a DepthMap (one pixel per tile)."""
+    import numpy as np
+    shown = np.ascontiguousarray(depth.shown, '<f4')
+    return types['sensor_msgs/msg/Image'](
+        header=make_header(depth.t_ns, FRAME_ID, True), height=shown.shape[0],
+        width=shown.shape[1], encoding='32FC1', is_bigendian=0, step=4 * shown.shape[1],
+        data=shown.view(np.uint8).ravel().copy())
+
+
+def write_depth_map(depth, width, height, path):
+    """Write ``depth`` as ``path`` (PNG) and the .npy beside it; return the summary entry."""
+    import numpy as np
+
+    from vibes_ros.core.metrics.figures import plot_depth_maps
+    path = pathlib.Path(path)
+    plot_depth_maps({'relative depth': depth}, width, height, path)
+    array_path = path.with_suffix('.npy')
+    np.save(array_path, depth.shown)
+    return {'png': str(path), 'npy': str(array_path), 'tile_px': depth.tile,
+            'tiles': int(depth.shown.size), 'confident_tiles': int(depth.confident.sum())}
 
 
 def run(args):
@@ -275,7 +349,8 @@ def run(args):
         else:
             topic, total = _choose_topic(args.input, args.topic)
             packets = bag_packets(args.input, topic)
-        result = process(args.input, args.output, params, packets, total)
+        result = process(args.input, args.output, params, packets, total,
+                         depth_path=args.depth_map)
     except (BagError, ValueError) as error:
         shutil.rmtree(args.output, ignore_errors=True)
         raise CommandError(str(error)) from error

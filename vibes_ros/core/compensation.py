@@ -329,6 +329,22 @@ def _warp_gradient_kernel(ts, t_ref, theta_ref, omega, orders, scale, positions,
             gradient[k, 3] -= gy * basis[2 * k + 1]
 
 
+def warped_image(events, t_ref_ns, theta_ref, omega, plane, width, height, work=None):
+    """Return (image, positions): the bilinear image of ``events`` moved back by the plane.
+
+    ``work``: the (image, positions) of an earlier call, reused as buffers (or None).
+    """
+    plane = np.ascontiguousarray(plane, np.float64).reshape(-1, PLANE_COLUMNS)
+    image, positions = work if work is not None else (None, None)
+    if image is None or image.shape != (height, width):
+        image = np.zeros((height, width))
+    if positions is None or len(positions) < len(events):
+        positions = np.zeros((len(events), 2))
+    _warp_kernel(events['x'], events['y'], events['t'], np.int64(t_ref_ns), float(theta_ref),
+                 float(omega), plane, 1.0, image, positions)
+    return image, positions
+
+
 def sharpness_and_gradient(events, t_ref_ns, theta_ref, omega, plane, width, height,
                            scale=1.0, work=None):
     """Return (variance of the image of warped events, its gradient by the (K, 4) plane).

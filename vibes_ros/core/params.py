@@ -172,6 +172,22 @@ class CompensationParams:
                self.distortion)
 
 
+@dataclasses.dataclass(frozen=True)
+class DepthParams:
+    """The dense relative-depth map (estimation/depth_map.py)."""
+
+    enable: bool = True               # the tracker node publishes the map
+    tile_px: int = 24                 # side of a map tile in pixels
+    window_s: float = 0.1             # the latest this many seconds of events are used
+    period_s: float = 1.0             # seconds of events between two maps
+
+    def validate(self):
+        """Raise ParameterError when a value is out of range."""
+        _check(4 <= self.tile_px <= 256, 'depth.tile_px', 'in [4, 256]', self.tile_px)
+        _check(self.window_s > 0.0, 'depth.window_s', '> 0', self.window_s)
+        _check(self.period_s > 0.0, 'depth.period_s', '> 0', self.period_s)
+
+
 #: Ways to choose the amplitude for an event.
 AMPLITUDE_MODES = ('global', 'nearest', 'interpolated')
 
@@ -187,6 +203,7 @@ class VibesParams:
     init: InitParams = InitParams()
     ekf: EkfParams = EkfParams()
     compensation: CompensationParams = CompensationParams()
+    depth: DepthParams = DepthParams()
 
     def validate(self):
         """Raise ParameterError when any value is out of range; return self."""
@@ -202,7 +219,7 @@ class VibesParams:
 
 
 #: Parameter groups of VibesParams, in file order.
-GROUPS = ('haste', 'seeding', 'init', 'ekf', 'compensation')
+GROUPS = ('haste', 'seeding', 'init', 'ekf', 'compensation', 'depth')
 
 
 def _check(condition, name, expected, value):

@@ -13,6 +13,7 @@ topic                       type                                    publisher
 /vibes/motion               geometry_msgs/TwistWithCovarianceStamped vibes_tracker
 /vibes/harmonics            sensor_msgs/PointCloud2 (orders >= 2)   vibes_tracker
 /vibes/tracks               sensor_msgs/PointCloud2 (track layout)  vibes_tracker
+/vibes/depth                sensor_msgs/Image (32FC1, per tile)     vibes_tracker
 /vibes/compensated          sensor_msgs/PointCloud2 (event layout)  vibes_compensator
 /vibes/compensated_packets  event_camera_msgs/EventPacket (evt3)    vibes_compensator
 /vibes/preview/*            sensor_msgs/Image (mono8)               vibes_compensator
@@ -31,6 +32,7 @@ INGEST_RATE = '/vibes/ingest/rate'
 MOTION = '/vibes/motion'
 HARMONICS = '/vibes/harmonics'
 TRACKS = '/vibes/tracks'
+DEPTH = '/vibes/depth'
 COMPENSATED = '/vibes/compensated'
 COMPENSATED_PACKETS = '/vibes/compensated_packets'
 PREVIEW_RAW = '/vibes/preview/raw'

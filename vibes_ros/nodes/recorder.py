@@ -27,8 +27,8 @@ SPECS = (
     Spec('output', 'vibes_out/recording', 'bag folder to create (a timestamp is appended if it '
          'exists)', live=False),
     Spec('topics', ['/vibes/events', '/vibes/compensated', '/vibes/camera_info',
-                    '/vibes/motion', '/vibes/harmonics', '/vibes/tracks', '/vibes/motor/state',
-                    '/diagnostics'],
+                    '/vibes/motion', '/vibes/harmonics', '/vibes/tracks', '/vibes/depth',
+                    '/vibes/motor/state', '/diagnostics'],
          'topics to record (absolute names)', live=False),
     Spec('queue_depth', 1000, 'queue depth for best-effort topics (reliable ones keep all)',
          low=1, high=100000, live=False),

@@ -10,7 +10,17 @@ declared; a live change is validated by the core's checks and restarts the estim
 new values (it re-initialises within a NUFFT window). The motor state (``/vibes/motor/state``)
 is a hint: a voltage step that changes the motor's speed by more than ``init.jump_rad_s`` stops
 the compensation at once and re-initialises on the samples that follow.
+
+With ``depth.enable`` the node also publishes the dense relative-depth map
+(estimation/depth_map.py) on ``/vibes/depth``: a ``sensor_msgs/Image`` 32FC1 of one pixel per
+``depth.tile_px`` tile (width = sensor width // tile, height = sensor height // tile), each the
+tile's amplitude over the dominant plane's (the inverse-depth ratio Z_plane / Z_tile), NaN
+where not confident; the stamp is the latest event used. A map of the last ``depth.window_s``
+of events is computed every ``depth.period_s`` on a worker thread that the stream never waits
+for: while it is busy no new map is started (counted as ``depth_skipped``).
 """
+
+import array
 
 import time
 
@@ -19,12 +29,13 @@ from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import TwistWithCovarianceStamped
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from sensor_msgs.msg import CameraInfo, PointCloud2
+from sensor_msgs.msg import CameraInfo, Image, PointCloud2
 from std_msgs.msg import Float64MultiArray
 
 from msg_adapters.pointcloud import cdr_to_events
 from vibes_ros.core.budget import EventBudget
 from vibes_ros.core.estimation import harmonics
+from vibes_ros.core.estimation.depth_map import DepthMapper
 from vibes_ros.core.motor_model import DcMotor
 from vibes_ros.core.params import params_from_dict, params_to_dict, VibesParams
 from vibes_ros.core.pipeline import ACTIVE, VibesPipeline
@@ -86,17 +97,19 @@ class TrackerNode(Node):
         self.params = ParameterSet(self, NODE_SPECS + estimation_specs(), _build,
                                    self._reconfigure)
         self.pipeline = None
+        self.mapper = None
         self._size = None
         self._next_publish_ns = None
         #: Counters for the diagnostics.
         self.counters = {'events': 0, 'messages': 0, 'invalid_messages': 0, 'restarts': 0,
-                         'skipped_events': 0, 'motor_hints': 0}
+                         'skipped_events': 0, 'motor_hints': 0, 'depth_maps': 0}
         self._budget = EventBudget()
         self._latency_s = 0.0
         self._motion_pub = self.create_publisher(
             TwistWithCovarianceStamped, graph.MOTION, STATE_QOS)
         self._harmonics_pub = self.create_publisher(PointCloud2, graph.HARMONICS, STATE_QOS)
         self._tracks_pub = self.create_publisher(PointCloud2, graph.TRACKS, STATE_QOS)
+        self._depth_pub = self.create_publisher(Image, graph.DEPTH, STATE_QOS)
         self._diag_pub = self.create_publisher(DiagnosticArray, graph.DIAGNOSTICS, STATE_QOS)
         self.create_subscription(CameraInfo, graph.CAMERA_INFO, self._on_camera_info,
                                  LATCHED_QOS)
@@ -138,11 +151,18 @@ class TrackerNode(Node):
         """Create a fresh pipeline with the current parameters and sensor size."""
         if self._size is None:
             return
-        if self.pipeline is not None:
-            self.pipeline.close()
+        self._close_estimator()
         _, params = self.params.config
         self.pipeline = VibesPipeline(params, *self._size)
+        self.mapper = DepthMapper(params.depth, *self._size) if params.depth.enable else None
         self._next_publish_ns = None
+
+    def _close_estimator(self):
+        """Stop the estimator's and the depth map's worker threads."""
+        if self.pipeline is not None:
+            self.pipeline.close()
+        if self.mapper is not None:
+            self.mapper.close()
 
     def _on_events(self, data):
         """Feed one serialized event cloud to the estimator; publish once a period passed."""
@@ -165,11 +185,23 @@ class TrackerNode(Node):
         self._latency_s = time.perf_counter() - started
         self.counters['events'] += len(events)
         self.counters['messages'] += 1
+        if self.mapper is not None:
+            self._map_depth(events)
         t_last = int(events['t'][-1])
         if self._next_publish_ns is None or t_last >= self._next_publish_ns:
             period_ns = int(self.params.config[0]['publish_period_s'] * 1e9)
             self._next_publish_ns = t_last + period_ns
             self._publish_estimate(t_last)
+
+    def _map_depth(self, events):
+        """Keep ``events`` for the depth map; start one when due, publish a finished one."""
+        self.mapper.add(events)
+        if self.pipeline.state == ACTIVE:
+            self.mapper.request(self.pipeline.estimate)
+        depth = self.mapper.collect()
+        if depth is not None:
+            self.counters['depth_maps'] += 1
+            self._depth_pub.publish(depth_to_message(depth, self.params.config[0]['frame_id']))
 
     def motion_values(self):
         """Return (t_ns, values, variances) of the global estimate in MOTION_FIELDS order."""
@@ -214,14 +246,29 @@ class TrackerNode(Node):
                 values.update(frequency_hz=float(estimate.frequency_hz),
                               amplitude_x_px=float(estimate.amplitude_px[0]),
                               amplitude_y_px=float(estimate.amplitude_px[1]))
+            if self.mapper is not None:
+                values.update(depth_skipped=self.mapper.skipped)
             warn = self.counters['invalid_messages'] > 0
         self._diag_pub.publish(diagnostics(self, values, message=message, warn=warn))
 
     def close(self):
         """Stop the estimator's worker thread; log the final counters."""
         self.get_logger().info(f'stopping: {self.counters}')
-        if self.pipeline is not None:
-            self.pipeline.close()
+        self._close_estimator()
+
+
+def depth_to_message(depth, frame_id):
+    """Return the 32FC1 sensor_msgs/Image of a DepthMap: one pixel per tile, NaN: unknown."""
+    shown = np.ascontiguousarray(depth.shown, '<f4')
+    message = Image(height=shown.shape[0], width=shown.shape[1], encoding='32FC1',
+                    is_bigendian=0, step=4 * shown.shape[1])
+    seconds, nanoseconds = divmod(int(depth.t_ns), 1_000_000_000)
+    message.header.stamp.sec, message.header.stamp.nanosec = seconds, nanoseconds
+    message.header.frame_id = frame_id
+    data = array.array('B')
+    data.frombytes(shown.tobytes())
+    message.data = data
+    return message
 
 
 def main(args=None):

@@ -78,7 +78,8 @@ class PlaneCorrection:
         return harmonics.rotated(coefficients, self.scale, self.phase)
 
 
-def _vertex(values, grid):
+def parabola_vertex(values, grid):
+    """Return the peak of ``values`` on the even ``grid``: a parabola through the best three."""
     best = int(np.argmax(values))
     if 0 < best < len(values) - 1:
         left, centre, right = values[best - 1:best + 2]
@@ -100,8 +101,8 @@ def refine_plane(events, t_ref_ns, theta_ref, omega, coefficients, width, height
                                            PlaneCorrection(s, d).apply(coefficients), width,
                                            height, image) for d in phases] for s in scales])
     row, col = np.unravel_index(int(np.argmax(sharpness)), sharpness.shape)
-    scale = float(_vertex(sharpness[:, col], scales))
-    phase = float(_vertex(sharpness[row, :], phases))
+    scale = float(parabola_vertex(sharpness[:, col], scales))
+    phase = float(parabola_vertex(sharpness[row, :], phases))
     before = sharpness[steps // 2, steps // 2]
     after = warped_variance(events, t_ref_ns, theta_ref, omega,
                             PlaneCorrection(scale, phase).apply(coefficients), width, height,

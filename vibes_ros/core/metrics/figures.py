@@ -103,3 +103,31 @@ def plot_reconstructions(samples, path):
                 axis.imshow(grey, cmap='gray', vmin=0, vmax=255, interpolation='nearest')
                 axis.set_title(f'{label}, +{(t_ns - t0) * 1e-9:.2f} s', fontsize='small')
     return _save(figure, path)
+
+
+def plot_depth_maps(maps, width, height, path):
+    """Plot each relative-depth map over the sensor with its colour scale bar.
+
+    ``maps`` maps a label to a :class:`~vibes_ros.core.estimation.depth_map.DepthMap`; tiles
+    that are not confident stay blank (grey).
+    """
+    labels = list(maps)
+    figure, axes = plt.subplots(1, len(labels), figsize=(5.5 * len(labels), 4.2), squeeze=False)
+    colours = matplotlib.colormaps['viridis'].with_extremes(bad='0.85')
+    for axis, label in zip(axes[0], labels):
+        depth = maps[label]
+        shown = depth.shown
+        rows, cols = shown.shape
+        finite = shown[np.isfinite(shown)]
+        low, high = ((float(finite.min()), float(finite.max())) if finite.size else (0.0, 1.0))
+        image = axis.imshow(np.ma.masked_invalid(shown), cmap=colours, interpolation='nearest',
+                            extent=(0, cols * depth.tile, rows * depth.tile, 0),
+                            vmin=low, vmax=max(high, low + 1e-3))
+        axis.set_xlim(0, width)
+        axis.set_ylim(height, 0)
+        axis.set_title(f'{label}: {int(depth.confident.sum())} of {shown.size} tiles')
+        axis.set_xlabel('x [px]')
+        axis.set_ylabel('y [px]')
+        bar = figure.colorbar(image, ax=axis, fraction=0.046, pad=0.04)
+        bar.set_label('amplitude over the dominant plane (Z_plane / Z)')
+    return _save(figure, path)

@@ -1,0 +1,107 @@
+"""The dense relative-depth map on simulated scenes with known motion, and its worker."""
+
+import math
+
+import numpy as np
+import pytest
+
+from vibes_ros.core.estimation.depth_map import DepthMapper, depth_map
+from vibes_ros.core.params import DepthParams
+from vibes_ros.core.simulation import SimulationConfig, Simulator, join_events
+
+TILE = 24
+
+
+def _scene(scene, seconds=0.1, amplitude=5.0):
+    """Return (events, plane (1, 4) of the reference plane's true motion, simulator)."""
+    simulator = Simulator(SimulationConfig(
+        scene=scene, recording='vev', width=320, height=240, seconds=seconds, threads=2,
+        frequency_hz=44.0, amplitude_px=(0.8 * amplitude, 0.6 * amplitude), seed=1))
+    events = join_events(list(simulator.chunks()))
+    truth = simulator.ground_truth
+    amplitude_px = np.asarray(truth.planes[truth.reference_plane].amplitude_px)
+    # A cos(omega t + phi) = -A sin(phi) sin(omega t) + A cos(phi) cos(omega t)
+    phase = np.asarray(truth.phase_rad)
+    plane = np.array([[-amplitude_px[0] * math.sin(phase[0]), amplitude_px[0] * math.cos(phase[0]),
+                       -amplitude_px[1] * math.sin(phase[1]),
+                       amplitude_px[1] * math.cos(phase[1])]])
+    return events, plane, simulator
+
+
+def _tile_truth(simulator, depth):
+    """Return per tile the true inverse depth over the dominant plane's, and textured tiles."""
+    inverse = simulator.inverse_depth_map()
+    rows, cols = depth.scale.shape
+    per_tile = inverse[:rows * TILE, :cols * TILE].reshape(rows, TILE, cols, TILE).mean(
+        axis=(1, 3))
+    reference = simulator.scene.planes[simulator.scene.reference_plane]
+    gy, gx = np.gradient(simulator.render(0))
+    edges = np.hypot(gx, gy) > 0.2
+    textured = edges[:rows * TILE, :cols * TILE].reshape(rows, TILE, cols, TILE).mean(
+        axis=(1, 3)) >= 0.02
+    return per_tile * reference.depth_m, textured
+
+
+def test_two_planes_side_by_side_read_their_depth_ratio():
+    events, plane, simulator = _scene('side_by_side')
+    depth = depth_map(events, 0, 0.0, 2 * math.pi * 44.0, plane, 320, 240, TILE)
+    truth, textured = _tile_truth(simulator, depth)
+    confident = depth.confident
+    assert confident[textured].mean() >= 0.7
+    errors = np.abs(depth.scale - truth)[confident]
+    assert np.median(errors) < 0.05
+    # the left half is the near plane (ratio 1), the right half the far one (0.5)
+    left, right = confident[:, :6], confident[:, 7:]
+    assert np.median(depth.scale[:, :6][left]) == pytest.approx(1.0, abs=0.03)
+    assert np.median(depth.scale[:, 7:][right]) == pytest.approx(0.5, abs=0.05)
+    assert depth.t_ns == int(events['t'][-1])
+    shown = depth.shown
+    assert np.isnan(shown[~confident]).all() and np.isfinite(shown[confident]).all()
+
+
+def test_a_tilted_plane_reads_monotonic_along_the_tilt():
+    events, plane, simulator = _scene('tilted')
+    depth = depth_map(events, 0, 0.0, 2 * math.pi * 44.0, plane, 320, 240, TILE)
+    columns = [np.median(depth.scale[:, c][depth.confident[:, c]])
+               for c in range(depth.scale.shape[1]) if depth.confident[:, c].sum() >= 2]
+    assert len(columns) >= 8
+    assert np.all(np.diff(columns) < 0.0)
+
+
+def test_no_motion_or_no_events_give_an_unknown_map():
+    events, plane, _ = _scene('side_by_side', seconds=0.02)
+    for depth in (depth_map(events[:0], 0, 0.0, 276.0, plane, 320, 240, TILE),
+                  depth_map(events, 0, 0.0, 276.0, 0.0 * plane, 320, 240, TILE)):
+        assert depth.scale.shape == (10, 13) and not depth.confident.any()
+    with pytest.raises(ValueError, match='tile'):
+        depth_map(events, 0, 0.0, 276.0, plane, 320, 240, 2)
+
+
+class _Estimate:
+    def __init__(self, plane):
+        self.t_ns, self.theta, self.omega, self.plane = 0, 0.0, 2 * math.pi * 44.0, plane
+
+
+def test_mapper_keeps_a_window_and_maps_beside_the_caller():
+    events, plane, _ = _scene('side_by_side')
+    mapper = DepthMapper(DepthParams(tile_px=TILE, window_s=0.05, period_s=0.04), 320, 240)
+    try:
+        packets = np.array_split(events, 100)
+        for packet in packets[:50]:
+            mapper.add(packet)
+        window = mapper.window()
+        assert window['t'][0] >= int(packets[49]['t'][-1]) - 50_000_000 - 2_000_000
+        np.testing.assert_array_equal(window, np.concatenate(
+            [p for p in packets[:50] if p['t'][-1] >= packets[49]['t'][-1] - 50_000_000]))
+        assert mapper.request(_Estimate(plane))
+        assert not mapper.request(_Estimate(plane))     # not due again before a period
+        mapper.wait()
+        depth = mapper.collect()
+        assert depth is not None and mapper.collect() is None and mapper.computed == 1
+        expected = depth_map(window, 0, 0.0, 2 * math.pi * 44.0, plane, 320, 240, TILE)
+        np.testing.assert_array_equal(depth.scale, expected.scale)
+        for packet in packets[50:]:
+            mapper.add(packet)
+        assert mapper.due() and not mapper.request(None)
+    finally:
+        mapper.close()

@@ -1,0 +1,202 @@
+"""A dense relative-depth map: per tile, the amplitude scale that makes its events sharpest.
+
+Beyond the paper, which measures depth at its trackers only. With frequency and phase from the
+filter, every part of the view moves by s times the global plane's motion, s the inverse-depth
+ratio of that part to the dominant plane (a translating camera). The events are moved back by
+s times the plane for each s of a logarithmic grid (estimation/refine.py's sharpness of the
+image of warped events); per tile, the image's variance over its mean (the index of dispersion:
+events carried in from a blurred neighbour do not raise it, as they would the variance) gives a
+sharpness curve, whose peak (a parabola through the best grid point and its neighbours in log s)
+is the tile's scale. Confidence: 1 - (the curve's lowest) / (its peak), how much sharper the
+best scale is than the worst; it is 0 where the peak lies on the grid's edge or where the tile
+holds more than IMPORTED times its own events at the peak (a textureless tile that neighbours'
+events sharpen). The scales are divided by the median scale of the confident tiles within
+DOMINANT_TOLERANCE of 1, so the dominant plane reads 1 whatever small bias the global plane
+carries.
+
+``DepthMapper`` keeps the latest events and computes maps on a worker thread, at most one at a
+time: a stream hands it work and never waits for it.
+"""
+
+import concurrent.futures
+import dataclasses
+import math
+
+import numpy as np
+
+from vibes_ros.core.compensation import warped_image
+from vibes_ros.core.events import empty_events
+from vibes_ros.core.estimation.refine import parabola_vertex
+
+#: Scales searched, relative to the global plane: 1/4 to 4, 2^(1/8) apart.
+DEPTH_SCALES = 2.0 ** np.arange(-2.0, 2.0 + 1e-9, 0.125)
+#: Confidence from which a tile's scale counts.
+CONFIDENT = 0.8
+#: A tile holding more than this many times its own events at its peak is not trusted.
+IMPORTED = 1.25
+#: Tiles whose scale lies this close to 1 are taken as the dominant plane's.
+DOMINANT_TOLERANCE = 0.15
+
+
+@dataclasses.dataclass(frozen=True)
+class DepthMap:
+    """Per tile: ``scale`` (rows, cols) float32, NaN where unknown, and ``confidence``.
+
+    ``scale`` is the tile's amplitude over the dominant plane's: its inverse-depth ratio
+    Z_plane / Z_tile (2: twice as near); tile (r, c) covers pixels [r tile, (r + 1) tile) x
+    [c tile, (c + 1) tile). ``t_ns``: the latest event used.
+    """
+
+    scale: np.ndarray
+    confidence: np.ndarray
+    tile: int
+    t_ns: int = 0
+
+    @property
+    def confident(self):
+        """Return the mask of tiles whose scale counts."""
+        return np.isfinite(self.scale) & (self.confidence >= CONFIDENT)
+
+    @property
+    def shown(self):
+        """Return the (rows, cols) float32 scales of the confident tiles, NaN elsewhere."""
+        return np.where(self.confident, self.scale, np.nan).astype(np.float32)
+
+
+def tile_statistics(image, tile):
+    """Return (mean, variance) of each whole ``tile`` x ``tile`` block of ``image``."""
+    rows, cols = image.shape[0] // tile, image.shape[1] // tile
+    blocks = image[:rows * tile, :cols * tile].reshape(rows, tile, cols, tile)
+    return blocks.mean(axis=(1, 3)), blocks.var(axis=(1, 3))
+
+
+def depth_map(events, t_ref_ns, theta_ref, omega, plane, width, height, tile=24,
+              scales=DEPTH_SCALES):
+    """Return the DepthMap of ``events`` under the (K, 4) global ``plane`` (module docstring).
+
+    ``t_ref_ns``, ``theta_ref``, ``omega``: the filter's phase reference, as for compensation.
+    """
+    if tile < 4:
+        raise ValueError(f'a depth tile needs at least 4 pixels, got {tile}')
+    plane = np.asarray(plane, np.float64)
+    rows, cols = height // tile, width // tile
+    found = np.full((rows, cols), np.nan)
+    confidence = np.zeros((rows, cols))
+    if len(events) == 0 or not np.any(plane) or rows == 0 or cols == 0:
+        return DepthMap(found.astype(np.float32), confidence.astype(np.float32), tile)
+    own, _ = tile_statistics(warped_image(events, t_ref_ns, theta_ref, omega, 0.0 * plane,
+                                          width, height)[0], tile)
+    work = None
+    means, curves = [], []
+    for scale in scales:
+        work = warped_image(events, t_ref_ns, theta_ref, omega, scale * plane, width, height,
+                            work)
+        mean, variance = tile_statistics(work[0], tile)
+        means.append(mean)
+        curves.append(np.where(mean > 0.0, variance / np.maximum(mean, 1e-300), 0.0))
+    means, curves = np.stack(means), np.stack(curves)             # (S, rows, cols)
+    best = curves.argmax(axis=0)
+    log_scales = np.log(scales)
+    for r, c in zip(*np.nonzero((best > 0) & (best < len(scales) - 1))):
+        peak = curves[best[r, c], r, c]
+        if not peak > 0.0 or means[best[r, c], r, c] > IMPORTED * own[r, c]:
+            continue
+        found[r, c] = math.exp(parabola_vertex(curves[:, r, c], log_scales))
+        confidence[r, c] = 1.0 - curves[:, r, c].min() / peak
+    confident = np.isfinite(found) & (confidence >= CONFIDENT)
+    dominant = confident & (np.abs(found - 1.0) <= DOMINANT_TOLERANCE)
+    if dominant.any():
+        found /= np.median(found[dominant])
+    return DepthMap(found.astype(np.float32), confidence.astype(np.float32), tile,
+                    int(events['t'][-1]))
+
+
+def from_image(scale, width):
+    """Return the DepthMap of a (rows, cols) per-tile image as /vibes/depth carries it.
+
+    ``width``: the sensor's, for the tile size; finite tiles are the confident ones.
+    """
+    scale = np.asarray(scale, np.float32)
+    return DepthMap(scale, np.isfinite(scale).astype(np.float32), int(width) // scale.shape[1])
+
+
+class DepthMapper:
+    """Keep the latest ``depth.window_s`` of events; a DepthMap every ``depth.period_s`` beside.
+
+    ``add(events)`` after each packet; ``request(estimate)`` hands the worker a map of the
+    window under a MotionEstimate when one is due and the worker is idle (never waits);
+    ``collect()`` returns a finished DepthMap once (else None). ``background=False`` computes
+    in the calling thread (tests, offline tools).
+    """
+
+    def __init__(self, depth_params, width, height, background=True):
+        """Map a ``width`` x ``height`` sensor with DepthParams ``depth_params``."""
+        depth_params.validate()
+        self.width, self.height, self.tile = int(width), int(height), depth_params.tile_px
+        self.window_ns = int(depth_params.window_s * 1e9)
+        self.period_ns = int(depth_params.period_s * 1e9)
+        self._chunks = []
+        self._next_ns = None
+        self._job = None
+        self._executor = (concurrent.futures.ThreadPoolExecutor(1, 'vibes-depth')
+                          if background else None)
+        #: Maps computed, and requests skipped because the worker was busy.
+        self.computed = 0
+        self.skipped = 0
+
+    def add(self, events):
+        """Keep ``events`` (time-ordered) in the window."""
+        if len(events) == 0:
+            return
+        self._chunks.append(events)
+        horizon = int(events['t'][-1]) - self.window_ns
+        while int(self._chunks[0]['t'][-1]) < horizon:
+            self._chunks.pop(0)
+
+    def window(self):
+        """Return the events of the window, oldest first."""
+        if not self._chunks:
+            return empty_events(0)
+        # concatenating the raw bytes avoids numpy's slow structured-dtype promotion
+        return np.concatenate([np.ascontiguousarray(chunk).view(np.uint8)
+                               for chunk in self._chunks]).view(self._chunks[0].dtype)
+
+    def due(self):
+        """Return whether a map is due (a period of events passed since the last request)."""
+        return bool(self._chunks) and (
+            self._next_ns is None or int(self._chunks[-1]['t'][-1]) >= self._next_ns)
+
+    def request(self, estimate):
+        """Start a map under ``estimate`` if one is due and the worker is idle; return whether."""
+        if estimate is None or not self.due():
+            return False
+        if self._job is not None and not self._job.done():
+            self.skipped += 1
+            return False
+        self._next_ns = int(self._chunks[-1]['t'][-1]) + self.period_ns
+        args = (self.window(), estimate.t_ns, estimate.theta, estimate.omega, estimate.plane,
+                self.width, self.height, self.tile)
+        if self._executor is None:
+            self._job = concurrent.futures.Future()
+            self._job.set_result(depth_map(*args))
+        else:
+            self._job = self._executor.submit(depth_map, *args)
+        return True
+
+    def collect(self):
+        """Return the finished DepthMap once, or None while none is ready."""
+        if self._job is None or not self._job.done():
+            return None
+        job, self._job = self._job, None
+        self.computed += 1
+        return job.result()
+
+    def wait(self, timeout=None):
+        """Block until a running map finishes (offline tools)."""
+        if self._job is not None:
+            concurrent.futures.wait([self._job], timeout)
+
+    def close(self):
+        """Stop the worker."""
+        if self._executor is not None:
+            self._executor.shutdown(wait=True)
