@@ -12,7 +12,7 @@ vibes_tracker:
       hysteresis: 0.05
       sample_interval_us: 500
     seeding:
-      num_trackers: 8
+      num_trackers: 16
       seed_events: 200000
       seed_after_s: 0.05
       min_separation: 48
@@ -20,6 +20,7 @@ vibes_tracker:
       grid_rows: 3
       border: 24
       min_score: 0.001
+      min_relative_score: 0.02
       lost_after_us: 200000
       max_drift_px: 0.0
       min_quality: 0.3

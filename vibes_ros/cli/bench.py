@@ -11,6 +11,7 @@ BENCHMARKS = {
     'compensate': 'vibes_ros.bench.compensate',
     'pipeline': 'vibes_ros.bench.pipeline',
     'accuracy': 'vibes_ros.bench.accuracy',
+    'depth': 'vibes_ros.bench.depth',
 }
 
 

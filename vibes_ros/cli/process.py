@@ -272,6 +272,8 @@ def process(input_path, output_path, params, packets, total, progress=True, dept
                     next_tracks = t_ns + TRACKS_PERIOD_NS
                 last = (t_ns, stamp_ns)
                 bar.update(1)
+            if pipeline is not None:
+                pipeline.settle()
             if pipeline is not None and next_tracks != last[0] + TRACKS_PERIOD_NS:
                 # the final tracks, so the bag ends with what the summary reports
                 bag.write(OUT_TRACKS, last[0], _tracks_record(types, make_header,

@@ -45,7 +45,7 @@ class HasteParams:
 class SeedingParams:
     """Automatic choice of tracker regions."""
 
-    num_trackers: int = 8             # trackers kept alive at once
+    num_trackers: int = 16            # trackers kept alive at once (vibes bench depth)
     seed_events: int = 200000         # events accumulated before choosing seeds, or
     seed_after_s: float = 0.05        # this much sensor time with a tenth of them (sparse scenes)
     min_separation: int = 48          # minimum distance between two seeds in pixels
@@ -54,6 +54,7 @@ class SeedingParams:
     grid_rows: int = 3
     border: int = 24                  # seeds keep this far from the sensor edge
     min_score: float = 1e-3           # texture score below which a region is not used
+    min_relative_score: float = 0.02  # nor below this share of the best region's score
     lost_after_us: int = 200000       # a tracker without events this long is re-seeded
     # re-seed a tracker this far from its seed (0: never; scene motion moves trackers too)
     max_drift_px: float = 0.0
@@ -69,6 +70,8 @@ class SeedingParams:
         _check(self.min_separation >= 1, 'seeding.min_separation', '>= 1', self.min_separation)
         _check(self.grid_columns >= 1, 'seeding.grid_columns', '>= 1', self.grid_columns)
         _check(self.grid_rows >= 1, 'seeding.grid_rows', '>= 1', self.grid_rows)
+        _check(0.0 <= self.min_relative_score < 1.0, 'seeding.min_relative_score', 'in [0, 1)',
+               self.min_relative_score)
         _check(0.0 <= self.min_quality < 1.0, 'seeding.min_quality', 'in [0, 1)',
                self.min_quality)
         for seed in self.seeds:

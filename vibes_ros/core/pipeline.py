@@ -55,7 +55,7 @@ enters the filter as a measurement of the weighted plane (variance ``ekf.r_plane
 themselves bring the trackers back to the motion, which they then follow in the compensated
 frame. Each track also gets its
 own scale and phase correction from the events around it (tracks on other depths move by other
-amplitudes).
+amplitudes), and its relative depth: the amplitude scale that makes those events sharpest.
 """
 
 import collections
@@ -69,6 +69,7 @@ from vibes_ros.core.compensation import (
     amplitude_grid, compensate, global_grid, interleaved_lut)
 from vibes_ros.core.estimation import harmonics
 from vibes_ros.core.estimation.depth import relative_to_plane
+from vibes_ros.core.estimation.depth_map import track_scales
 from vibes_ros.core.estimation.ekf import SharedPhaseEkf
 from vibes_ros.core.estimation.fusion import fuse, fusion_weights
 from vibes_ros.core.estimation.nufft_init import fit_coefficients, initialise
@@ -115,9 +116,13 @@ class Track:
 
     ``plane``: (K, 4) coefficients (see MotionEstimate); ``quality``: the share of the track's
     recent sample variance its fit explains, per axis (0 until first judged);
-    ``relative_depth``: its fundamental's amplitude over the dominant plane's (the inverse-depth
-    ratio Z_plane / Z_track: 2 is twice as near), ``relative_depth_std`` its standard deviation
-    from the filter's covariance (estimation/depth.py ``relative_to_plane``).
+    ``relative_depth``: its amplitude over the dominant plane's (the inverse-depth ratio
+    Z_plane / Z_track: 2 is twice as near) and ``relative_depth_std`` its standard deviation:
+    once the events around the track showed their sharpest amplitude scale (each refinement,
+    estimation/depth_map.py ``track_scales``), that scale over the median of the dominant
+    plane's tracks, with the spread of the window's two halves; before, or where the events
+    do not say, the filter's amplitude ratio with its covariance (estimation/depth.py
+    ``relative_to_plane``).
     """
 
     id: int
@@ -255,6 +260,9 @@ class VibesPipeline:
         self._next_recovery_ns = 0
         #: Track id -> its own scale and phase PlaneCorrection from the events around it.
         self.track_corrections = {}
+        #: Track id -> (sharpest amplitude scale over the global plane's, its std) of the
+        #: events around it.
+        self.track_depths = {}
         #: Gain in sharpness of the last contrast maximisation that entered the filter.
         self.sharpened_gain = 1.0
         self._grid_cache = None
@@ -446,6 +454,7 @@ class VibesPipeline:
         """Tracker ``k`` starts on a new region: drop its filter block and history."""
         self.ekf.drop_track(k)
         self.track_corrections.pop(k, None)
+        self.track_depths.pop(k, None)
         self._seeded_at[k] = self._now_ns
         self.quality[k] = 0.0
         self._poor[k] = 0
@@ -594,6 +603,7 @@ class VibesPipeline:
         # the first refinement waits for a window of events compensated by the new filter
         self._next_refine_ns = self._now_ns + int(2e9 * self.params.init.refine_window_s)
         self.track_corrections = {}
+        self.track_depths = {}
         self.sharpened_gain = 1.0
         self.ekf.start(result.omega, result.t_ref_ns, result.track_ids, result.coefficients)
         # the start's own fit judges the tracks until the filter has run for a window
@@ -689,7 +699,7 @@ class VibesPipeline:
         if self._refine_job is not None:
             if not self._refine_job.done():
                 return
-            (plane, gain), per_track = self._refine_job.result()
+            (plane, gain), per_track, depths = self._refine_job.result()
             self._refine_job = None
             ids, blocks = self.ekf.blocks()
             coefficients, _ = harmonics.split_blocks(blocks, self.orders)
@@ -703,6 +713,8 @@ class VibesPipeline:
             self.track_corrections = {k: value for k, value in per_track.items()
                                       if value.gain > 1.0 and value.inside
                                       and self.ekf.active[k]}
+            self.track_depths = {k: value for k, value in depths.items()
+                                 if self.ekf.active[k]}
             self._grid_cache = None
         if self._now_ns < self._next_refine_ns:
             return
@@ -769,6 +781,7 @@ class VibesPipeline:
         reference = fuse(corrected, self.quality[ids])[0]
         ratios, stds = relative_to_plane(corrected[:, 0], variances, reference,
                                          (per_column ** 2 * variances).sum(axis=0))
+        ratios, stds = self._sharpest_ratios(ids, weights, ratios, stds)
         tracks = []
         for k, plane, (x, y), ratio, std in zip(ids, corrected, rest, ratios, stds):
             tracks.append(Track(int(k), float(x), float(y),
@@ -778,6 +791,24 @@ class VibesPipeline:
                                 float(ratio), float(std)))
         return tracks
 
+    def _sharpest_ratios(self, ids, weights, ratios, stds):
+        """Return (ratios, stds) where the events around the tracks measured their scale.
+
+        The sharpest scales are taken over their median on the dominant plane's tracks (those
+        with fusion weight); tracks the events did not measure keep the filter's ratio.
+        """
+        dominant = [self.track_depths[k][0] for k, w in zip(ids, weights)
+                    if k in self.track_depths and w.sum() > 0.0]
+        if not dominant:
+            return ratios, stds
+        reference = float(np.median(dominant))
+        ratios, stds = ratios.copy(), stds.copy()
+        for index, k in enumerate(ids):
+            if k in self.track_depths:
+                scale, std = self.track_depths[k]
+                ratios[index], stds[index] = scale / reference, std / reference
+        return ratios, stds
+
     def _correction_of(self, k):
         return self.track_corrections.get(int(k), NO_CORRECTION)
 
@@ -785,6 +816,18 @@ class VibesPipeline:
         """Block until a running initialisation finishes (tests and offline tools only)."""
         if isinstance(self._job, concurrent.futures.Future):
             concurrent.futures.wait([self._job], timeout)
+
+    def settle(self):
+        """Wait for a running refinement and take its result (offline tools, at the end).
+
+        A stream takes it at a later packet; a recording's last refinement would be lost.
+        """
+        if self._refine_job is None:
+            return
+        if isinstance(self._refine_job, concurrent.futures.Future):
+            concurrent.futures.wait([self._refine_job])
+        if self.state == ACTIVE:
+            self._refine()
 
 
 def explained_share(samples, ekf, plane):
@@ -822,10 +865,13 @@ def _lost_by_trackers(tracked, sharpest):
 
 def _refinement(events, stride, t_ref_ns, theta_ref, omega, plane, scales, tracks, radius,
                 width, height):
-    """Return the sharpest global plane (every stride-th event) and each track's correction."""
+    """Return the sharpest global plane (every stride-th event), each track's correction and
+    each track's sharpest amplitude scale over the plane's (estimation/depth_map.py)."""
     return (sharpen_plane(events[::stride], t_ref_ns, theta_ref, omega, plane, width, height,
                           scales),
-            refine_tracks(events, t_ref_ns, theta_ref, omega, tracks, radius, width, height))
+            refine_tracks(events, t_ref_ns, theta_ref, omega, tracks, radius, width, height),
+            track_scales(events, t_ref_ns, theta_ref, omega, plane,
+                         [(k, x, y) for k, x, y, _ in tracks], width, height))
 
 
 class _Done:

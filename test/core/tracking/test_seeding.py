@@ -119,7 +119,7 @@ def test_keeper_spreads_trackers_over_both_planes_of_a_simulated_scene():
     recording = simulate(SimulationConfig(
         scene='side_by_side', recording='vev', width=320, height=240, seconds=0.06, threads=1,
         frequency_hz=44.0, amplitude_px=(2.2, 1.7), seed=1))
-    params = SeedingParams(num_trackers=12, seed_events=20000)
+    params = SeedingParams(num_trackers=12, seed_events=20000, min_separation=32)
     keeper = SeedKeeper(params, 31)
     trackers = HasteTrackers(12, HasteParams(), 320, 240)
     keeper.update(trackers, recording.events, 320, 240)
@@ -127,3 +127,12 @@ def test_keeper_spreads_trackers_over_both_planes_of_a_simulated_scene():
     near = int((trackers.cx[started] < 160 - 16).sum())
     far = int((trackers.cx[started] >= 160 + 16).sum())
     assert near >= 3 and far >= 3
+
+
+def test_cells_that_see_only_noise_get_no_seed():
+    image = 10.0 * _two_textures()      # corners of hundreds of events, as a textured plane
+    image[:, :160] = np.random.default_rng(1).poisson(0.02, (240, 160))
+    anywhere = choose_seeds(image, 8, 15, 30, 16, 1e-6, grid=(2, 1))
+    assert any(x < 150 for x, _ in anywhere)            # the best noise spot of the cell
+    textured = choose_seeds(image, 8, 15, 30, 16, 1e-6, grid=(2, 1), min_relative_score=0.02)
+    assert len(textured) == 8 and all(x >= 150 for x, _ in textured)

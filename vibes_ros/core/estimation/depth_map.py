@@ -14,13 +14,15 @@ events sharpen). The scales are divided by the median scale of the confident til
 DOMINANT_TOLERANCE of 1, so the dominant plane reads 1 whatever small bias the global plane
 carries.
 
-``DepthMapper`` keeps the latest events and computes maps on a worker thread, at most one at a
-time: a stream hands it work and never waits for it.
+``DepthMapper`` keeps the latest events and computes maps in a worker process at the lowest
+priority, at most one at a time: a stream hands it work and never waits for it.
 """
 
 import concurrent.futures
 import dataclasses
 import math
+import multiprocessing
+import os
 
 import numpy as np
 
@@ -36,6 +38,10 @@ CONFIDENT = 0.8
 IMPORTED = 1.25
 #: Tiles whose scale lies this close to 1 are taken as the dominant plane's.
 DOMINANT_TOLERANCE = 0.15
+#: Side of the square of events around a track whose sharpest scale is the track's.
+TRACK_TILE_PX = 40
+#: Niceness of the worker process: the stream always comes first.
+WORKER_NICE = 19
 
 
 @dataclasses.dataclass(frozen=True)
@@ -70,20 +76,15 @@ def tile_statistics(image, tile):
     return blocks.mean(axis=(1, 3)), blocks.var(axis=(1, 3))
 
 
-def depth_map(events, t_ref_ns, theta_ref, omega, plane, width, height, tile=24,
-              scales=DEPTH_SCALES):
-    """Return the DepthMap of ``events`` under the (K, 4) global ``plane`` (module docstring).
-
-    ``t_ref_ns``, ``theta_ref``, ``omega``: the filter's phase reference, as for compensation.
-    """
-    if tile < 4:
-        raise ValueError(f'a depth tile needs at least 4 pixels, got {tile}')
+def tile_scales(events, t_ref_ns, theta_ref, omega, plane, width, height, tile,
+                scales=DEPTH_SCALES):
+    """Return (scale, confidence) per tile, the scale over ``plane``'s (not normalised)."""
     plane = np.asarray(plane, np.float64)
     rows, cols = height // tile, width // tile
     found = np.full((rows, cols), np.nan)
     confidence = np.zeros((rows, cols))
     if len(events) == 0 or not np.any(plane) or rows == 0 or cols == 0:
-        return DepthMap(found.astype(np.float32), confidence.astype(np.float32), tile)
+        return found, confidence
     own, _ = tile_statistics(warped_image(events, t_ref_ns, theta_ref, omega, 0.0 * plane,
                                           width, height)[0], tile)
     work = None
@@ -103,12 +104,54 @@ def depth_map(events, t_ref_ns, theta_ref, omega, plane, width, height, tile=24,
             continue
         found[r, c] = math.exp(parabola_vertex(curves[:, r, c], log_scales))
         confidence[r, c] = 1.0 - curves[:, r, c].min() / peak
+    return found, confidence
+
+
+def depth_map(events, t_ref_ns, theta_ref, omega, plane, width, height, tile=24,
+              scales=DEPTH_SCALES):
+    """Return the DepthMap of ``events`` under the (K, 4) global ``plane`` (module docstring).
+
+    ``t_ref_ns``, ``theta_ref``, ``omega``: the filter's phase reference, as for compensation.
+    """
+    if tile < 4:
+        raise ValueError(f'a depth tile needs at least 4 pixels, got {tile}')
+    found, confidence = tile_scales(events, t_ref_ns, theta_ref, omega, plane, width, height,
+                                    tile, scales)
     confident = np.isfinite(found) & (confidence >= CONFIDENT)
     dominant = confident & (np.abs(found - 1.0) <= DOMINANT_TOLERANCE)
     if dominant.any():
         found /= np.median(found[dominant])
     return DepthMap(found.astype(np.float32), confidence.astype(np.float32), tile,
-                    int(events['t'][-1]))
+                    int(events['t'][-1]) if len(events) else 0)
+
+
+def track_scales(events, t_ref_ns, theta_ref, omega, plane, tracks, width, height,
+                 side=TRACK_TILE_PX):
+    """Return ``{track id: (scale, std)}`` of the events in a ``side`` px square on each track.
+
+    The scale (over ``plane``'s, as a tile's) of the events that fired there; std: half the
+    difference of the scales of the window's two halves in time (two independent estimates).
+    Tracks whose square is not confident are left out. ``tracks``: (id, x, y) each.
+    """
+    out = {}
+    half = side // 2
+    for k, x, y in tracks:
+        x0, y0 = int(round(x)) - half, int(round(y)) - half
+        if x0 < 0 or y0 < 0 or x0 + side > width or y0 + side > height:
+            continue
+        inside = ((events['x'] >= x0) & (events['x'] < x0 + side)
+                  & (events['y'] >= y0) & (events['y'] < y0 + side))
+        local = events[inside]
+        local['x'] -= x0
+        local['y'] -= y0
+        found = []
+        for part in (local, local[:len(local) // 2], local[len(local) // 2:]):
+            scale, confidence = tile_scales(part, t_ref_ns, theta_ref, omega, plane, side, side,
+                                            side)
+            found.append(scale[0, 0] if confidence[0, 0] >= CONFIDENT else math.nan)
+        if all(math.isfinite(value) for value in found):
+            out[int(k)] = (float(found[0]), 0.5 * abs(found[1] - found[2]))
+    return out
 
 
 def from_image(scale, width):
@@ -138,8 +181,11 @@ class DepthMapper:
         self._chunks = []
         self._next_ns = None
         self._job = None
-        self._executor = (concurrent.futures.ThreadPoolExecutor(1, 'vibes-depth')
-                          if background else None)
+        # a process of its own, at the lowest priority: the map never takes the stream's GIL
+        # or its cores' time (spawned, not forked: a node's DDS threads must not be copied)
+        self._executor = (concurrent.futures.ProcessPoolExecutor(
+            1, multiprocessing.get_context('spawn'), initializer=_lower_priority)
+            if background else None)
         #: Maps computed, and requests skipped because the worker was busy.
         self.computed = 0
         self.skipped = 0
@@ -155,11 +201,7 @@ class DepthMapper:
 
     def window(self):
         """Return the events of the window, oldest first."""
-        if not self._chunks:
-            return empty_events(0)
-        # concatenating the raw bytes avoids numpy's slow structured-dtype promotion
-        return np.concatenate([np.ascontiguousarray(chunk).view(np.uint8)
-                               for chunk in self._chunks]).view(self._chunks[0].dtype)
+        return joined(self._chunks)
 
     def due(self):
         """Return whether a map is due (a period of events passed since the last request)."""
@@ -174,13 +216,14 @@ class DepthMapper:
             self.skipped += 1
             return False
         self._next_ns = int(self._chunks[-1]['t'][-1]) + self.period_ns
-        args = (self.window(), estimate.t_ns, estimate.theta, estimate.omega, estimate.plane,
-                self.width, self.height, self.tile)
+        # the worker joins the packets: the stream only hands over the list
+        args = (list(self._chunks), estimate.t_ns, estimate.theta, estimate.omega,
+                estimate.plane, self.width, self.height, self.tile)
         if self._executor is None:
             self._job = concurrent.futures.Future()
-            self._job.set_result(depth_map(*args))
+            self._job.set_result(_map_of_chunks(*args))
         else:
-            self._job = self._executor.submit(depth_map, *args)
+            self._job = self._executor.submit(_map_of_chunks, *args)
         return True
 
     def collect(self):
@@ -200,3 +243,22 @@ class DepthMapper:
         """Stop the worker."""
         if self._executor is not None:
             self._executor.shutdown(wait=True)
+
+
+def joined(chunks):
+    """Return event arrays ``chunks`` joined into one (empty without any)."""
+    if not chunks:
+        return empty_events(0)
+    # concatenating the raw bytes avoids numpy's slow structured-dtype promotion
+    return np.concatenate([np.ascontiguousarray(chunk).view(np.uint8)
+                           for chunk in chunks]).view(chunks[0].dtype)
+
+
+def _map_of_chunks(chunks, *args):
+    """Return the depth_map of the joined ``chunks`` (the worker's job)."""
+    return depth_map(joined(chunks), *args)
+
+
+def _lower_priority():
+    """Run the worker process at WORKER_NICE."""
+    os.nice(WORKER_NICE - os.nice(0))

@@ -417,10 +417,12 @@ def _three_planes(camera, rng, seconds, kind, scale):
     margin = 0.25 * width
     planes = []
     for index, ratio in enumerate(THREE_PLANE_RATIOS[:2]):
-        # each nearer plane covers a third of the view, the far plane shows in the last third
+        # each nearer plane covers a third of the view, the far plane shows in the last third;
+        # its texture is cut from one as large as the far plane's, so it is as dense
         left = -margin if index == 0 else width / 3
         right = (index + 1) * width / 3
-        texture = pattern_texture(right - left, height + 2 * margin, rng, scale)
+        whole = pattern_texture(width + 2 * margin, height + 2 * margin, rng, scale)
+        texture = whole[:, :int(round((right - left) * scale))]
         planes.append(Plane(('near', 'middle')[index], texture,
                             ratio * STAGGER_FAR_DEPTH_M, ((left + right) / 2, camera.cy), scale,
                             _scene_motion(kind, seconds, rng, width)))

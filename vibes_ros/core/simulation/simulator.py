@@ -449,15 +449,20 @@ class Simulator:
                                                             self.ideal_y[pixel[on]])
         return scale
 
+    def plane_map(self):
+        """Return the (height, width) index of the plane each pixel sees at rest (-1: none)."""
+        rest = np.stack([plane.transforms(np.zeros(1), np.zeros((1, 2)))[0]
+                         for plane in self.scene.planes])
+        _, plane = render_log_intensity(self.ideal_x, self.ideal_y, self.planes, rest)
+        return plane.reshape(self.camera.height, self.camera.width)
+
     def inverse_depth_map(self):
         """Return the (height, width) inverse depth (1/m) of what each pixel sees at rest.
 
         Per-pixel ground truth of relative depth: 0 where the background (infinitely far)
         shows; a pixel's vibration amplitude over another's is the ratio of their values.
         """
-        rest = np.stack([plane.transforms(np.zeros(1), np.zeros((1, 2)))[0]
-                         for plane in self.scene.planes])
-        _, plane = render_log_intensity(self.ideal_x, self.ideal_y, self.planes, rest)
+        plane = self.plane_map().ravel()
         pixel = np.arange(self.ideal_x.size)
         inverse = np.zeros(self.ideal_x.size)
         seen = plane >= 0

@@ -53,11 +53,13 @@ def texture_score(image, patch_size):
 
 
 def choose_seeds(image, count, patch_size, min_separation, border, min_score, exclude=(),
-                 grid=(1, 1)):
+                 grid=(1, 1), min_relative_score=0.0):
     """Return up to ``count`` (x, y) seeds spread over ``grid`` (columns, rows) of cells.
 
     Seeds keep ``min_separation`` from ``exclude`` (running trackers, avoided spots) and each
     other; a cell's points in ``exclude`` count as its trackers (see the module docstring).
+    A seed scores at least ``min_score`` and ``min_relative_score`` times the best candidate:
+    a cell without texture of its own gets none (its best spot may see only noise).
     """
     score = texture_score(np.sqrt(image), gate_radius(patch_size) | 1)
     h, w = image.shape
@@ -77,7 +79,7 @@ def choose_seeds(image, count, patch_size, min_separation, border, min_score, ex
     ys = edge + cell_row * step + best // step
     xs = edge + cell_col * step + best % step
     columns, grid_rows = grid
-    textured = values.ravel() >= min_score
+    textured = values.ravel() >= max(min_score, min_relative_score * values.max())
     order = np.flatnonzero(textured)[np.argsort(values.ravel()[textured])[::-1]]
     cell_of = (np.minimum(xs.ravel() * columns // w, columns - 1) * grid_rows
                + np.minimum(ys.ravel() * grid_rows // h, grid_rows - 1))
@@ -175,7 +177,8 @@ class SeedKeeper:
             exclude += [(x, y) for x, y, _ in self._rejected]
             seeds = choose_seeds(self._image, len(free), self.patch_size, params.min_separation,
                                  params.border, params.min_score, exclude,
-                                 (params.grid_columns, params.grid_rows))
+                                 (params.grid_columns, params.grid_rows),
+                                 params.min_relative_score)
             self._image[:] = 0.0
             self._accumulated = 0
             self._accumulating_since = None
