@@ -12,7 +12,7 @@ vibes_tracker:
       hysteresis: 0.05
       sample_interval_us: 500
     seeding:
-      num_trackers: 16
+      num_trackers: 8
       seed_events: 200000
       seed_after_s: 0.05
       min_separation: 48

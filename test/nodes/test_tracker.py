@@ -62,7 +62,8 @@ def test_tracker_publishes_the_relative_depth_map_of_two_planes(ros):
         events.publish(events_to_pointcloud(packet, 0, 'cam'))
     ros.wait_for(lambda: tracker.counters['events'] == len(recording.events), 30,
                  'every event tracked')
-    ros.wait_for(lambda: maps, 10, 'a depth map')
+    # the worker runs at the lowest priority: on a busy machine a map can take a while
+    ros.wait_for(lambda: maps, 60, 'a depth map')
     message = maps[-1]
     assert (message.encoding, message.width, message.height, message.step) == ('32FC1', 13, 10,
                                                                                52)

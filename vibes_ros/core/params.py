@@ -45,7 +45,7 @@ class HasteParams:
 class SeedingParams:
     """Automatic choice of tracker regions."""
 
-    num_trackers: int = 16            # trackers kept alive at once (vibes bench depth)
+    num_trackers: int = 8             # trackers kept alive at once (see vibes bench depth)
     seed_events: int = 200000         # events accumulated before choosing seeds, or
     seed_after_s: float = 0.05        # this much sensor time with a tenth of them (sparse scenes)
     min_separation: int = 48          # minimum distance between two seeds in pixels

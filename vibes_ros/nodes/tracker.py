@@ -47,6 +47,8 @@ from vibes_ros.nodes.motion_messages import (
 from vibes_ros.nodes.parameters import ParameterSet, Spec
 
 NODE_NAME = 'vibes_tracker'
+#: How often a finished depth map is looked for between event messages (s).
+DEPTH_POLL_S = 0.1
 
 #: Parameters of the node itself (the estimation ones come from the core's dataclasses).
 NODE_SPECS = (
@@ -120,6 +122,7 @@ class TrackerNode(Node):
         self.create_subscription(Float64MultiArray, graph.MOTOR_STATE, self._on_motor_state,
                                  STATE_QOS)
         self.create_timer(1.0, self._publish_diagnostics)
+        self.create_timer(DEPTH_POLL_S, self._publish_depth)
 
     def _on_camera_info(self, message):
         """Start (or restart) the estimator for the announced sensor size."""
@@ -198,7 +201,11 @@ class TrackerNode(Node):
         self.mapper.add(events)
         if self.pipeline.state == ACTIVE and self.mapper.due():
             self.mapper.request(self.pipeline.estimate)
-        depth = self.mapper.collect()
+        self._publish_depth()
+
+    def _publish_depth(self):
+        """Publish a finished depth map (also from a timer: the stream may have stopped)."""
+        depth = self.mapper.collect() if self.mapper is not None else None
         if depth is not None:
             self.counters['depth_maps'] += 1
             self._depth_pub.publish(depth_to_message(depth, self.params.config[0]['frame_id']))

@@ -186,6 +186,9 @@ class DepthMapper:
         self._executor = (concurrent.futures.ProcessPoolExecutor(
             1, multiprocessing.get_context('spawn'), initializer=_lower_priority)
             if background else None)
+        if self._executor is not None:
+            # start the process and load its kernels now, not when the first map is due
+            self._executor.submit(_warm_up)
         #: Maps computed, and requests skipped because the worker was busy.
         self.computed = 0
         self.skipped = 0
@@ -257,6 +260,12 @@ def joined(chunks):
 def _map_of_chunks(chunks, *args):
     """Return the depth_map of the joined ``chunks`` (the worker's job)."""
     return depth_map(joined(chunks), *args)
+
+
+def _warm_up():
+    """Compile (or load) the warp kernel in the worker."""
+    events = empty_events(1)
+    warped_image(events, 0, 0.0, 1.0, np.zeros((1, 4)), 4, 4)
 
 
 def _lower_priority():
