@@ -169,7 +169,8 @@ class DepthMapper:
     ``add(events)`` after each packet; ``request(estimate)`` hands the worker a map of the
     window under a MotionEstimate when one is due and the worker is idle (never waits);
     ``collect()`` returns a finished DepthMap once (else None). ``background=False`` computes
-    in the calling thread (tests, offline tools).
+    in the calling thread (tests, offline tools). The worker is a spawned process: a script
+    that maps in the background keeps its own work under ``if __name__ == '__main__':``.
     """
 
     def __init__(self, depth_params, width, height, background=True):
