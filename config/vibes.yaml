@@ -16,8 +16,11 @@ vibes_tracker:
       seed_events: 200000
       seed_after_s: 0.05
       min_separation: 48
+      grid_columns: 4
+      grid_rows: 3
       border: 24
       min_score: 0.001
+      min_relative_score: 0.02
       lost_after_us: 200000
       max_drift_px: 0.0
       min_quality: 0.3
@@ -63,6 +66,11 @@ vibes_tracker:
       cx: 641.74
       cy: 366.11
       distortion: [-0.4353, 0.1981, 0.00103, -0.00042, 0.0]
+    depth:
+      enable: true
+      tile_px: 24
+      window_s: 0.1
+      period_s: 1.0
 
 # Node sections (vibes_ros/nodes/*; `vibes param list NODE` shows ranges and which are live).
 vibes_ingest:
@@ -125,7 +133,8 @@ vibes_recorder:
   ros__parameters:
     output: vibes_out/recording
     topics: [/vibes/events, /vibes/compensated, /vibes/camera_info, /vibes/motion,
-             /vibes/harmonics, /vibes/tracks, /vibes/motor/state, /diagnostics]
+             /vibes/harmonics, /vibes/tracks, /vibes/depth, /vibes/motor/state,
+             /diagnostics]
     queue_depth: 1000
     discovery_period: 0.2
 

@@ -22,6 +22,7 @@ BENCHMARKS = {
     'process': 'vibes_ros.bench.process',
     'throughput': 'vibes_ros.bench.throughput',
     'accuracy': 'vibes_ros.bench.accuracy',
+    'depth': 'vibes_ros.bench.depth',
 }
 
 #: Options of each benchmark under ``--quick``.

@@ -17,6 +17,8 @@ topic                          type                                        when
                                                                            and at the end
 /vibes/imu                     sensor_msgs/msg/Imu                         each IMU sample of
                                                                            an AEDAT 4.0 input
+/vibes/depth                   sensor_msgs/msg/Image (32FC1, per tile)     with --depth-map,
+                                                                           once at the end
 =============================  ==========================================  ==================
 
 Consecutive input messages are gathered into batches of at least ``--batch-s`` of event time
@@ -27,13 +29,21 @@ grow as messages shrink; each batch's outputs carry the stamp of its first messa
 (vibes_ros/nodes/motion_messages): twist.linear = (a_x, b_x, a_y), twist.angular = (b_y, theta,
 omega), stamp = the time theta refers to; the harmonics cloud carries FLOAT64 order, a_x, b_x,
 a_y, b_y, amplitude_x, amplitude_y, phase_x, phase_y of the orders 2..K with the motion's stamp;
-tracks carry FLOAT32 id, x, y, amplitude_x, amplitude_y, phase_x, phase_y, quality_x, quality_y.
+tracks carry FLOAT32 id, x, y, amplitude_x, amplitude_y, phase_x, phase_y, quality_x, quality_y,
+relative_depth, relative_depth_std.
 A .raw or .aedat4 input is cut into 1 ms packets stamped with their first event's time. Until the
 estimator has initialised (and while the camera is still) events pass through unchanged.
 
+``--depth-map OUT.png`` writes the dense relative-depth map of the last ``depth.window_s`` of
+events under the final estimate (estimation/depth_map.py): a colour map with its scale bar, and
+OUT.npy beside it, the (rows, cols) float32 amplitude over the dominant plane per
+``depth.tile_px`` tile (NaN where not confident).
+
 ``--json`` prints frequency_hz, omega_rad_s, amplitude_px [x, y] and phase_rad [x, y] of the
 fundamental, harmonics (for each order k >= 2: order, amplitude_px [x, y], phase_rad [x, y] at
-the estimate's time), tracks (x, y, amplitude_px, phase_rad, quality) and the event counts.
+the estimate's time), tracks (x, y, amplitude_px, phase_rad, quality, relative_depth: the
+track's amplitude over the dominant plane's, the inverse-depth ratio Z_plane / Z_track, and
+relative_depth_std) and the event counts.
 """
 
 import json
@@ -70,6 +80,9 @@ def configure(parser):
                         help='event time per pipeline call and output message (default '
                         '%(default)s s; 0: one per input message)')
     parser.add_argument('--json', action='store_true', help='print the summary as JSON')
+    parser.add_argument('--depth-map', type=pathlib.Path, metavar='OUT.png', default=None,
+                        help='write the relative-depth map of the last events (colour map '
+                             'with a scale bar; the per-tile float32 array beside it as .npy)')
 
 
 def _choose_topic(path, topic):
@@ -180,6 +193,11 @@ def _harmonics_record(types, make_header, pipeline, t_ns):
                          estimate.t_ns)
 
 
+def _number(value):
+    """Return ``value`` for JSON: None where it is not finite (JSON has no NaN)."""
+    return float(value) if math.isfinite(value) else None
+
+
 def summary(pipeline, seconds):
     """Return the --json summary of a finished pipeline run."""
     estimate = pipeline.estimate
@@ -198,7 +216,9 @@ def summary(pipeline, seconds):
         'harmonics': harmonics,
         'state': pipeline.state,
         'tracks': [{'x': track.x, 'y': track.y, 'amplitude_px': list(track.amplitude_px),
-                    'phase_rad': list(track.phase_rad), 'quality': list(track.quality)}
+                    'phase_rad': list(track.phase_rad), 'quality': list(track.quality),
+                    'relative_depth': _number(track.relative_depth),
+                    'relative_depth_std': _number(track.relative_depth_std)}
                    for track in pipeline.tracks],
         'events_in': totals.events_in,
         'events_out': totals.events_out,
@@ -296,25 +316,28 @@ class _OrderedWriter:
 
 
 def process(input_path, output_path, params, packets, total, progress=True,
-            batch_s=DEFAULT_BATCH_S, imu=None):
+            batch_s=DEFAULT_BATCH_S, imu=None, depth_path=None):
     """Run the pipeline over ``packets`` in batches of ``batch_s`` into the bag ``output_path``.
 
     Reading and decoding run ahead on one worker thread, encoding and writing behind on
     another; return the summary.
 
-    ``imu`` (IMU_DTYPE samples of the input, if any) is copied to /vibes/imu in time order.
+    ``imu`` (IMU_DTYPE samples of the input, if any) is copied to /vibes/imu in time order;
+    ``depth_path``: where to write the depth map of the last ``depth.window_s`` of events
+    (a PNG and the .npy beside it), under the final estimate.
     """
     from msg_adapters.bags import BagWriter
     from msg_adapters.event_packet import PacketWriter
     from msg_adapters.imu import IMU as IMU_TYPE, imu_message
     from msg_adapters.typestore import EVENT_PACKET, get_typestore, make_header
     from vibes_ros.cli.progress import progress_bar
+    from vibes_ros.core.estimation.depth_map import DepthMapper
     from vibes_ros.core.events import event_buffer, join_events
     from vibes_ros.core.pipeline import VibesPipeline
-    from vibes_ros.nodes.graph import COMPENSATED, HARMONICS, IMU, MOTION, TRACKS
+    from vibes_ros.nodes.graph import COMPENSATED, DEPTH, HARMONICS, IMU, MOTION, TRACKS
 
     types = get_typestore().types
-    pipeline = writer = buffer = None
+    pipeline = writer = buffer = mapper = None
     next_tracks = None
     elapsed = 0.0
     bar = progress_bar(total=total, unit='msg', disable=None if progress else True,
@@ -346,12 +369,16 @@ def process(input_path, output_path, params, packets, total, progress=True,
                         batches(packets, int(batch_s * 1e9))):
                     if pipeline is None:
                         pipeline = VibesPipeline(params, width, height)
+                        mapper = (DepthMapper(params.depth, width, height, background=False)
+                                  if depth_path is not None else None)
                         writer = PacketWriter(width, height, 'evt3', FRAME_ID)
                         next_tracks = t_ns
                     started = time.perf_counter()
                     buffer = event_buffer(len(events), buffer)
                     out, _ = pipeline.process(events, buffer)
                     elapsed += time.perf_counter() - started
+                    if mapper is not None:
+                        mapper.add(events)
                     records = [(HARMONICS, _harmonics_record(types, make_header, pipeline,
                                                              stamp_ns)),
                                (MOTION, _motion_record(types, make_header, pipeline.estimate,
@@ -374,10 +401,16 @@ def process(input_path, output_path, params, packets, total, progress=True,
                     writes.submit(write_imu, bag, imu[next_imu:])
             finally:
                 writes.close()
+            if pipeline is not None:
+                pipeline.settle()
             if pipeline is not None and next_tracks != last[0] + TRACKS_PERIOD_NS:
                 # the final tracks, so the bag ends with what the summary reports
                 bag.write(TRACKS, last[0], _tracks_record(types, make_header, pipeline.tracks,
                                                           last[1]))
+            if mapper is not None:
+                depth = final_depth_map(mapper, pipeline)
+                bag.add_topic(DEPTH, 'sensor_msgs/msg/Image')
+                bag.write(DEPTH, last[0], _depth_record(types, make_header, depth))
     finally:
         bar.close()
         if pipeline is not None:
@@ -385,7 +418,47 @@ def process(input_path, output_path, params, packets, total, progress=True,
     if pipeline is None or pipeline.totals.events_in == 0:
         shutil.rmtree(output_path, ignore_errors=True)
         raise CommandError(f'{input_path} holds no events')
-    return summary(pipeline, elapsed)
+    result = summary(pipeline, elapsed)
+    if mapper is not None:
+        result['depth_map'] = write_depth_map(depth, mapper.width, mapper.height, depth_path)
+    return result
+
+
+def final_depth_map(mapper, pipeline):
+    """Return the DepthMap of ``mapper``'s window under the final estimate (unknown without)."""
+    import numpy as np
+
+    from vibes_ros.core.estimation.depth_map import DepthMap
+    from vibes_ros.core.pipeline import ACTIVE
+    estimate = pipeline.estimate
+    if estimate is not None and estimate.state == ACTIVE and mapper.request(estimate):
+        return mapper.collect()
+    rows, cols = mapper.height // mapper.tile, mapper.width // mapper.tile
+    return DepthMap(np.full((rows, cols), np.nan, np.float32), np.zeros((rows, cols), np.float32),
+                    mapper.tile)
+
+
+def _depth_record(types, make_header, depth):
+    """Return the 32FC1 sensor_msgs/Image record of a DepthMap (one pixel per tile)."""
+    import numpy as np
+    shown = np.ascontiguousarray(depth.shown, '<f4')
+    return types['sensor_msgs/msg/Image'](
+        header=make_header(depth.t_ns, FRAME_ID, True), height=shown.shape[0],
+        width=shown.shape[1], encoding='32FC1', is_bigendian=0, step=4 * shown.shape[1],
+        data=shown.view(np.uint8).ravel().copy())
+
+
+def write_depth_map(depth, width, height, path):
+    """Write ``depth`` as ``path`` (PNG) and the .npy beside it; return the summary entry."""
+    import numpy as np
+
+    from vibes_ros.core.metrics.figures import plot_depth_maps
+    path = pathlib.Path(path)
+    plot_depth_maps({'relative depth': depth}, width, height, path)
+    array_path = path.with_suffix('.npy')
+    np.save(array_path, depth.shown)
+    return {'png': str(path), 'npy': str(array_path), 'tile_px': depth.tile,
+            'tiles': int(depth.shown.size), 'confident_tiles': int(depth.confident.sum())}
 
 
 def run(args):
@@ -415,7 +488,7 @@ def run(args):
         if args.batch_s < 0:
             raise CommandError(f'--batch-s must be >= 0 s, got {args.batch_s}')
         result = process(args.input, args.output, params, packets, total,
-                         batch_s=args.batch_s, imu=imu)
+                         batch_s=args.batch_s, imu=imu, depth_path=args.depth_map)
     except (BagError, ValueError) as error:
         shutil.rmtree(args.output, ignore_errors=True)
         raise CommandError(str(error)) from error

@@ -45,12 +45,16 @@ class HasteParams:
 class SeedingParams:
     """Automatic choice of tracker regions."""
 
-    num_trackers: int = 8             # trackers kept alive at once
+    num_trackers: int = 8             # trackers kept alive at once (see vibes bench depth)
     seed_events: int = 200000         # events accumulated before choosing seeds, or
     seed_after_s: float = 0.05        # this much sensor time with a tenth of them (sparse scenes)
     min_separation: int = 48          # minimum distance between two seeds in pixels
+    # seeds are spread over this grid: each textured cell gets one before any gets two
+    grid_columns: int = 4
+    grid_rows: int = 3
     border: int = 24                  # seeds keep this far from the sensor edge
     min_score: float = 1e-3           # texture score below which a region is not used
+    min_relative_score: float = 0.02  # nor below this share of the best region's score
     lost_after_us: int = 200000       # a tracker without events this long is re-seeded
     # re-seed a tracker this far from its seed (0: never; scene motion moves trackers too)
     max_drift_px: float = 0.0
@@ -64,6 +68,10 @@ class SeedingParams:
         _check(self.seed_events >= 100, 'seeding.seed_events', '>= 100', self.seed_events)
         _check(self.seed_after_s > 0.0, 'seeding.seed_after_s', '> 0', self.seed_after_s)
         _check(self.min_separation >= 1, 'seeding.min_separation', '>= 1', self.min_separation)
+        _check(self.grid_columns >= 1, 'seeding.grid_columns', '>= 1', self.grid_columns)
+        _check(self.grid_rows >= 1, 'seeding.grid_rows', '>= 1', self.grid_rows)
+        _check(0.0 <= self.min_relative_score < 1.0, 'seeding.min_relative_score', 'in [0, 1)',
+               self.min_relative_score)
         _check(0.0 <= self.min_quality < 1.0, 'seeding.min_quality', 'in [0, 1)',
                self.min_quality)
         for seed in self.seeds:
@@ -167,6 +175,22 @@ class CompensationParams:
                self.distortion)
 
 
+@dataclasses.dataclass(frozen=True)
+class DepthParams:
+    """The dense relative-depth map (estimation/depth_map.py)."""
+
+    enable: bool = True               # the tracker node publishes the map
+    tile_px: int = 24                 # side of a map tile in pixels
+    window_s: float = 0.1             # the latest this many seconds of events are used
+    period_s: float = 1.0             # seconds of events between two maps
+
+    def validate(self):
+        """Raise ParameterError when a value is out of range."""
+        _check(4 <= self.tile_px <= 256, 'depth.tile_px', 'in [4, 256]', self.tile_px)
+        _check(self.window_s > 0.0, 'depth.window_s', '> 0', self.window_s)
+        _check(self.period_s > 0.0, 'depth.period_s', '> 0', self.period_s)
+
+
 #: Ways to choose the amplitude for an event.
 AMPLITUDE_MODES = ('global', 'nearest', 'interpolated')
 
@@ -182,6 +206,7 @@ class VibesParams:
     init: InitParams = InitParams()
     ekf: EkfParams = EkfParams()
     compensation: CompensationParams = CompensationParams()
+    depth: DepthParams = DepthParams()
 
     def validate(self):
         """Raise ParameterError when any value is out of range; return self."""
@@ -197,7 +222,7 @@ class VibesParams:
 
 
 #: Parameter groups of VibesParams, in file order.
-GROUPS = ('haste', 'seeding', 'init', 'ekf', 'compensation')
+GROUPS = ('haste', 'seeding', 'init', 'ekf', 'compensation', 'depth')
 
 
 def _check(condition, name, expected, value):

@@ -14,6 +14,7 @@ topic                       type                                    publisher
 /vibes/motion               geometry_msgs/TwistWithCovarianceStamped vibes_tracker
 /vibes/harmonics            sensor_msgs/PointCloud2 (orders >= 2)   vibes_tracker
 /vibes/tracks               sensor_msgs/PointCloud2 (track layout)  vibes_tracker
+/vibes/depth                sensor_msgs/Image (32FC1, per tile)     vibes_tracker
 /vibes/compensated          event_camera_msgs/EventPacket (evt3)    vibes_compensator
 /vibes/compensated_cloud    sensor_msgs/PointCloud2 (event layout)  vibes_compensator (optional)
 /vibes/preview/*            sensor_msgs/Image (mono8)               vibes_compensator
@@ -33,6 +34,7 @@ IMU = '/vibes/imu'
 MOTION = '/vibes/motion'
 HARMONICS = '/vibes/harmonics'
 TRACKS = '/vibes/tracks'
+DEPTH = '/vibes/depth'
 COMPENSATED = '/vibes/compensated'
 COMPENSATED_CLOUD = '/vibes/compensated_cloud'
 PREVIEW_RAW = '/vibes/preview/raw'
