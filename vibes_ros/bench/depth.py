@@ -268,7 +268,7 @@ def run(args):
     results['failures'] = failures
     if args.json:
         print(json.dumps(results, indent=2))
-        return 0 if not failures else 1
+        return _figures(results)
     print(f'relative depth, {args.resolution}, {args.seconds} s per scene, 44 Hz, '
           f'{args.amplitude} px on the nearest plane; {params.seeding.num_trackers} trackers '
           f'(--depth-trackers), {params.depth.tile_px} px tiles')
@@ -304,4 +304,13 @@ def run(args):
           f'{throughput["stream_cpu_off_s"]:.2f} s without, {throughput["stream_cpu_on_s"]:.2f}'
           f' s with: ratio {throughput["cpu_ratio"]:.3f}')
     print('floors: ' + ('all met' if not failures else 'MISSED: ' + '; '.join(failures)))
-    return 0 if not failures else 1
+    return _figures(results)
+
+
+def _figures(results):
+    """Return the run's figures for ``vibes bench``: the stream with the map beside it."""
+    from vibes_ros.bench.figures import Figure
+    throughput = results['throughput']
+    return {'depth map: stream with the map': Figure(
+        throughput['on_mev_per_s'], 'Mev/s', 'the stream without the map',
+        throughput['off_mev_per_s'])}

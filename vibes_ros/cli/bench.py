@@ -33,6 +33,7 @@ QUICK = {
     'process': ['--seconds', '0.5', '--resolutions', '640x480'],
     'throughput': ['--rates', '10', '--seconds', '1'],
     'accuracy': ['--only', '0', '--no-depth'],
+    'depth': ['--seconds', '0.5', '--trackers', '16', '--repeats', '1'],
 }
 
 

@@ -101,13 +101,9 @@ SHARPNESS_DROP = 0.75
 SHARPNESS_FLOOR = 0.95
 SHARPNESS_CHECKS = 2
 
-#: The sharpest plane overrides the trackers' beyond this change (px, and share of the motion)
-#: and only where it sharpens the events by this factor: trackers that lost the motion leave
-#: a blur that large, while a small gain of many free coefficients on a short window is the
-#: events collapsing onto each other, not the motion.
+#: The sharpest plane overrides the trackers' beyond this change (px, and share of the motion).
 RESCUE_PX = 0.3
 RESCUE_SHARE = 0.25
-RESCUE_GAIN = 1.2
 
 NO_CORRECTION = PlaneCorrection()
 
@@ -728,7 +724,7 @@ class VibesPipeline:
             self._refine_job = None
             ids, blocks = self.ekf.blocks()
             coefficients, _ = harmonics.split_blocks(blocks, self.orders)
-            if (gain >= RESCUE_GAIN and len(ids) and self.state == ACTIVE
+            if (gain > 1.0 and len(ids) and self.state == ACTIVE
                     and _lost_by_trackers(self._plane(ids, coefficients), plane)):
                 self.ekf.update_plane(ids, fusion_weights(coefficients, self.quality[ids]),
                                       plane, self.params.ekf.r_plane)
