@@ -195,24 +195,34 @@ def as_words64(array):
 class WordStreamDecoder(StreamDecoder):
     """A decoder of fixed-size little-endian words; a subclass supplies the kernel's side.
 
-    The subclass sets ``word_dtype`` and implements ``_capacity(words)`` -> (most events,
-    most triggers) and ``_run(words, time_base_ns, limit_ns, events, triggers)`` -> (events
-    written, triggers written, words consumed, whether the limit was reached), writing into
-    flat int64 views of the outputs and updating ``_counters``. Bytes of a partial trailing word
-    are carried to the next payload and counted as ``truncated_bytes``.
+    The subclass sets ``word_dtype``, ``address_limit`` (the largest width and height its
+    words can address), ``state_size`` and ``unset_slots`` (the kernel state's slots that
+    start at -1, the rest at 0), and implements ``_capacity(words)`` -> (most events, most
+    triggers) and ``_run(words, time_base_ns, limit_ns, events, triggers)`` -> (events written,
+    triggers written, words consumed, whether the limit was reached), writing into flat int64
+    views of the outputs and updating ``_counters`` and ``_state``. Bytes of a partial trailing
+    word are carried to the next payload and counted as ``truncated_bytes``.
     """
 
     word_dtype = None
+    address_limit = None
+    state_size = 0
+    unset_slots = ()
 
-    def __init__(self):
-        """Start with no carried bytes and zeroed counters."""
+    def __init__(self, width, height):
+        """Decode for a ``width`` x ``height`` sensor; events outside it are dropped, counted."""
+        self.width, self.height = check_geometry(width, height, self.address_limit,
+                                                 self.address_limit)
         self._counters = new_stat_counters()
-        self._carry = np.zeros(0, dtype=np.uint8)
+        self._state = np.zeros(self.state_size, dtype=np.int64)
+        self.reset()
 
     def reset(self):
-        """Forget carried bytes and zero the counters (a subclass also clears its state)."""
+        """Forget the stream's state, carried bytes and counters, as if newly built."""
         self._carry = np.zeros(0, dtype=np.uint8)
         self._counters[:] = 0
+        self._state[:] = 0
+        self._state[list(self.unset_slots)] = -1
 
     def _decode(self, payload, time_base_ns, t_limit_ns):
         """Decode the whole words of ``payload`` (after any carried bytes) up to the limit."""

@@ -100,19 +100,9 @@ class LibcaerDecoder(WordStreamDecoder):
 
     encoding = 'libcaer'
     word_dtype = '<u8'
-
-    def __init__(self, width, height):
-        """Decode for a ``width`` x ``height`` sensor; events outside it are dropped, counted."""
-        super().__init__()
-        self.width, self.height = check_geometry(width, height, ADDRESS_LIMIT, ADDRESS_LIMIT)
-        self._state = np.zeros(_STATE_SIZE, dtype=np.int64)
-        self.reset()
-
-    def reset(self):
-        """Forget the last delivered time, carried bytes and counters."""
-        super().reset()
-        self._state[:] = 0
-        self._state[_LAST_T] = -1
+    address_limit = ADDRESS_LIMIT
+    state_size = _STATE_SIZE
+    unset_slots = (_LAST_T,)
 
     def _capacity(self, words):
         """Return (most events, most triggers): one event per record, no triggers."""

@@ -14,7 +14,7 @@ dropped (``out_of_range``) and times that step back held (``backsteps``).
 
 import numpy as np
 
-from vibes_ros.core.codecs.base import WordStreamDecoder, check_geometry, stat_index
+from vibes_ros.core.codecs.base import WordStreamDecoder, stat_index
 from vibes_ros.core.events import EVENT_DTYPE, NS_PER_US
 from vibes_ros.core.numba_config import kernel
 
@@ -135,19 +135,9 @@ class LibcaerCmpDecoder(WordStreamDecoder):
 
     encoding = 'libcaer_cmp'
     word_dtype = '<u2'
-
-    def __init__(self, width, height):
-        """Decode for a ``width`` x ``height`` sensor; events outside it are dropped, counted."""
-        super().__init__()
-        self.width, self.height = check_geometry(width, height, ADDRESS_LIMIT, ADDRESS_LIMIT)
-        self._state = np.zeros(_STATE_SIZE, dtype=np.int64)
-        self.reset()
-
-    def reset(self):
-        """Forget the column, vector base, last time, carried bytes and counters."""
-        super().reset()
-        self._state[:] = 0
-        self._state[[_X, _BASE_Y, _LAST_T]] = -1
+    address_limit = ADDRESS_LIMIT
+    state_size = _STATE_SIZE
+    unset_slots = (_X, _BASE_Y, _LAST_T)
 
     def _capacity(self, words):
         """Return (most events, most triggers): one per ADDR_Y, eight per VECT_8, no triggers."""
