@@ -65,7 +65,8 @@ def test_warped_variance_matches_its_twin_at_any_reference_time():
     events = random_events(3000, 16)
     coefficients = (1.2, -0.4, 0.8, 0.6)
     for t_ref in (0, 9_876_543):
-        want = naive_estimation.warped_variance(events, t_ref, 0.7, 260.0, coefficients, WIDTH, HEIGHT)
+        want = naive_estimation.warped_variance(events, t_ref, 0.7, 260.0, coefficients, WIDTH,
+                                                HEIGHT)
         assert warped_variance(events, t_ref, 0.7, 260.0, coefficients, WIDTH,
                                HEIGHT) == pytest.approx(want, rel=1e-9)
         # a scratch image of the wrong shape is replaced, one of the right shape reused
