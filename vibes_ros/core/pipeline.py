@@ -13,8 +13,9 @@ Outside ``tracking`` events pass through unchanged: the stream is never held bac
 compensated with a wrong frequency. A filter that has just started is on probation (its
 estimate's state reads ``probation``): its output is computed and watched, the input passes,
 until the first sharpness check (below) finds the output no blurrier than the input. The NUFFT
-initialisation runs on a worker thread (``init.background``), so ``process`` never waits for it; its result starts the EKF at its
-reference time, and the samples gathered meanwhile are filtered to catch up. Every
+initialisation runs on a worker thread (``init.background``), so ``process`` never waits for
+it; its result starts the EKF at its reference time, and the samples gathered meanwhile are
+filtered to catch up. Every
 ``init.recheck_s`` the same initialisation runs on the latest window. While the spectrum still
 shows a line at the filter's frequency, or no line at all stands out (scene motion swamping the
 window), the filter goes on; otherwise a fundamental more than ``init.jump_rad_s`` away (the
