@@ -42,7 +42,7 @@ variance of the output is compared with the input's. A filter can lose the vibra
 innovations (trackers in the compensated frame that cannot follow a wrong model report the
 model back); its output then blurs. When the output's sharpness over the input's falls under
 SHARPNESS_DROP of its usual value (or under SHARPNESS_FLOOR) in SHARPNESS_CHECKS checks in a
-row, the pipeline recovers as above.
+row, or under SHARPNESS_COLLAPSE of it in one, the pipeline recovers as above.
 
 Robust fusion: every ``QUALITY_NS`` each track's fit is judged by the share of its recent
 samples' variance that the model explains, per axis. The global plane is the weighted mean of
@@ -101,6 +101,9 @@ RECOVERY_RETRY_NS = 50_000_000
 SHARPNESS_DROP = 0.75
 SHARPNESS_FLOOR = 0.95
 SHARPNESS_CHECKS = 2
+#: Under this share of its running value in one check the output has collapsed (the motor
+#: stepped): no second check is awaited.
+SHARPNESS_COLLAPSE = 0.5
 
 #: The sharpest plane overrides the trackers' beyond this change (px, and share of the motion).
 RESCUE_PX = 0.3
@@ -529,7 +532,7 @@ class VibesPipeline:
         usual = 1.0 if self._sharpness_ratio is None else self._sharpness_ratio
         if ratio < max(SHARPNESS_FLOOR * min(usual, 1.0), SHARPNESS_DROP * usual):
             self._blurred_checks += 1
-            if self._blurred_checks >= SHARPNESS_CHECKS:
+            if self._blurred_checks >= SHARPNESS_CHECKS or ratio < SHARPNESS_COLLAPSE * usual:
                 self._diverge(self._now_ns - SHARPNESS_CHECKS * self._period_ns())
                 return 1
             return 0
