@@ -86,11 +86,10 @@ def _run_graph(args, out, parameters):
             found = position.findall(ingest_log.read_text(errors='replace')
                                      if ingest_log.exists() else '')
             if found:
-                bar.n = min(round(float(found[-1]), 2), bar.total)
-                bar.refresh()
+                # update() (not a refresh) keeps the bar's throttle into files and CI logs
+                bar.update(min(round(float(found[-1]), 2), bar.total) - bar.n)
             time.sleep(0.5)
-        bar.n = bar.total
-        bar.refresh()
+        bar.update(bar.total - bar.n)
         # The tracker, compensator and recorder drain their queues: the bag stops growing.
         wait_for_recording_to_settle(out / 'bag', quiet_s=2.0, limit_s=args.timeout)
     finally:
