@@ -77,12 +77,21 @@ def test_tracker_publishes_the_relative_depth_map_of_two_planes(ros):
         events.publish(events_to_pointcloud(packet, 0, 'cam'))
     ros.wait_for(lambda: tracker.counters['events'] == len(recording.events), 30,
                  'every event tracked')
-    # the worker runs at the lowest priority: on a busy machine a map can take a while
-    ros.wait_for(lambda: maps, 60, 'a depth map')
-    message = maps[-1]
+
+    def scale_of(message):
+        return np.frombuffer(bytes(message.data), '<f4').reshape(10, 13)
+
+    def sees_both_planes(message):
+        scale = scale_of(message)
+        return np.isfinite(scale[:, :6]).sum() >= 5 and np.isfinite(scale[:, 7:]).sum() >= 5
+
+    # the worker runs at the lowest priority: on a busy machine a map can take a while; a map
+    # of the first window under a young estimate may be confident on the near plane only
+    ros.wait_for(lambda: any(map(sees_both_planes, maps)), 60, 'a depth map of both planes')
+    message = next(m for m in reversed(maps) if sees_both_planes(m))
     assert (message.encoding, message.width, message.height, message.step) == ('32FC1', 13, 10,
                                                                                52)
-    scale = np.frombuffer(bytes(message.data), '<f4').reshape(10, 13)
+    scale = scale_of(message)
     assert np.isfinite(scale).sum() > 20
     # the left half of the view is twice as near as the right half
     assert np.nanmedian(scale[:, 7:]) / np.nanmedian(scale[:, :6]) == pytest.approx(0.5, abs=0.05)

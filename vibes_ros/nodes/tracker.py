@@ -225,7 +225,7 @@ class TrackerNode(Node):
     def _map_depth(self, events):
         """Keep ``events`` for the depth map; start one when due, publish a finished one."""
         self.mapper.add(events)
-        if self.pipeline.state == ACTIVE and self.mapper.due():
+        if self.pipeline.compensating and self.mapper.due():
             self.mapper.request(self.pipeline.estimate)
         self._publish_depth()
 
