@@ -415,3 +415,32 @@ def naive_first_unencodable(events, width, height):
         if index > 0 and event['t'] < events['t'][index - 1]:
             return index, 4
     return -1, 0
+
+
+def decode_with_oracle(kernel, oracle, pieces, limit=None, time_base_ns=5):
+    """Decode ``pieces`` in order with a package decoder and its oracle; return both outcomes.
+
+    Returns (per piece: ((events, triggers, reached, consumed), the oracle's result), the
+    decoder's stats, the oracle's counts), for :func:`assert_same_decoding`.
+    """
+    outcomes = []
+    for piece in pieces:
+        if limit is None:
+            result = kernel.decode(piece, time_base_ns=time_base_ns)
+            got = (result.events, result.triggers, False, len(piece))
+        else:
+            result, reached, consumed = kernel.decode_until(piece, limit,
+                                                            time_base_ns=time_base_ns)
+            got = (result.events, result.triggers, reached, consumed)
+        outcomes.append((got, oracle.decode(piece, time_base_ns=time_base_ns, t_limit_ns=limit)))
+    return outcomes, kernel.stats, oracle.counts
+
+
+def assert_same_decoding(outcomes, stats, counts):
+    """Assert a decoder and its oracle gave identical results and counters."""
+    for (events, triggers, reached, consumed), expected in outcomes:
+        np.testing.assert_array_equal(events, expected[0])
+        np.testing.assert_array_equal(triggers, expected[1])
+        assert (reached, consumed) == expected[2:]
+    for name, value in counts.items():
+        assert getattr(stats, name) == value, name

@@ -3,7 +3,8 @@
 import numpy as np
 import pytest
 
-from naive.codecs import NaiveEvt2Decoder, naive_evt2_encode
+from naive.codecs import (
+    assert_same_decoding, decode_with_oracle, NaiveEvt2Decoder, naive_evt2_encode)
 from vibes_ros.core.codecs.evt2 import Evt2Decoder, Evt2Encoder
 from vibes_ros.core.codecs.raw_file import RawFile
 from vibes_ros.core.events import make_events
@@ -43,27 +44,8 @@ def random_words(rng, count):
 
 def decode_both(pieces, limit=None):
     """Decode ``pieces`` in order with the kernel and the oracle; return both outcomes."""
-    kernel, naive = Evt2Decoder(WIDTH, HEIGHT), NaiveEvt2Decoder(WIDTH, HEIGHT)
-    outcomes = []
-    for piece in pieces:
-        if limit is None:
-            result = kernel.decode(piece, time_base_ns=5)
-            got = (result.events, result.triggers, False, len(piece))
-        else:
-            result, reached, consumed = kernel.decode_until(piece, limit, time_base_ns=5)
-            got = (result.events, result.triggers, reached, consumed)
-        outcomes.append((got, naive.decode(piece, time_base_ns=5, t_limit_ns=limit)))
-    return outcomes, kernel.stats, naive.counts
-
-
-def assert_same(outcomes, stats, counts):
-    """Assert the kernel and the oracle gave identical results and counters."""
-    for (events, triggers, reached, consumed), expected in outcomes:
-        np.testing.assert_array_equal(events, expected[0])
-        np.testing.assert_array_equal(triggers, expected[1])
-        assert (reached, consumed) == expected[2:]
-    for name, value in counts.items():
-        assert getattr(stats, name) == value, name
+    return decode_with_oracle(Evt2Decoder(WIDTH, HEIGHT), NaiveEvt2Decoder(WIDTH, HEIGHT),
+                              pieces, limit)
 
 
 def test_fixed_stream_of_every_word_type():
@@ -80,7 +62,7 @@ def test_fixed_stream_of_every_word_type():
     assert result.triggers.tolist() == [((640 + 7) * 1000, 3, 1)]
     stats = decoder.stats
     assert (stats.skipped_before_time, stats.unknown_words, stats.out_of_range) == (1, 2, 2)
-    assert_same(*decode_both([data]))
+    assert_same_decoding(*decode_both([data]))
 
 
 def test_clock_wrap_and_a_back_step_held_monotonic():
@@ -91,7 +73,7 @@ def test_clock_wrap_and_a_back_step_held_monotonic():
     t = decoder.decode(data).events['t']
     assert t.tolist() == [(top * 64 + 60) * 1000] * 2 + [(CLOCK_US + 128) * 1000]
     assert (decoder.stats.wraps, decoder.stats.backsteps) == (1, 1)
-    assert_same(*decode_both([data]))
+    assert_same_decoding(*decode_both([data]))
 
 
 def test_random_words_match_the_oracle_whole_split_and_at_limits():
@@ -100,15 +82,15 @@ def test_random_words_match_the_oracle_whole_split_and_at_limits():
         data = random_words(rng, int(rng.integers(1, 2000)))
         cuts = np.sort(rng.integers(0, data.size, 5))
         pieces = np.split(data, cuts)
-        assert_same(*decode_both([data]))
-        assert_same(*decode_both(pieces))
+        assert_same_decoding(*decode_both([data]))
+        assert_same_decoding(*decode_both(pieces))
         limit = int(rng.integers(0, 1 << 40)) * 1000
-        assert_same(*decode_both(pieces, limit=limit))
+        assert_same_decoding(*decode_both(pieces, limit=limit))
 
 
 @pytest.mark.parametrize('data', [b'', b'\x01', b'\x01\x02\x03', bytes(4), bytes(7)])
 def test_degenerate_payloads_match_the_oracle(data):
-    assert_same(*decode_both([data, data]))
+    assert_same_decoding(*decode_both([data, data]))
 
 
 def test_partial_word_is_carried_to_the_next_packet():

@@ -3,7 +3,9 @@
 import numpy as np
 import pytest
 
-from naive.codecs import naive_first_unencodable, NaiveEvt3Decoder, naive_evt3_encode
+from naive.codecs import (
+    assert_same_decoding, decode_with_oracle, naive_first_unencodable, NaiveEvt3Decoder,
+    naive_evt3_encode)
 from vibes_ros.bench.decode import vibrating_scene_events
 from vibes_ros.core.codecs import evt3_words as words
 from vibes_ros.core.codecs.base import first_unencodable, packed_events
@@ -48,27 +50,8 @@ def random_words(rng, count):
 
 def decode_both(pieces, width=WIDTH, height=HEIGHT, limit=None):
     """Decode ``pieces`` in order with the kernel and the oracle; return both outcomes."""
-    kernel, naive = Evt3Decoder(width, height), NaiveEvt3Decoder(width, height)
-    outcomes = []
-    for piece in pieces:
-        if limit is None:
-            result = kernel.decode(piece, time_base_ns=5)
-            got = (result.events, result.triggers, False, len(piece))
-        else:
-            result, reached, consumed = kernel.decode_until(piece, limit, time_base_ns=5)
-            got = (result.events, result.triggers, reached, consumed)
-        outcomes.append((got, naive.decode(piece, time_base_ns=5, t_limit_ns=limit)))
-    return outcomes, kernel.stats, naive.counts
-
-
-def assert_same(outcomes, stats, counts):
-    """Assert the kernel and the oracle gave identical results and counters."""
-    for (events, triggers, reached, consumed), expected in outcomes:
-        np.testing.assert_array_equal(events, expected[0])
-        np.testing.assert_array_equal(triggers, expected[1])
-        assert (reached, consumed) == expected[2:]
-    for name, value in counts.items():
-        assert getattr(stats, name) == value, name
+    return decode_with_oracle(Evt3Decoder(width, height), NaiveEvt3Decoder(width, height),
+                              pieces, limit)
 
 
 def test_fixed_stream_of_every_word_type():
@@ -89,7 +72,7 @@ def test_fixed_stream_of_every_word_type():
     assert result.triggers.tolist() == [(t, 3, 1)]
     stats = decoder.stats
     assert (stats.skipped_before_time, stats.unknown_words, stats.out_of_range) == (2, 5, 2)
-    assert_same(*decode_both([data]))
+    assert_same_decoding(*decode_both([data]))
 
 
 def test_24_bit_wrap_and_jitter_in_time_high():
@@ -101,7 +84,7 @@ def test_24_bit_wrap_and_jitter_in_time_high():
     t = decoder.decode(data).events['t']
     assert t.tolist() == [(4095 << 12 | 10) * 1000] * 2 + [(CLOCK_US + (2 << 12)) * 1000]
     assert (decoder.stats.wraps, decoder.stats.backsteps) == (1, 1)
-    assert_same(*decode_both([data]))
+    assert_same_decoding(*decode_both([data]))
 
 
 def test_time_low_back_step_is_held_monotonic():
@@ -112,7 +95,7 @@ def test_time_low_back_step_is_held_monotonic():
     t = decoder.decode(data).events['t'] // 1000 - (3 << 12)
     assert t.tolist() == [811, 811, 812]
     assert decoder.stats.backsteps == 1
-    assert_same(*decode_both([data]))
+    assert_same_decoding(*decode_both([data]))
 
 
 def test_random_words_match_the_oracle_whole_and_split():
@@ -120,7 +103,7 @@ def test_random_words_match_the_oracle_whole_and_split():
     for trial in range(20):
         data = random_words(rng, int(rng.integers(1, 3000)))
         cuts = np.sort(rng.integers(0, data.size + 1, int(rng.integers(0, 12))))
-        assert_same(*decode_both(np.split(data, cuts)))
+        assert_same_decoding(*decode_both(np.split(data, cuts)))
 
 
 def test_random_words_decode_until_matches_the_oracle():
@@ -128,13 +111,14 @@ def test_random_words_decode_until_matches_the_oracle():
     for trial in range(20):
         data = random_words(rng, 2000)
         limit = int(rng.integers(0, 1 << 24)) * 1000
-        assert_same(*decode_both(np.split(data, [int(rng.integers(0, data.size))]), limit=limit))
+        pieces = np.split(data, [int(rng.integers(0, data.size))])
+        assert_same_decoding(*decode_both(pieces, limit=limit))
 
 
 @pytest.mark.parametrize('data', [b'', b'\x01', word_bytes((words.TIME_HIGH, 7)),
                                   word_bytes((words.ADDR_X, 7)), bytes([0x12, 0x34, 0x56])])
 def test_degenerate_payloads_match_the_oracle(data):
-    assert_same(*decode_both([data, data]))
+    assert_same_decoding(*decode_both([data, data]))
 
 
 def test_odd_trailing_byte_is_carried_to_the_next_packet():
@@ -225,11 +209,11 @@ def test_vibrating_scene_stream_matches_the_oracle_in_packets_and_at_a_limit():
     # Many events share a microsecond: rows and vectors outnumber time words.
     assert codes[words.VECT_BASE_X] > 0 and codes[words.ADDR_Y] > 4 * codes[words.TIME_LOW]
     cuts = np.sort(rng.integers(0, data.size + 1, 9))
-    assert_same(*decode_both(np.split(data, cuts)))
+    assert_same_decoding(*decode_both(np.split(data, cuts)))
     # A smaller sensor drops (and counts) events; a limit stops mid-stream.
-    assert_same(*decode_both(np.split(data, cuts), width=1000, height=600))
+    assert_same_decoding(*decode_both(np.split(data, cuts), width=1000, height=600))
     limit = int(events['t'][events.size // 2]) + 5
-    assert_same(*decode_both(np.split(data, cuts), limit=limit))
+    assert_same_decoding(*decode_both(np.split(data, cuts), limit=limit))
 
 
 def test_two_close_events_stay_addr_x_words():
