@@ -368,7 +368,7 @@ class VibesPipeline:
             self._output_sharpness.add(output)
         else:
             output = events
-        emitted = output if compensating and not self._on_probation else events
+        emitted = output if self.compensating else events
         if emitted is events:
             stats.events_passed_through = len(events)
             stats.events_dropped = 0
