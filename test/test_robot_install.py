@@ -298,6 +298,8 @@ def _run_graph(command, install, tmp_path, document, node_pids):
     # (A SIGINT that lands in a Numba compile at start-up is reported as ignored there, and the
     # node stops all the same.)
     assert 'Exception in thread' not in text, text
+    # the tracker's depth-map worker process ignores the Ctrl-C: its parent stops it
+    assert 'Process SpawnProcess' not in text, text
     return process.returncode, text, exited
 
 

@@ -1,5 +1,6 @@
 """Quality-of-service profiles and the process boilerplate shared by every vibes_ros node."""
 
+import faulthandler
 import gc
 import os
 import threading
@@ -71,6 +72,8 @@ def _exit_when_stuck(context, spun):
 
 def spin_node(node_class, args=None):
     """Run one node until Ctrl-C / SIGTERM / external shutdown (the Jazzy idiom), then clean up."""
+    # a node that crashes in native code logs every thread's Python stack
+    faulthandler.enable()
     rclpy.init(args=args)
     spun = threading.Event()
     threading.Thread(target=_exit_when_stuck, args=(rclpy.get_default_context(), spun),

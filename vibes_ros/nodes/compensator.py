@@ -107,6 +107,8 @@ class CompensatorNode(Node):
         self.create_subscription(TwistWithCovarianceStamped, graph.MOTION, self._on_motion,
                                  STATE_QOS)
         self.create_subscription(PointCloud2, graph.HARMONICS, self._on_harmonics, STATE_QOS)
+        # compiled before the events subscription appears, which a waiting source counts
+        _load_kernels()
         self.create_subscription(PointCloud2, graph.EVENTS, self._on_events, EVENT_QOS,
                                  raw=True)
         self.create_timer(1.0, self._publish_diagnostics)
@@ -130,7 +132,6 @@ class CompensatorNode(Node):
         if size != self._size:
             self._size = size
             self._frame_id = message.header.frame_id
-            _load_kernels(self._frame_id)
             self._packet_writer = PacketWriter(*size, 'evt3', self._frame_id)
 
     def _on_harmonics(self, message):
@@ -269,10 +270,11 @@ class CompensatorNode(Node):
         self.get_logger().info(f'stopping: {self.counters} {latency}')
 
 
-def _load_kernels(frame_id):
-    """Load the compensation kernel compiled for received clouds now, not at the first cloud."""
-    events = cdr_to_events(events_to_cdr(empty_events(1), 0, frame_id)).events
+def _load_kernels():
+    """Load the kernels for received clouds and sent packets now, not at the first cloud."""
+    events = cdr_to_events(events_to_cdr(empty_events(1), 0, '')).events
     compensate(events, 0, 0.0, 0.0, global_grid(0.0, 0.0, 0.0, 0.0), 1, 1)
+    PacketWriter(1, 1, 'evt3').pack(events, 0)
 
 
 #: Time bins of the y-t slice.

@@ -23,6 +23,7 @@ import dataclasses
 import math
 import multiprocessing
 import os
+import signal
 
 import numpy as np
 
@@ -185,7 +186,7 @@ class DepthMapper:
         # a process of its own, at the lowest priority: the map never takes the stream's GIL
         # or its cores' time (spawned, not forked: a node's DDS threads must not be copied)
         self._executor = (concurrent.futures.ProcessPoolExecutor(
-            1, multiprocessing.get_context('spawn'), initializer=_lower_priority)
+            1, multiprocessing.get_context('spawn'), initializer=_start_worker)
             if background else None)
         if self._executor is not None:
             # start the process and load its kernels now, not when the first map is due
@@ -269,6 +270,8 @@ def _warm_up():
     warped_image(events, 0, 0.0, 1.0, np.zeros((1, 4)), 4, 4)
 
 
-def _lower_priority():
-    """Run the worker process at WORKER_NICE."""
+def _start_worker():
+    """Run the worker process at WORKER_NICE, deaf to the Ctrl-C that its parent handles."""
+    # Ctrl-C reaches the whole process group: the parent, not the signal, ends the worker
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     os.nice(WORKER_NICE - os.nice(0))
