@@ -73,16 +73,6 @@ def node_command(node, config, overrides=()):
     return argv
 
 
-def _stop_with_launcher():
-    """Have the kernel SIGTERM this node process if the launcher dies first (Linux only)."""
-    import ctypes
-    import signal
-    import sys
-    if sys.platform.startswith('linux'):
-        pr_set_pdeathsig = 1
-        ctypes.CDLL(None).prctl(pr_set_pdeathsig, signal.SIGTERM)
-
-
 class Graph:
     """The started node processes: start, watch, and stop them cleanly."""
 
@@ -99,6 +89,8 @@ class Graph:
         import os
         import subprocess
         import time
+
+        from vibes_ros.core.processes import exit_with_parent
         self.started = time.monotonic()
         for node in self.nodes:
             output = None
@@ -107,7 +99,7 @@ class Graph:
             self.processes[node.name] = subprocess.Popen(
                 node_command(node, self.config, self.overrides), env=self.env,
                 stdout=output, stderr=subprocess.STDOUT if output else None,
-                start_new_session=True, preexec_fn=_stop_with_launcher)
+                start_new_session=True, preexec_fn=exit_with_parent)
         return self
 
     def exited(self):

@@ -16,8 +16,9 @@ With ``depth.enable`` the node also publishes the dense relative-depth map
 ``depth.tile_px`` tile (width = sensor width // tile, height = sensor height // tile), each the
 tile's amplitude over the dominant plane's (the inverse-depth ratio Z_plane / Z_tile), NaN
 where not confident; the stamp is the latest event used. A map of the last ``depth.window_s``
-of events is computed every ``depth.period_s`` on a worker thread that the stream never waits
-for: while it is busy no new map is started (counted as ``depth_skipped``).
+of events is computed every ``depth.period_s`` in a worker process that the stream never waits
+for: while it is busy no new map is started (counted as ``depth_skipped``); a worker that died
+is replaced (``depth_worker_restarts``, logged).
 """
 
 import array
@@ -108,7 +109,8 @@ class TrackerNode(Node):
         self._next_publish_ns = None
         #: Counters for the diagnostics.
         self.counters = {'events': 0, 'messages': 0, 'invalid_messages': 0, 'restarts': 0,
-                         'skipped_events': 0, 'motor_hints': 0, 'depth_maps': 0}
+                         'skipped_events': 0, 'motor_hints': 0, 'depth_maps': 0,
+                         'depth_worker_restarts': 0}
         self._budget = EventBudget()
         self._latency_s = 0.0
         #: Admitted packets not yet given to the estimator, and when the last one came.
@@ -167,6 +169,7 @@ class TrackerNode(Node):
         _, params = self.params.config
         self.pipeline = VibesPipeline(params, *self._size)
         self.mapper = DepthMapper(params.depth, *self._size) if params.depth.enable else None
+        self._restarts_seen = 0
         self._next_publish_ns = None
 
     def _close_estimator(self):
@@ -231,7 +234,13 @@ class TrackerNode(Node):
 
     def _publish_depth(self):
         """Publish a finished depth map (also from a timer: the stream may have stopped)."""
-        depth = self.mapper.collect() if self.mapper is not None else None
+        if self.mapper is None:
+            return
+        depth = self.mapper.collect()
+        if self.mapper.restarts > self._restarts_seen:
+            self.counters['depth_worker_restarts'] += self.mapper.restarts - self._restarts_seen
+            self._restarts_seen = self.mapper.restarts
+            self.get_logger().warning('the depth map worker died: restarted it')
         if depth is not None:
             self.counters['depth_maps'] += 1
             self._depth_pub.publish(depth_to_message(depth, self.params.config[0]['frame_id']))

@@ -1,6 +1,12 @@
 """The dense relative-depth map on simulated scenes with known motion, and its worker."""
 
 import math
+import os
+import pathlib
+import signal
+import subprocess
+import sys
+import time
 
 import numpy as np
 import pytest
@@ -103,5 +109,100 @@ def test_mapper_keeps_a_window_and_maps_beside_the_caller():
         for packet in packets[50:]:
             mapper.add(packet)
         assert mapper.due() and not mapper.request(None)
+    finally:
+        mapper.close()
+
+
+#: Events and an estimate that a worker maps (a map proves the worker is up).
+SMALL_MAP = """
+import numpy as np
+from vibes_ros.core.events import empty_events
+events = empty_events(64)
+events['t'] = np.arange(64) * 1000
+events['x'], events['y'] = np.arange(64) % 64, np.arange(64) % 48
+"""
+
+#: A parent that starts a mapper's worker, has it map once, and waits for signals.
+PARENT = SMALL_MAP + """
+import math, signal, time, types
+from vibes_ros.core.estimation.depth_map import DepthMapper
+from vibes_ros.core.params import DepthParams
+if __name__ == '__main__':
+    mapper = DepthMapper(DepthParams(), 64, 48)
+    mapper.add(events)
+    mapper.request(types.SimpleNamespace(t_ns=0, theta=0.0, omega=2 * math.pi * 44.0,
+                                         plane=np.zeros((1, 4))))
+    mapper.wait()
+    assert mapper.collect() is not None
+    signal.signal(signal.SIGINT, lambda *_: print('interrupted', flush=True))
+    print('ready', flush=True)
+    time.sleep(60)
+"""
+
+
+def _workers_of(pid):
+    """Return the pids of the pool workers that multiprocessing spawned from ``pid``."""
+    children = pathlib.Path(f'/proc/{pid}/task/{pid}/children').read_text().split()
+    return [int(child) for child in children
+            if b'spawn_main' in pathlib.Path(f'/proc/{child}/cmdline').read_bytes()]
+
+
+def _alive(pid):
+    """Return True while ``pid`` runs (a zombie counts as ended)."""
+    try:
+        with open(f'/proc/{pid}/stat') as stat:
+            return stat.read().rsplit(')', 1)[1].split()[0] != 'Z'
+    except OSError:
+        return False
+
+
+def _wait_until_ended(pid, timeout=10.0):
+    """Wait up to ``timeout`` s for ``pid`` to end; return whether it did."""
+    deadline = time.monotonic() + timeout
+    while _alive(pid) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    return not _alive(pid)
+
+
+@pytest.mark.skipif(not sys.platform.startswith('linux'), reason='parent-death signal: Linux')
+def test_worker_ignores_ctrl_c_and_ends_with_its_parent(tmp_path):
+    script = tmp_path / 'parent.py'
+    script.write_text(PARENT)
+    parent = subprocess.Popen([sys.executable, str(script)], stdout=subprocess.PIPE, text=True,
+                              start_new_session=True)
+    try:
+        assert parent.stdout.readline().strip() == 'ready'
+        [worker] = _workers_of(parent.pid)
+        os.killpg(parent.pid, signal.SIGINT)    # Ctrl-C: the whole process group
+        assert parent.stdout.readline().strip() == 'interrupted'
+        time.sleep(0.5)
+        assert _alive(worker)
+        parent.kill()                           # no clean shutdown of the pool
+        parent.wait()
+        assert _wait_until_ended(worker)
+    finally:
+        if parent.poll() is None:
+            parent.kill()
+        parent.wait()
+
+
+def test_a_dead_worker_is_replaced_and_maps_again():
+    namespace = {}
+    exec(SMALL_MAP, namespace)
+    events = namespace['events']
+    before = set(_workers_of(os.getpid()))
+    mapper = DepthMapper(DepthParams(period_s=1e-6), 64, 48)
+    try:
+        [worker] = set(_workers_of(os.getpid())) - before
+        os.kill(worker, signal.SIGKILL)
+        assert _wait_until_ended(worker)
+        depth, deadline = None, time.monotonic() + 60.0
+        while depth is None and time.monotonic() < deadline:
+            events['t'] += 1000    # a new period: a map is due again
+            mapper.add(events.copy())
+            mapper.request(_Estimate(np.zeros((1, 4))))
+            mapper.wait()
+            depth = mapper.collect()
+        assert depth is not None and mapper.restarts == 1 and mapper.computed == 1
     finally:
         mapper.close()

@@ -24,12 +24,14 @@ import math
 import multiprocessing
 import os
 import signal
+from concurrent.futures.process import BrokenProcessPool
 
 import numpy as np
 
 from vibes_ros.core.compensation import warped_image
 from vibes_ros.core.events import empty_events
 from vibes_ros.core.estimation.refine import parabola_vertex
+from vibes_ros.core.processes import exit_with_parent
 
 #: Scales searched, relative to the global plane: 1/4 to 4, 2^(1/8) apart.
 DEPTH_SCALES = 2.0 ** np.arange(-2.0, 2.0 + 1e-9, 0.125)
@@ -183,17 +185,12 @@ class DepthMapper:
         self._chunks = []
         self._next_ns = None
         self._job = None
-        # a process of its own, at the lowest priority: the map never takes the stream's GIL
-        # or its cores' time (spawned, not forked: a node's DDS threads must not be copied)
-        self._executor = (concurrent.futures.ProcessPoolExecutor(
-            1, multiprocessing.get_context('spawn'), initializer=_start_worker)
-            if background else None)
-        if self._executor is not None:
-            # start the process and load its kernels now, not when the first map is due
-            self._executor.submit(_warm_up)
-        #: Maps computed, and requests skipped because the worker was busy.
+        self._executor = _start_executor() if background else None
+        #: Maps computed, requests skipped because the worker was busy, and workers restarted
+        #: (one that died, say of a signal or the out-of-memory killer, is replaced).
         self.computed = 0
         self.skipped = 0
+        self.restarts = 0
 
     def add(self, events):
         """Keep ``events`` (time-ordered) in the window."""
@@ -228,16 +225,31 @@ class DepthMapper:
             self._job = concurrent.futures.Future()
             self._job.set_result(_map_of_chunks(*args))
         else:
-            self._job = self._executor.submit(_map_of_chunks, *args)
+            try:
+                self._job = self._executor.submit(_map_of_chunks, *args)
+            except BrokenProcessPool:
+                self._restart()
+                self._job = self._executor.submit(_map_of_chunks, *args)
         return True
 
     def collect(self):
-        """Return the finished DepthMap once, or None while none is ready."""
+        """Return the finished DepthMap once, or None while none is ready (or its worker died)."""
         if self._job is None or not self._job.done():
             return None
         job, self._job = self._job, None
+        try:
+            depth = job.result()
+        except BrokenProcessPool:
+            self._restart()
+            return None
         self.computed += 1
-        return job.result()
+        return depth
+
+    def _restart(self):
+        """Replace a worker process that died."""
+        self.restarts += 1
+        self._executor.shutdown(wait=False)
+        self._executor = _start_executor()
 
     def wait(self, timeout=None):
         """Block until a running map finishes (offline tools)."""
@@ -264,6 +276,17 @@ def _map_of_chunks(chunks, *args):
     return depth_map(joined(chunks), *args)
 
 
+def _start_executor():
+    """Return a one-process pool whose worker has started loading its kernels."""
+    # a process of its own, at the lowest priority: the map never takes the stream's GIL
+    # or its cores' time (spawned, not forked: a node's DDS threads must not be copied)
+    executor = concurrent.futures.ProcessPoolExecutor(
+        1, multiprocessing.get_context('spawn'), initializer=_start_worker)
+    # start the process and load its kernels now, not when the first map is due
+    executor.submit(_warm_up)
+    return executor
+
+
 def _warm_up():
     """Compile (or load) the warp kernel in the worker."""
     events = empty_events(1)
@@ -271,7 +294,8 @@ def _warm_up():
 
 
 def _start_worker():
-    """Run the worker process at WORKER_NICE, deaf to the Ctrl-C that its parent handles."""
-    # Ctrl-C reaches the whole process group: the parent, not the signal, ends the worker
+    """Run the worker process at WORKER_NICE, ended by its parent, never by Ctrl-C."""
+    # Ctrl-C reaches the whole process group: the parent stops the worker, or its exit does
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    exit_with_parent()
     os.nice(WORKER_NICE - os.nice(0))
