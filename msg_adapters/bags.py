@@ -41,7 +41,7 @@ def _storage_path(path):
         try:
             info = yaml.safe_load(metadata.read_text()) or {}
             storage_id = info['rosbag2_bagfile_information']['storage_identifier']
-        except (OSError, yaml.YAMLError, KeyError, TypeError) as error:
+        except (OSError, UnicodeDecodeError, yaml.YAMLError, KeyError, TypeError) as error:
             raise BagError(f'bag {str(path)!r} has unreadable metadata.yaml: {error}') from error
         # rosbags rejects an empty storage identifier; the storage file itself is readable.
         if storage_id or len(storage_files) != 1:

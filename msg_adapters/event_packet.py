@@ -10,10 +10,8 @@ rosbags records need nothing beyond this package.
 import array
 
 from msg_adapters.typestore import EVENT_PACKET, make_header, message_types
+from vibes_ros.core.codecs.base import MAX_TIME_BASE_NS
 from vibes_ros.core.events import NS_PER_US
-
-#: Largest time_base that fits the core's signed 64-bit nanosecond time.
-_MAX_TIME_BASE = 2**63 - 1
 
 
 class PacketError(ValueError):
@@ -29,8 +27,9 @@ def check_packet(packet):
         problems.append(f'sensor size {packet.width}x{packet.height} (must be non-zero)')
     if packet.is_bigendian:
         problems.append('big-endian payload (only little-endian is defined)')
-    if packet.time_base > _MAX_TIME_BASE:
-        problems.append(f'time_base {packet.time_base} ns beyond the 64-bit signed range')
+    if packet.time_base > MAX_TIME_BASE_NS:
+        problems.append(f'time_base {packet.time_base} ns beyond {MAX_TIME_BASE_NS} ns (year '
+                        '2116), where event times would overflow signed 64-bit nanoseconds')
     if problems:
         message = f'cannot decode EventPacket seq {packet.seq}: ' + '; '.join(problems)
         raise PacketError(message)

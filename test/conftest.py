@@ -4,6 +4,7 @@ import os
 import pathlib
 import sys
 
+from hypothesis import HealthCheck, settings
 import pytest
 
 # Set before any test imports rclpy: loopback discovery, a domain no other run uses.
@@ -12,6 +13,12 @@ os.environ.setdefault('ROS_DOMAIN_ID', str(10 + os.getpid() % 90))
 os.environ.setdefault('RMW_IMPLEMENTATION', 'rmw_fastrtps_cpp')
 
 DATA_DIR = pathlib.Path(__file__).parent / 'data'
+
+# Property tests draw the same inputs on every run and write no example database.
+settings.register_profile('vibes', derandomize=True, database=None, deadline=None,
+                          suppress_health_check=[HealthCheck.too_slow,
+                                                 HealthCheck.data_too_large])
+settings.load_profile('vibes')
 
 
 @pytest.fixture(scope='session')

@@ -35,6 +35,27 @@ def test_nested_and_flat_keys_and_types(tmp_path):
     ({'ekf.r': 0.0}, 'ekf.r'),
     ({'compensation.amplitude_mode': 'local'}, 'amplitude_mode'),
     ({'init.background': 'yes'}, 'true or false'),
+    # Found by vibes fuzz: converted or let through where they should have been refused.
+    ({'haste.patch_size': 31.5}, 'haste.patch_size must be an integer'),
+    ({'seeding.num_trackers': True}, 'seeding.num_trackers must be a number'),
+    ({'init.omega_max': '400'}, 'init.omega_max must be a number'),
+    ({'init.omega_max': None}, 'init.omega_max must be a number'),
+    ({'compensation.amplitude_mode': 3}, 'amplitude_mode must be a string'),
+    ({'compensation.distortion': 5}, 'distortion must be a list'),
+    ({'compensation.distortion': ['a', 0, 0, 0, 0]}, 'list of numbers'),
+    ({'seeding.seeds': [[1, None]]}, 'list of numbers'),
+    ({'width': 12.5}, 'width must be an integer'),
+    ({'haste.rotation_deg': float('nan')}, 'haste.rotation_deg must be finite'),
+    ({'ekf.q_c': float('inf')}, 'ekf.q_c must be finite'),
+    ({'compensation.fx': float('nan')}, 'compensation.fx must be finite'),
+    ({'compensation.distortion': [float('nan'), 0, 0, 0, 0]}, 'distortion must be finite'),
+    ({'haste.rotation_deg': -1.0}, 'haste.rotation_deg'),
+    ({'init.eps': 0.0}, 'init.eps'),
+    ({'init.peak_ratio': -2.0}, 'init.peak_ratio'),
+    ({'init.recheck_s': 0.0}, 'init.recheck_s'),
+    ({'seeding.lost_after_us': 0}, 'seeding.lost_after_us'),
+    ({'seeding.border': -1}, 'seeding.border'),
+    ({'compensation.fy': 0.0}, 'compensation.fy'),
 ])
 def test_bad_values_are_rejected_by_name(values, match):
     with pytest.raises(ParameterError, match=match):
@@ -44,3 +65,25 @@ def test_bad_values_are_rejected_by_name(values, match):
 def test_missing_file_is_a_clear_error(tmp_path):
     with pytest.raises(ParameterError, match='does not exist'):
         load_params(tmp_path / 'missing.yaml')
+
+
+@pytest.mark.parametrize('text, match', [
+    ('vibes_tracker: [unclosed', 'cannot be read'),
+    ('- a list\n', 'parameter file .* must be a mapping'),
+    ('just text\n', 'parameter file .* must be a mapping'),
+    ('vibes_tracker: [1, 2]\n', 'section vibes_tracker of .* must be a mapping'),
+    ('vibes_tracker:\n  ros__parameters: [1]\n', 'ros__parameters of .* must be a mapping'),
+])
+def test_malformed_files_are_parameter_errors(tmp_path, text, match):
+    # Found by vibes fuzz: these raised YAML, attribute and type errors instead.
+    path = tmp_path / 'p.yaml'
+    path.write_text(text)
+    with pytest.raises(ParameterError, match=match):
+        load_params(path)
+
+
+def test_a_file_that_is_not_utf8_is_a_parameter_error(tmp_path):
+    path = tmp_path / 'p.yaml'
+    path.write_bytes(b'vibes_tracker:\n  \xf2: 1\n')
+    with pytest.raises(ParameterError, match='cannot be read'):
+        load_params(path)

@@ -180,10 +180,13 @@ def test_garbage_sqlite_file_is_a_bag_error(tmp_path, evt3_trigger_bag):
         list(iter_messages(bag))
 
 
-def test_garbage_metadata_is_a_bag_error(tmp_path, evt3_trigger_bag):
+# Not UTF-8: found by vibes fuzz (a flipped bit raised UnicodeDecodeError through the reader).
+@pytest.mark.parametrize('garbage', [b'rosbag2_bagfile_information: [unclosed',
+                                     b'\xf2rosbag2_bagfile_information: {}'])
+def test_garbage_metadata_is_a_bag_error(tmp_path, evt3_trigger_bag, garbage):
     bag = tmp_path / 'bag'
     shutil.copytree(evt3_trigger_bag, bag)
-    (bag / 'metadata.yaml').write_text('rosbag2_bagfile_information: [unclosed')
+    (bag / 'metadata.yaml').write_bytes(garbage)
     with pytest.raises(BagError, match='metadata'):
         topic_types(bag)
 

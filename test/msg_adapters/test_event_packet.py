@@ -131,6 +131,9 @@ def test_empty_packet_decodes_to_nothing():
     ({'width': 0}, 'non-zero'),
     ({'height': 0}, 'non-zero'),
     ({'time_base': 2**63}, 'time_base'),
+    # Found by vibes fuzz: events of this time base overflowed into negative times.
+    ({'time_base': 2**63 - 1}, 'where event times would overflow'),
+    ({'time_base': 2**62 + 1}, 'year 2116'),
 ])
 def test_bad_header_fields_are_clear_errors(fields, match):
     record = packet_record(evt3((0x8, 0)), **fields)

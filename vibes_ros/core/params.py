@@ -6,6 +6,7 @@ The file is a ROS 2 parameter file; the estimation values live under
 Unknown keys are an error so a typo never silently falls back to a default.
 """
 
+from collections.abc import Iterable
 import dataclasses
 import math
 import pathlib
@@ -34,6 +35,8 @@ class HasteParams:
         _check(self.patch_size >= 7 and self.patch_size % 2 == 1, 'haste.patch_size', 'odd >= 7',
                self.patch_size)
         _check(self.window_size >= 16, 'haste.window_size', '>= 16', self.window_size)
+        _check(0.0 <= self.rotation_deg <= 45.0, 'haste.rotation_deg', 'in [0, 45]',
+               self.rotation_deg)
         _check(0.0 <= self.template_update <= 1.0, 'haste.template_update', 'in [0, 1]',
                self.template_update)
         _check(0.0 <= self.hysteresis < 1.0, 'haste.hysteresis', 'in [0, 1)', self.hysteresis)
@@ -70,6 +73,10 @@ class SeedingParams:
         _check(self.min_separation >= 1, 'seeding.min_separation', '>= 1', self.min_separation)
         _check(self.grid_columns >= 1, 'seeding.grid_columns', '>= 1', self.grid_columns)
         _check(self.grid_rows >= 1, 'seeding.grid_rows', '>= 1', self.grid_rows)
+        _check(self.border >= 0, 'seeding.border', '>= 0', self.border)
+        _check(self.min_score >= 0.0, 'seeding.min_score', '>= 0', self.min_score)
+        _check(self.lost_after_us >= 1, 'seeding.lost_after_us', '>= 1', self.lost_after_us)
+        _check(self.max_drift_px >= 0.0, 'seeding.max_drift_px', '>= 0', self.max_drift_px)
         _check(0.0 <= self.min_relative_score < 1.0, 'seeding.min_relative_score', 'in [0, 1)',
                self.min_relative_score)
         _check(0.0 <= self.min_quality < 1.0, 'seeding.min_quality', 'in [0, 1)',
@@ -106,6 +113,13 @@ class InitParams:
         _check(self.window_s > 0.0, 'init.window_s', '> 0', self.window_s)
         _check(self.min_samples >= 16, 'init.min_samples', '>= 16', self.min_samples)
         _check(self.modes_per_bin >= 1, 'init.modes_per_bin', '>= 1', self.modes_per_bin)
+        _check(self.peak_ratio > 0.0, 'init.peak_ratio', '> 0', self.peak_ratio)
+        _check(self.min_amplitude_px >= 0.0, 'init.min_amplitude_px', '>= 0',
+               self.min_amplitude_px)
+        _check(self.recheck_s > 0.0, 'init.recheck_s', '> 0', self.recheck_s)
+        _check(self.jump_rad_s > 0.0, 'init.jump_rad_s', '> 0', self.jump_rad_s)
+        # finufft refuses tolerances outside (0, 1).
+        _check(0.0 < self.eps < 1.0, 'init.eps', 'in (0, 1)', self.eps)
         _check(1 <= self.search_harmonics <= 16, 'init.search_harmonics', 'in [1, 16]',
                self.search_harmonics)
         _check(self.refine_events >= 0, 'init.refine_events', '>= 0', self.refine_events)
@@ -171,6 +185,9 @@ class CompensationParams:
         _check(self.amplitude_mode in AMPLITUDE_MODES, 'compensation.amplitude_mode',
                f'one of {AMPLITUDE_MODES}', self.amplitude_mode)
         _check(self.grid_cell >= 1, 'compensation.grid_cell', '>= 1', self.grid_cell)
+        for name in ('fx', 'fy'):
+            _check(getattr(self, name) > 0.0, f'compensation.{name}', '> 0',
+                   getattr(self, name))
         _check(len(self.distortion) == 5, 'compensation.distortion', '5 radtan coefficients',
                self.distortion)
 
@@ -213,7 +230,12 @@ class VibesParams:
         _check(self.width >= 0 and self.height >= 0, 'width/height', '>= 0',
                (self.width, self.height))
         for group in GROUPS:
-            getattr(self, group).validate()
+            values = getattr(self, group)
+            # NaN fails every comparison, so checks written as 'not below' let it through.
+            for field in dataclasses.fields(values):
+                _check(_finite(getattr(values, field.name)), f'{group}.{field.name}', 'finite',
+                       getattr(values, field.name))
+            values.validate()
         return self
 
     def with_sensor(self, width, height):
@@ -223,6 +245,13 @@ class VibesParams:
 
 #: Parameter groups of VibesParams, in file order.
 GROUPS = ('haste', 'seeding', 'init', 'ekf', 'compensation', 'depth')
+
+
+def _finite(value):
+    """Return whether every number in ``value`` (a number, string or nested tuple) is finite."""
+    if isinstance(value, tuple):
+        return all(_finite(item) for item in value)
+    return not isinstance(value, float) or math.isfinite(value)
 
 
 def _check(condition, name, expected, value):
@@ -242,15 +271,41 @@ def _flatten(mapping, prefix=''):
     return flat
 
 
-def _coerce(field, value):
-    default = field.default
+def _is_number(value):
+    """Return whether ``value`` is an int or float (a bool is neither here)."""
+    return isinstance(value, (int, float)) and not isinstance(value, bool)
+
+
+def _coerce(name, default, value):
+    """Return ``value`` as the type of ``default``; raise ParameterError where it is not one.
+
+    Nothing is converted that would change it: no strings to numbers, no 2.5 to 2, no 1 to true.
+    """
     if isinstance(default, bool):
         if not isinstance(value, bool):
-            raise ParameterError(f'parameter {field.name} must be true or false, got {value!r}')
+            raise ParameterError(f'parameter {name} must be true or false, got {value!r}')
+        return value
+    if isinstance(default, str):
+        if not isinstance(value, str):
+            raise ParameterError(f'parameter {name} must be a string, got {value!r}')
         return value
     if isinstance(default, tuple):
-        return tuple(tuple(item) if isinstance(item, (list, tuple)) else item for item in value)
-    return type(default)(value)
+        # Lists from YAML, array.array from ROS array parameters.
+        if isinstance(value, (str, bytes, dict)) or not isinstance(value, Iterable):
+            raise ParameterError(f'parameter {name} must be a list, got {value!r}')
+        items = tuple(tuple(item) if isinstance(item, (list, tuple)) else item for item in value)
+        numbers = [number for item in items
+                   for number in (item if isinstance(item, tuple) else (item,))]
+        if not all(_is_number(number) for number in numbers):
+            raise ParameterError(f'parameter {name} must be a list of numbers, got {value!r}')
+        return items
+    if not _is_number(value):
+        raise ParameterError(f'parameter {name} must be a number, got {value!r}')
+    if isinstance(default, int):
+        if isinstance(value, float) and not value.is_integer():
+            raise ParameterError(f'parameter {name} must be an integer, got {value!r}')
+        return int(value)
+    return float(value)
 
 
 def params_from_dict(values):
@@ -271,12 +326,12 @@ def params_from_dict(values):
         unknown = sorted(set(groups[group]) - set(fields))
         if unknown:
             raise ParameterError(f'unknown parameters {[f"{group}.{k}" for k in unknown]}')
-        kwargs[group] = cls(**{key: _coerce(fields[key], value)
+        kwargs[group] = cls(**{key: _coerce(f'{group}.{key}', fields[key].default, value)
                                for key, value in groups[group].items()})
     unknown = sorted(set(top) - {'width', 'height'})
     if unknown:
         raise ParameterError(f'unknown parameters {unknown} in section {SECTION}')
-    kwargs.update({key: int(value) for key, value in top.items()})
+    kwargs.update({key: _coerce(key, 0, value) for key, value in top.items()})
     return VibesParams(**kwargs).validate()
 
 
@@ -298,12 +353,26 @@ def load_params(path=None, section=SECTION):
     path = pathlib.Path(path)
     if not path.is_file():
         raise ParameterError(f'parameter file {path} does not exist')
-    with open(path, encoding='utf-8') as stream:
-        document = yaml.safe_load(stream) or {}
+    try:
+        with open(path, encoding='utf-8') as stream:
+            document = yaml.safe_load(stream)
+    except (OSError, UnicodeDecodeError, yaml.YAMLError) as error:
+        raise ParameterError(f'parameter file {path} cannot be read: {error}') from error
+    document = {} if document is None else document
+    _check_mapping(document, f'parameter file {path}')
     node = document.get(section) or document.get(f'/{section}')
     if node is None:
         return VibesParams().validate()
-    return params_from_dict(node.get('ros__parameters') or {})
+    _check_mapping(node, f'section {section} of {path}')
+    values = node.get('ros__parameters') or {}
+    _check_mapping(values, f'{section}: ros__parameters of {path}')
+    return params_from_dict(values)
+
+
+def _check_mapping(value, what):
+    """Raise ParameterError unless ``value`` is a mapping."""
+    if not isinstance(value, dict):
+        raise ParameterError(f'{what} must be a mapping of names to values, got {value!r}')
 
 
 def default_config_path():

@@ -5,6 +5,7 @@ import pytest
 
 from vibes_ros.core.codecs import (
     ENCODABLE_ENCODINGS, SUPPORTED_ENCODINGS, UnknownEncodingError, get_decoder, get_encoder)
+from vibes_ros.core.codecs.base import MAX_TIME_BASE_NS
 from vibes_ros.core.events import make_events
 
 
@@ -35,3 +36,20 @@ def test_every_supported_encoding_decodes_and_the_read_only_one_says_so():
 
 def test_unknown_encoding_is_a_value_error():
     assert issubclass(UnknownEncodingError, ValueError)
+
+
+@pytest.mark.parametrize('encoding', ENCODABLE_ENCODINGS)
+def test_the_largest_time_base_keeps_times_exact_and_a_larger_one_is_refused(encoding):
+    # Found by vibes fuzz: a time base near 2^63 ns overflowed into negative or lost events.
+    events = make_events([1, 5, 9], [2, 2, 7], [1, 0, 1], [1000, 2000, 9000])
+    encoder = get_encoder(encoding, 16, 8)
+    payload = encoder.encode(events)
+    time_base = getattr(encoder, 'time_base_ns', 0)
+    decoder = get_decoder(encoding, 16, 8)
+    decoded = decoder.decode(payload, MAX_TIME_BASE_NS - time_base).events
+    np.testing.assert_array_equal(decoded['t'], events['t'] + MAX_TIME_BASE_NS - 2 * time_base)
+    for bad in (MAX_TIME_BASE_NS + 1, 2**63 - 1, -1, 1.5):
+        with pytest.raises(ValueError, match='time base must be an integer in 0..'):
+            decoder.decode(payload, bad)
+        with pytest.raises(ValueError, match='time base must be an integer in 0..'):
+            decoder.decode_until(payload, 0, bad)

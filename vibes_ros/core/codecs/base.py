@@ -60,6 +60,24 @@ def stat_index(name):
     return STAT_FIELDS.index(name)
 
 
+#: Largest time base a decoder takes (ns, year 2116 after the epoch): it leaves 2^62 ns (146
+#: years) of sensor time before event times overflow signed 64-bit nanoseconds.
+MAX_TIME_BASE_NS = 1 << 62
+
+
+def check_time_base(time_base_ns):
+    """Return ``time_base_ns`` as an int; raise ValueError unless in 0..MAX_TIME_BASE_NS."""
+    try:
+        value = operator.index(time_base_ns)
+    except TypeError:
+        value = None
+    if value is None or not 0 <= value <= MAX_TIME_BASE_NS:
+        message = (f'time base must be an integer in 0..{MAX_TIME_BASE_NS} ns (event times are '
+                   f'signed 64-bit nanoseconds), got {time_base_ns!r}')
+        raise ValueError(message)
+    return value
+
+
 class StreamDecoder:
     """What every stateful decoder offers; a subclass implements ``_decode`` and ``reset``.
 
@@ -74,7 +92,7 @@ class StreamDecoder:
 
     def decode(self, payload, time_base_ns=0):
         """Decode all of ``payload``; event times are ``time_base_ns`` + sensor time in ns."""
-        result, _, _ = self._decode(payload, time_base_ns, None)
+        result, _, _ = self._decode(payload, check_time_base(time_base_ns), None)
         return result
 
     def decode_until(self, payload, t_limit_ns, time_base_ns=0):
@@ -83,7 +101,7 @@ class StreamDecoder:
         Return ``(result, reached, consumed_bytes)``: when ``reached``, the bytes from
         ``consumed_bytes`` on were not decoded and are passed to the next call.
         """
-        return self._decode(payload, time_base_ns, int(t_limit_ns))
+        return self._decode(payload, check_time_base(time_base_ns), int(t_limit_ns))
 
 
 def as_payload(payload):
