@@ -9,7 +9,7 @@ recordings in ``test/data`` and ``../shared/data`` where present) and either of 
 Its ``check(case)`` raises :class:`PropertyFailure` when a property does not hold; any other
 exception than the ones the module under test documents is a failure too.
 
-The test suite runs every target for a bounded number of examples (test/test_fuzz.py) and
+The test suite runs every target for a bounded number of examples (test/test_fuzz_targets.py) and
 ``vibes fuzz`` runs them for minutes (:func:`run_campaign`), both through hypothesis.
 """
 
@@ -824,7 +824,7 @@ TARGETS = {target.name: target for target in (
 # ----------------------------------------------------------------------------- campaign
 
 #: Examples per hypothesis run of a campaign (each run draws from a fresh seed).
-CAMPAIGN_BATCH = 200
+CAMPAIGN_BATCH = 100
 
 
 @dataclasses.dataclass

@@ -20,6 +20,7 @@ SUBCOMMANDS = {
     'eval': 'vibes_ros.cli.eval',
     'launch': 'vibes_ros.cli.launch',
     'demo': 'vibes_ros.cli.demo',
+    'fuzz': 'vibes_ros.cli.fuzz',
 }
 
 

@@ -1,0 +1,51 @@
+"""``vibes fuzz``: a short campaign's report, target selection and its errors."""
+
+import json
+import re
+import sys
+
+import pytest
+
+import vibes_ros
+from vibes_ros.cli.main import main
+
+
+def test_a_short_campaign_reports_the_inputs_of_each_target_as_json(capsys):
+    status = main(['fuzz', '--minutes', '0.05', '--target', 'mono', 'dvs', '--seed', '3',
+                   '--json'])
+    captured = capsys.readouterr()
+    reports = json.loads(captured.out)
+    assert status == 0 and set(reports) == {'mono', 'dvs'}
+    for report in reports.values():
+        assert report['inputs'] > 0 and report['runs'] >= 1 and report['failures'] == {}
+        assert report['seconds'] >= 1.5  # its share of the 3 s
+    assert '[fuzz] mono: ' in captured.err and '[fuzz] dvs: ' in captured.err
+
+
+def test_the_table_names_every_target_and_says_nothing_failed(capsys):
+    assert main(['fuzz', '--minutes', '0.01', '--target', 'pointcloud']) == 0
+    out = capsys.readouterr().out
+    assert out.splitlines()[0].split() == ['target', 'inputs', 'runs', 'slowest', 's',
+                                           'failures']
+    assert out.splitlines()[1].startswith('pointcloud') and out.splitlines()[1].endswith('none')
+    assert 'nothing failed' in out
+
+
+@pytest.mark.parametrize('args, match', [
+    (['--target', 'evt9'], "unknown targets \\['evt9'\\]; choose from evt3, evt2"),
+    (['--minutes', '0'], '--minutes must be > 0'),
+])
+def test_bad_arguments_are_clear_errors(capsys, args, match):
+    assert main(['fuzz', *args]) == 2
+    assert re.search(match, capsys.readouterr().err)
+
+
+def test_without_hypothesis_the_command_says_how_to_install_it(
+        capsys, monkeypatch, hide_package):
+    hide_package('hypothesis')
+    # Import the fuzz module afresh, as in a process where hypothesis is not installed.
+    monkeypatch.delitem(sys.modules, 'vibes_ros.fuzz', raising=False)
+    monkeypatch.delattr(vibes_ros, 'fuzz', raising=False)
+    assert main(['fuzz', '--minutes', '0.01']) == 2
+    assert 'vibes fuzz needs hypothesis: pip install hypothesis==6.170.15' in \
+        capsys.readouterr().err
