@@ -1,11 +1,12 @@
 """Estimation parameters: the shipped YAML, nested and flat keys, and rejected values."""
 
+import dataclasses
 import pathlib
 
 import pytest
 
-from vibes_ros.core.params import (ParameterError, VibesParams, load_params, params_from_dict,
-                                   params_to_dict)
+from vibes_ros.core.params import (GROUPS, LIMITS, ParameterError, VibesParams, load_params,
+                                   params_from_dict, params_to_dict)
 
 CONFIG = pathlib.Path(__file__).resolve().parents[2] / 'config' / 'vibes.yaml'
 
@@ -87,3 +88,22 @@ def test_a_file_that_is_not_utf8_is_a_parameter_error(tmp_path):
     path.write_bytes(b'vibes_tracker:\n  \xf2: 1\n')
     with pytest.raises(ParameterError, match='cannot be read'):
         load_params(path)
+
+
+def test_every_number_has_limits_of_its_type_around_its_default():
+    defaults = VibesParams()
+    numbers = {f'{group}.{field.name}': getattr(getattr(defaults, group), field.name)
+               for group in GROUPS for field in dataclasses.fields(getattr(defaults, group))
+               if type(getattr(getattr(defaults, group), field.name)) in (int, float)}
+    assert set(numbers) == set(LIMITS)
+    for name, value in numbers.items():
+        low, high = LIMITS[name]
+        assert type(low) is type(high) is type(value) and low <= value <= high, name
+
+
+@pytest.mark.parametrize('name', sorted(LIMITS))
+def test_values_beyond_the_limits_are_rejected_by_name(name):
+    low, high = LIMITS[name]
+    beyond = high + 1 if isinstance(high, int) else high * 2 + 1.0
+    with pytest.raises(ParameterError, match=f'parameter {name} must be'):
+        params_from_dict({name: beyond})

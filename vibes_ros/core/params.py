@@ -233,8 +233,11 @@ class VibesParams:
             values = getattr(self, group)
             # NaN fails every comparison, so checks written as 'not below' let it through.
             for field in dataclasses.fields(values):
-                _check(_finite(getattr(values, field.name)), f'{group}.{field.name}', 'finite',
-                       getattr(values, field.name))
+                name, value = f'{group}.{field.name}', getattr(values, field.name)
+                _check(_finite(value), name, 'finite', value)
+                if name in LIMITS:
+                    low, high = LIMITS[name]
+                    _check(low <= value <= high, name, f'in [{low}, {high}]', value)
             values.validate()
         return self
 
@@ -245,6 +248,38 @@ class VibesParams:
 
 #: Parameter groups of VibesParams, in file order.
 GROUPS = ('haste', 'seeding', 'init', 'ekf', 'compensation', 'depth')
+
+#: Inclusive bounds of every numeric estimation parameter, wide around any useful value: they
+#: keep a typo from allocating without limit (a window of 10^12 events) or breaking the maths.
+#: The checks of each group narrow some of them (odd sizes, open intervals, combinations); the
+#: tracker node declares them as its parameters' ranges.
+LIMITS = {
+    'haste.patch_size': (7, 255), 'haste.window_size': (16, 100_000),
+    'haste.rotation_deg': (0.0, 45.0), 'haste.template_update': (0.0, 1.0),
+    'haste.hysteresis': (0.0, 1.0), 'haste.sample_interval_us': (1, 10_000_000),
+    'seeding.num_trackers': (1, 1024), 'seeding.seed_events': (100, 10**9),
+    'seeding.seed_after_s': (0.0, 3600.0), 'seeding.min_separation': (1, 4096),
+    'seeding.grid_columns': (1, 256), 'seeding.grid_rows': (1, 256), 'seeding.border': (0, 2048),
+    'seeding.min_score': (0.0, 1e9), 'seeding.min_relative_score': (0.0, 1.0),
+    'seeding.lost_after_us': (1, 3_600_000_000), 'seeding.max_drift_px': (0.0, 4096.0),
+    'seeding.min_quality': (0.0, 1.0),
+    'init.window_s': (0.0, 600.0), 'init.min_samples': (16, 10**7),
+    'init.omega_min': (0.0, 1e5), 'init.omega_max': (0.0, 1e5), 'init.modes_per_bin': (1, 64),
+    'init.peak_ratio': (0.0, 1e6), 'init.search_harmonics': (1, 16),
+    'init.min_amplitude_px': (0.0, 1000.0), 'init.recheck_s': (0.0, 3600.0),
+    'init.jump_rad_s': (0.0, 1e5), 'init.eps': (1e-15, 0.1), 'init.refine_events': (0, 10**8),
+    'init.refine_window_s': (0.0, 60.0), 'init.refine_interval_s': (0.0, 3600.0),
+    'init.recovery_window_s': (0.0, 600.0),
+    'ekf.p0_theta': (0.0, 1e12), 'ekf.p0_omega': (0.0, 1e12), 'ekf.p0_ab': (0.0, 1e12),
+    'ekf.p0_c': (0.0, 1e12), 'ekf.q_theta': (0.0, 1e12), 'ekf.q_omega': (0.0, 1e12),
+    'ekf.q_ab': (0.0, 1e12), 'ekf.q_c': (0.0, 1e12), 'ekf.r': (0.0, 1e12),
+    'ekf.gate': (0.0, 1000.0), 'ekf.harmonics': (1, 8), 'ekf.r_plane': (0.0, 1e12),
+    'ekf.divergence_window_s': (0.0, 60.0), 'ekf.divergence_rejected': (0.0, 1.0),
+    'compensation.grid_cell': (1, 1024), 'compensation.fx': (0.0, 1e6),
+    'compensation.fy': (0.0, 1e6), 'compensation.cx': (-1e5, 1e5),
+    'compensation.cy': (-1e5, 1e5),
+    'depth.tile_px': (4, 256), 'depth.window_s': (0.0, 60.0), 'depth.period_s': (0.0, 3600.0),
+}
 
 
 def _finite(value):

@@ -38,7 +38,8 @@ from vibes_ros.core.estimation import harmonics
 from vibes_ros.core.estimation.depth_map import DepthMapper
 from vibes_ros.core.events import join_events
 from vibes_ros.core.motor_model import DcMotor
-from vibes_ros.core.params import params_from_dict, params_to_dict, VibesParams
+from vibes_ros.core.params import (
+    AMPLITUDE_MODES, LIMITS, params_from_dict, params_to_dict, VibesParams)
 from vibes_ros.core.pipeline import ACTIVE, VibesPipeline
 from vibes_ros.nodes import graph
 from vibes_ros.nodes.common import (
@@ -79,7 +80,10 @@ def estimation_specs():
                               '(empty: choose automatically)',
                               empty_type=Parameter.Type.INTEGER_ARRAY))
             continue
-        specs.append(Spec(name, value, f'estimation parameter {name} (see core/params.py)'))
+        low, high = LIMITS.get(name, (None, None))
+        choices = AMPLITUDE_MODES if name == 'compensation.amplitude_mode' else ()
+        specs.append(Spec(name, value, f'estimation parameter {name} (see core/params.py)',
+                          low=low, high=high, choices=choices))
     return tuple(specs)
 
 
