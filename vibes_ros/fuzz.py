@@ -401,17 +401,22 @@ def check_decoder(case):
     _same_results(_joined(_decode_stepwise(stepped, case.payload, case.limits, base)), whole,
                   f'decode_until at {case.limits}')
     _same_stats(stepped.stats, stats, 'decode_until')
-    if case.encoding in STREAMING:
-        bounds = [0, *(int(cut * len(case.payload)) for cut in case.cuts), len(case.payload)]
-        pieces = [case.payload[start:end] for start, end in zip(bounds, bounds[1:])]
-        split = get_decoder(case.encoding, width, height)
-        _same_results(_joined([split.decode(piece, time_base_ns=base) for piece in pieces]),
-                      whole, f'pieces at bytes {bounds[1:-1]}')
-        _same_stats(split.stats, stats, 'pieces')
+    if case.encoding not in STREAMING:
+        return
+    bounds = [0, *(int(cut * len(case.payload)) for cut in case.cuts), len(case.payload)]
+    pieces = [case.payload[start:end] for start, end in zip(bounds, bounds[1:])]
+    splits = [(get_decoder(case.encoding, width, height), 'pieces')]
     if case.encoding == 'evt3':
         threaded = Evt3Decoder(width, height, threads=3, parallel_min_bytes=16)
         _same_results(threaded.decode(case.payload, time_base_ns=base), whole, 'three threads')
         _same_stats(threaded.stats, stats, 'three threads', ignore=())
+        # Pieces after the first start from the state the earlier ones left.
+        splits.append((Evt3Decoder(width, height, threads=3, parallel_min_bytes=16),
+                       'pieces on three threads'))
+    for split, what in splits:
+        _same_results(_joined([split.decode(piece, time_base_ns=base) for piece in pieces]),
+                      whole, f'{what} at bytes {bounds[1:-1]}')
+        _same_stats(split.stats, stats, what)
 
 
 # ----------------------------------------------------------------------------- .raw headers
