@@ -201,6 +201,11 @@ class DecoderCase:
     #: The events encoded into the payload when it is an unmutated encoding, else None.
     encoded: np.ndarray = None
 
+    def pieces(self):
+        """Return the payload split at :attr:`cuts`."""
+        bounds = [0, *(int(cut * len(self.payload)) for cut in self.cuts), len(self.payload)]
+        return [self.payload[start:end] for start, end in zip(bounds, bounds[1:])]
+
     def __repr__(self):
         """Show the case compactly (hypothesis prints failing inputs)."""
         return (f'DecoderCase({self.encoding!r}, {self.width}x{self.height}, '
@@ -403,8 +408,7 @@ def check_decoder(case):
     _same_stats(stepped.stats, stats, 'decode_until')
     if case.encoding not in STREAMING:
         return
-    bounds = [0, *(int(cut * len(case.payload)) for cut in case.cuts), len(case.payload)]
-    pieces = [case.payload[start:end] for start, end in zip(bounds, bounds[1:])]
+    pieces = case.pieces()
     splits = [(get_decoder(case.encoding, width, height), 'pieces')]
     if case.encoding == 'evt3':
         threaded = Evt3Decoder(width, height, threads=3, parallel_min_bytes=16)
@@ -415,7 +419,7 @@ def check_decoder(case):
                        'pieces on three threads'))
     for split, what in splits:
         _same_results(_joined([split.decode(piece, time_base_ns=base) for piece in pieces]),
-                      whole, f'{what} at bytes {bounds[1:-1]}')
+                      whole, f'{what} of {[len(piece) for piece in pieces]} bytes')
         _same_stats(split.stats, stats, what)
 
 
