@@ -35,8 +35,6 @@ class HasteParams:
         _check(self.patch_size >= 7 and self.patch_size % 2 == 1, 'haste.patch_size', 'odd >= 7',
                self.patch_size)
         _check(self.window_size >= 16, 'haste.window_size', '>= 16', self.window_size)
-        _check(0.0 <= self.rotation_deg <= 45.0, 'haste.rotation_deg', 'in [0, 45]',
-               self.rotation_deg)
         _check(0.0 <= self.template_update <= 1.0, 'haste.template_update', 'in [0, 1]',
                self.template_update)
         _check(0.0 <= self.hysteresis < 1.0, 'haste.hysteresis', 'in [0, 1)', self.hysteresis)
@@ -73,10 +71,6 @@ class SeedingParams:
         _check(self.min_separation >= 1, 'seeding.min_separation', '>= 1', self.min_separation)
         _check(self.grid_columns >= 1, 'seeding.grid_columns', '>= 1', self.grid_columns)
         _check(self.grid_rows >= 1, 'seeding.grid_rows', '>= 1', self.grid_rows)
-        _check(self.border >= 0, 'seeding.border', '>= 0', self.border)
-        _check(self.min_score >= 0.0, 'seeding.min_score', '>= 0', self.min_score)
-        _check(self.lost_after_us >= 1, 'seeding.lost_after_us', '>= 1', self.lost_after_us)
-        _check(self.max_drift_px >= 0.0, 'seeding.max_drift_px', '>= 0', self.max_drift_px)
         _check(0.0 <= self.min_relative_score < 1.0, 'seeding.min_relative_score', 'in [0, 1)',
                self.min_relative_score)
         _check(0.0 <= self.min_quality < 1.0, 'seeding.min_quality', 'in [0, 1)',
@@ -114,12 +108,8 @@ class InitParams:
         _check(self.min_samples >= 16, 'init.min_samples', '>= 16', self.min_samples)
         _check(self.modes_per_bin >= 1, 'init.modes_per_bin', '>= 1', self.modes_per_bin)
         _check(self.peak_ratio > 0.0, 'init.peak_ratio', '> 0', self.peak_ratio)
-        _check(self.min_amplitude_px >= 0.0, 'init.min_amplitude_px', '>= 0',
-               self.min_amplitude_px)
         _check(self.recheck_s > 0.0, 'init.recheck_s', '> 0', self.recheck_s)
         _check(self.jump_rad_s > 0.0, 'init.jump_rad_s', '> 0', self.jump_rad_s)
-        # finufft refuses tolerances outside (0, 1).
-        _check(0.0 < self.eps < 1.0, 'init.eps', 'in (0, 1)', self.eps)
         _check(1 <= self.search_harmonics <= 16, 'init.search_harmonics', 'in [1, 16]',
                self.search_harmonics)
         _check(self.refine_events >= 0, 'init.refine_events', '>= 0', self.refine_events)
