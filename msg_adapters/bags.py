@@ -111,13 +111,14 @@ def iter_messages(path, topics=None):
 
 
 class EventChunk(NamedTuple):
-    """The events decoded from one bag message."""
+    """The events decoded from one bag message, and the message (its record)."""
 
     topic: str
     t_ns: int
     width: int
     height: int
     result: DecodeResult
+    record: object
 
 
 #: Per-topic decoding stream of each event message type.
@@ -172,7 +173,8 @@ class EventBagReader:
                     message = (f'bag {str(self.path)!r}, topic {connection.topic}, message at '
                                f'{t_ns} ns: {error}')
                     raise BagError(message) from error
-                yield EventChunk(connection.topic, t_ns, stream.width, stream.height, result)
+                yield EventChunk(connection.topic, t_ns, stream.width, stream.height, result,
+                                 record)
 
 
 def iter_event_packets(path, topic=None):

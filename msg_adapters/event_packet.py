@@ -8,8 +8,11 @@ rosbags records need nothing beyond this package.
 """
 
 import array
+from typing import NamedTuple
 
-from msg_adapters.typestore import EVENT_PACKET, make_header, message_types
+import numpy as np
+
+from msg_adapters.typestore import EVENT_PACKET, get_typestore, make_header, message_types
 from vibes_ros.core.events import NS_PER_US
 
 #: Largest time_base that fits the core's signed 64-bit nanosecond time.
@@ -116,6 +119,87 @@ def events_to_packet(payload, *, encoding, width, height, stamp_ns, seq=0, time_
         header=make_header(stamp_ns, frame_id, record), height=int(height), width=int(width),
         seq=int(seq), time_base=int(time_base_ns), encoding=encoding, is_bigendian=False,
         events=events)
+
+
+def packet_to_cdr(packet):
+    """Return the serialized CDR bytes of the EventPacket record ``packet`` (one copy)."""
+    return bytes(get_typestore().serialize_cdr(packet, EVENT_PACKET))
+
+
+def cdr_to_packet(data):
+    """Return the EventPacket record of serialized CDR ``data`` (its events a zero-copy view)."""
+    try:
+        return get_typestore().deserialize_cdr(memoryview(data), EVENT_PACKET)
+    except Exception as error:  # malformed CDR fails anywhere inside the generated code
+        raise PacketError(f'cannot deserialize an EventPacket: {error}') from error
+
+
+def stamp_ns_of(packet):
+    """Return the header stamp of ``packet`` in nanoseconds."""
+    return packet.header.stamp.sec * 1_000_000_000 + packet.header.stamp.nanosec
+
+
+class SequenceGaps:
+    """Count the messages a stream's ``seq`` says are missing, as the event_camera tools do.
+
+    ``seq`` counts a publisher's messages from 0; one that is not above the last starts a new
+    stream (a restarted driver, a replay that began again): a restart, not a gap.
+    """
+
+    def __init__(self):
+        """Start before the first message."""
+        self.last = None
+        #: Messages missing so far, and new streams seen after the first.
+        self.missing = 0
+        self.restarts = 0
+
+    def see(self, seq):
+        """Take the next message's ``seq``; return (messages missing before it, restarted)."""
+        seq = int(seq)
+        last, self.last = self.last, seq
+        if last is None:
+            return 0, False
+        if seq <= last:
+            self.restarts += 1
+            return 0, True
+        self.missing += seq - last - 1
+        return seq - last - 1, False
+
+
+class ReceivedPacket(NamedTuple):
+    """One EventPacket taken from a topic: the record, its decoded events, what came before."""
+
+    packet: object
+    events: np.ndarray
+    stamp_ns: int
+    missing: int
+    restarted: bool
+
+
+class PacketReceiver:
+    """Decode the serialized EventPackets of one topic in order, counting ``seq`` gaps.
+
+    A packet whose seq starts a new stream (see :class:`SequenceGaps`) gets a fresh decoder:
+    the EVT 3.0 state of the old stream does not hold for the new one's words.
+    """
+
+    def __init__(self):
+        """Start before the first packet."""
+        self.gaps = SequenceGaps()
+        self.stream = PacketStream()
+
+    def receive(self, data):
+        """Decode serialized ``data``: a :class:`ReceivedPacket`; bad input raises PacketError.
+
+        A packet that changes encoding or sensor size within a stream raises PacketError;
+        unknown encodings raise the codecs' ValueError.
+        """
+        packet = cdr_to_packet(data)
+        missing, restarted = self.gaps.see(packet.seq)
+        if restarted:
+            self.stream = PacketStream()
+        result = self.stream.decode(packet)
+        return ReceivedPacket(packet, result.events, stamp_ns_of(packet), missing, restarted)
 
 
 class PacketWriter:

@@ -21,7 +21,7 @@ import time
 import pytest
 import yaml
 
-from msg_adapters.bags import iter_event_packets, iter_messages
+from msg_adapters.bags import iter_event_packets
 from vibes_ros.nodes import graph
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
@@ -304,12 +304,10 @@ def _run_graph(command, install, tmp_path, document, node_pids):
 def _check_compensated_recording(bag):
     """Check that every ingested event reached the recorder compensated, within seconds."""
     first, events = {}, {}
-    for _, _, t_ns, record in iter_messages(bag, [graph.EVENTS]):
-        first.setdefault(graph.EVENTS, t_ns)
-        events[graph.EVENTS] = events.get(graph.EVENTS, 0) + record.width * record.height
-    for t_ns, _, _, result in iter_event_packets(bag, graph.COMPENSATED):
-        first.setdefault(graph.COMPENSATED, t_ns)
-        events[graph.COMPENSATED] = events.get(graph.COMPENSATED, 0) + len(result.events)
+    for topic in (graph.EVENTS, graph.COMPENSATED):
+        for t_ns, _, _, result in iter_event_packets(bag, topic):
+            first.setdefault(topic, t_ns)
+            events[topic] = events.get(topic, 0) + len(result.events)
     assert graph.COMPENSATED in first, f'no compensated events recorded: {events}'
     latency = (first[graph.COMPENSATED] - first[graph.EVENTS]) * 1e-9
     print(f'first compensated events {latency:.2f} s after the first ingested; {events}')

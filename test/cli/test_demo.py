@@ -31,7 +31,7 @@ def test_demo_writes_bag_metrics_and_figures(tmp_path):
     for figure in ('frames_and_slices.png', 'metrics_over_time.png', 'estimate.png'):
         assert (out / figure).read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
     types = topic_types(out / 'bag')
-    assert types['/vibes/events'] == 'sensor_msgs/msg/PointCloud2'
+    assert types['/vibes/events'] == 'event_camera_msgs/msg/EventPacket'
     assert types['/vibes/compensated'] == 'event_camera_msgs/msg/EventPacket'
     assert types['/vibes/motion'] == 'geometry_msgs/msg/TwistWithCovarianceStamped'
     assert f'wrote {out}/bag' in result.stdout

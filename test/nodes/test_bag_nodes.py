@@ -10,9 +10,10 @@ import numpy as np
 import pytest
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
-from msg_adapters.bags import BagWriter, iter_messages
+from msg_adapters.bags import BagWriter, iter_event_packets, iter_messages
 from msg_adapters.pointcloud import events_to_pointcloud, pointcloud_to_events
 from msg_adapters.typestore import rclpy_type
+from nodes.ros_harness import EventPacketTalker
 from vibes_ros.core.events import make_events
 from vibes_ros.nodes.player import PlayerNode
 from vibes_ros.nodes.recorder import RecorderNode
@@ -113,17 +114,24 @@ def test_recorder_output_reads_back_with_rosbags(ros, tmp_path):
     out = tmp_path / 'recording'
     recorder = ros.add(RecorderNode, output=str(out), topics=['/vibes/events'],
                        discovery_period=0.05)
-    talker = ros.plain_node('talker')
-    publisher = talker.create_publisher(rclpy_type(CLOUD), '/vibes/events', RELIABLE)
-    ros.wait_for(lambda: publisher.get_subscription_count() >= 1, 10, 'the recorder subscribing')
+    talker = EventPacketTalker(ros.plain_node('talker'), '/vibes/events', 640, 480, RELIABLE)
+    ros.wait_for(lambda: talker.get_subscription_count() >= 1, 10, 'the recorder subscribing')
     chunks = _clouds(200, seed=5)
     for index, events in enumerate(chunks):
-        publisher.publish(events_to_pointcloud(events, 1000 + index, 'cam'))
+        if index == 150:
+            talker.writer.seq += 3  # three messages lost on the way
+        talker.publish(events, 1000 + index)
     ros.wait_for(lambda: recorder.counts.get('/vibes/events', 0) == 200, 10, '200 written')
+    # the recorder counts what seq says it never received
+    assert recorder.sequence_gaps == {'/vibes/events': 3}
     ros.remove(recorder)
     records = [record for _, _, _, record in iter_messages(out, ['/vibes/events'])]
     assert [r.header.stamp.nanosec for r in records] == [1000 + i for i in range(200)]
-    assert all(np.array_equal(pointcloud_to_events(r), c) for r, c in zip(records, chunks))
+    decoded = [result.events for _, _, _, result in iter_event_packets(out, '/vibes/events')]
+    # EVT 3.0 carries whole microseconds
+    assert all(np.array_equal(got['t'], want['t'] - want['t'] % 1000)
+               and np.array_equal(got[['x', 'y', 'p']], want[['x', 'y', 'p']])
+               for got, want in zip(decoded, chunks))
 
 
 @pytest.mark.parametrize('stop_signal', [signal.SIGINT, signal.SIGTERM])

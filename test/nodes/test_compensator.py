@@ -9,8 +9,8 @@ from geometry_msgs.msg import TwistWithCovarianceStamped
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import CameraInfo, Image, PointCloud2
 
-from msg_adapters.pointcloud import camera_info, events_to_pointcloud, pointcloud_to_events
-from nodes.ros_harness import collect_event_packets
+from msg_adapters.pointcloud import camera_info, pointcloud_to_events
+from nodes.ros_harness import collect_event_packets, EventPacketTalker
 from vibes_ros.core.events import make_events
 from vibes_ros.nodes import graph
 from vibes_ros.nodes.common import EVENT_QOS, LATCHED_QOS, PREVIEW_QOS, STATE_QOS
@@ -35,7 +35,7 @@ def test_compensator_removes_displacement_and_switches_off_live(ros):
     talker = ros.plain_node('talker')
     info_pub = talker.create_publisher(CameraInfo, graph.CAMERA_INFO, LATCHED_QOS)
     motion_pub = talker.create_publisher(TwistWithCovarianceStamped, graph.MOTION, STATE_QOS)
-    events_pub = talker.create_publisher(PointCloud2, graph.EVENTS, EVENT_QOS)
+    events_pub = EventPacketTalker(talker, graph.EVENTS, 320, 240, EVENT_QOS)
     outputs, previews = [], []
     collect_event_packets(talker, graph.COMPENSATED, outputs, EVENT_QOS)
     talker.create_subscription(Image, graph.PREVIEW_COMPENSATED, previews.append, PREVIEW_QOS)
@@ -49,7 +49,7 @@ def test_compensator_removes_displacement_and_switches_off_live(ros):
     t = np.sort(rng.integers(0, 20_000, 500)) * 1000
     events = make_events(rng.integers(10, 300, 500), rng.integers(10, 220, 500), 1, t)
     ros.wait_for(lambda: events_pub.get_subscription_count() >= 1, 10, 'the subscription')
-    events_pub.publish(events_to_pointcloud(events, 0, 'cam'))
+    events_pub.publish(events)
     ros.wait_for(lambda: len(outputs) == 1, 10, 'the compensated packet')
     phase = OMEGA * t * 1e-9
     assert np.array_equal(outputs[0]['x'], np.floor(events['x'] - 2.0 * np.sin(phase) + 0.5))
@@ -67,7 +67,7 @@ def test_compensator_removes_displacement_and_switches_off_live(ros):
     assert result.successful
     later = events.copy()
     later['t'] += 20_000_000
-    events_pub.publish(events_to_pointcloud(later, 0, 'cam'))
+    events_pub.publish(later)
     ros.wait_for(lambda: len(outputs) == 2, 10, 'the passed-through packet')
     assert np.array_equal(outputs[1], later)
     ros.wait_for(lambda: previews, 5, 'a preview image')
@@ -80,7 +80,7 @@ def test_packets_before_the_camera_info_are_counted_drops_and_the_cloud_is_optio
     compensator = ros.add(CompensatorNode, preview_rate_hz=0.0, publish_cloud=True)
     talker = ros.plain_node('talker')
     info_pub = talker.create_publisher(CameraInfo, graph.CAMERA_INFO, LATCHED_QOS)
-    events_pub = talker.create_publisher(PointCloud2, graph.EVENTS, EVENT_QOS)
+    events_pub = EventPacketTalker(talker, graph.EVENTS, 64, 48, EVENT_QOS)
     packets, clouds, reports = [], [], []
     collect_event_packets(talker, graph.COMPENSATED, packets, EVENT_QOS)
     talker.create_subscription(
@@ -92,11 +92,13 @@ def test_packets_before_the_camera_info_are_counted_drops_and_the_cloud_is_optio
                                EVENT_QOS)
     events = make_events(np.arange(50) % 64, 7, 1, np.arange(50) * 1000)
     ros.wait_for(lambda: events_pub.get_subscription_count() >= 1, 10, 'the subscription')
-    events_pub.publish(events_to_pointcloud(events, 0, 'cam'))
+    events_pub.publish(events)
     ros.wait_for(lambda: compensator.counters['before_camera_info'] == 1, 10, 'the counted drop')
     info_pub.publish(camera_info(64, 48))
     ros.wait_for(lambda: compensator._size == (64, 48), 10, 'the sensor size')
-    events_pub.publish(events_to_pointcloud(events, 0, 'cam'))
+    events = events.copy()
+    events['t'] += 1_000_000  # the stream goes on after the dropped packet
+    events_pub.publish(events)
     ros.wait_for(lambda: len(packets) == 1 and len(clouds) == 1, 10, 'both outputs')
     # no estimate yet: both carry the events unchanged
     assert np.array_equal(packets[0], events) and np.array_equal(clouds[0], events)
@@ -107,3 +109,26 @@ def test_packets_before_the_camera_info_are_counted_drops_and_the_cloud_is_optio
     timed = [values for values in reports if values['latency_p50_s'] != 'nan'][0]
     assert float(timed['latency_p50_s']) == float(timed['latency_p99_s'])
     assert float(timed['latency_p50_s']) == pytest.approx(10.0001)   # beyond 10 s: the last bin
+
+
+def test_a_gap_in_the_input_seq_is_counted_as_dropped_messages(ros):
+    compensator = ros.add(CompensatorNode, preview_rate_hz=0.0)
+    talker = ros.plain_node('talker')
+    talker.create_publisher(CameraInfo, graph.CAMERA_INFO, LATCHED_QOS).publish(
+        camera_info(64, 48))
+    events_pub = EventPacketTalker(talker, graph.EVENTS, 64, 48, EVENT_QOS)
+    reports = []
+    talker.create_subscription(
+        DiagnosticArray, graph.DIAGNOSTICS,
+        lambda message: reports.append({item.key: item.value
+                                        for item in message.status[0].values}), STATE_QOS)
+    ros.wait_for(lambda: events_pub.get_subscription_count() >= 1 and compensator._size, 10,
+                 'the subscription and the sensor size')
+    for index in range(6):
+        if index == 3:
+            events_pub.writer.seq += 2  # two messages lost on the way
+        events_pub.publish(make_events([index], [index], 1, [index * 1000]))
+    ros.wait_for(lambda: compensator.counters['messages'] == 6, 10, 'every packet taken')
+    assert compensator.counters['sequence_gaps'] == 2
+    ros.wait_for(lambda: any(values.get('sequence_gaps') == '2' for values in reports), 5,
+                 'the gap in /diagnostics')

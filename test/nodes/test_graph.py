@@ -4,7 +4,6 @@ import numpy as np
 import pytest
 
 from msg_adapters.bags import iter_event_packets, iter_messages, topic_types
-from msg_adapters.pointcloud import pointcloud_to_events
 from vibes_ros.core.compensation import compensate, global_grid
 from vibes_ros.core.events import EVENT_DTYPE
 from vibes_ros.core.metrics import count_frames, count_variance
@@ -81,12 +80,20 @@ def test_graph_recovers_vibration_and_sharpens_events(ros, simulated_bag, tmp_pa
     ros.wait_for(lambda: recorder.counts.get('/vibes/compensated', 0) == packets, 10,
                  'the recorder to write every compensated packet')
     ros.remove(recorder)
-    raw = np.concatenate([pointcloud_to_events(record) for _, _, _, record
-                          in iter_messages(out, ['/vibes/events'])], dtype=EVENT_DTYPE)
+    raw = np.concatenate([result.events for _, _, _, result
+                          in iter_event_packets(out, '/vibes/events')], dtype=EVENT_DTYPE)
     motion = [record.twist.twist.angular.z
               for _, _, _, record in iter_messages(out, ['/vibes/motion'])]
-    # the compensated stream is recorded as the driver would send it: EventPacket evt3
-    assert topic_types(out)['/vibes/compensated'] == 'event_camera_msgs/msg/EventPacket'
+    # every event stream is recorded as the driver would send it: EventPacket evt3, the
+    # input as the bag held it (forwarded, not encoded again), each seq counted from 0
+    types = topic_types(out)
+    assert types['/vibes/events'] == types['/vibes/compensated'] == (
+        'event_camera_msgs/msg/EventPacket')
+    forwarded = [record for _, _, _, record in iter_messages(out, ['/vibes/events'])]
+    assert b''.join(bytes(record.events) for record in forwarded) == b''.join(
+        bytes(record.events) for _, _, _, record in iter_messages(bag, ['/event_camera/events']))
+    assert [record.seq for record in forwarded] == list(range(len(forwarded)))
+    assert compensator.counters['sequence_gaps'] == tracker.counters['sequence_gaps'] == 0
     compensated = np.concatenate([result.events for _, _, _, result
                                   in iter_event_packets(out, '/vibes/compensated')],
                                  dtype=EVENT_DTYPE)

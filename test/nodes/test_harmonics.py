@@ -9,8 +9,8 @@ from geometry_msgs.msg import TwistWithCovarianceStamped
 from sensor_msgs.msg import CameraInfo, PointCloud2
 from std_msgs.msg import Float64MultiArray
 
-from msg_adapters.pointcloud import camera_info, events_to_pointcloud
-from nodes.ros_harness import collect_event_packets
+from msg_adapters.pointcloud import camera_info
+from nodes.ros_harness import collect_event_packets, EventPacketTalker
 from vibes_ros.core.events import make_events
 from vibes_ros.nodes import graph
 from vibes_ros.nodes.common import EVENT_QOS, LATCHED_QOS, STATE_QOS
@@ -41,7 +41,7 @@ def test_the_compensator_removes_every_order_whose_stamp_matches(ros):
     info_pub = talker.create_publisher(CameraInfo, graph.CAMERA_INFO, LATCHED_QOS)
     motion_pub = talker.create_publisher(TwistWithCovarianceStamped, graph.MOTION, STATE_QOS)
     harmonics_pub = talker.create_publisher(PointCloud2, graph.HARMONICS, STATE_QOS)
-    events_pub = talker.create_publisher(PointCloud2, graph.EVENTS, EVENT_QOS)
+    events_pub = EventPacketTalker(talker, graph.EVENTS, 320, 240, EVENT_QOS)
     outputs = []
     collect_event_packets(talker, graph.COMPENSATED, outputs, EVENT_QOS)
     info_pub.publish(camera_info(320, 240))
@@ -55,7 +55,7 @@ def test_the_compensator_removes_every_order_whose_stamp_matches(ros):
     t = np.sort(rng.integers(0, 30_000, 800)) * 1000   # microseconds, as EVT 3.0 carries them
     events = make_events(rng.integers(10, 300, 800), rng.integers(10, 220, 800), 1, t)
     ros.wait_for(lambda: events_pub.get_subscription_count() >= 1, 10, 'the event subscription')
-    events_pub.publish(events_to_pointcloud(events, 0, 'cam'))
+    events_pub.publish(events)
     ros.wait_for(lambda: len(outputs) == 1, 10, 'the compensated packet')
     theta = OMEGA * t * 1e-9
     d_x = sum(a * np.sin(k * theta) + b * np.cos(k * theta)
@@ -67,9 +67,11 @@ def test_the_compensator_removes_every_order_whose_stamp_matches(ros):
     # harmonics of another estimate (another stamp) are not mixed into this one
     motion_pub.publish(motion_to_message(5_000_000, (*PLANE[0], 0.0, OMEGA), np.zeros(6), ''))
     ros.wait_for(lambda: compensator.motion[0] == 5_000_000, 10, 'the newer estimate')
-    events_pub.publish(events_to_pointcloud(events, 0, 'cam'))
+    events_pub.restart()
+    events_pub.publish(events)
     ros.wait_for(lambda: len(outputs) == 2, 10, 'the second packet')
-    # the same times again: the evt3 stream starts over, counted
+    # the same times again in a new input stream: the evt3 output starts over, counted
+    assert compensator.counters['input_restarts'] == 1
     assert compensator.counters['stream_restarts'] == 1
     theta = OMEGA * (t - 5_000_000) * 1e-9
     np.testing.assert_array_equal(outputs[1]['x'], np.floor(

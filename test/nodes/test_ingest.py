@@ -10,10 +10,11 @@ import time
 import numpy as np
 import pytest
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
-from sensor_msgs.msg import CameraInfo, PointCloud2
+from sensor_msgs.msg import CameraInfo
 
-from msg_adapters.bags import EventBagReader
-from msg_adapters.pointcloud import pointcloud_to_events
+from msg_adapters.bags import EventBagReader, iter_messages
+from msg_adapters.event_packet import PacketReceiver
+from msg_adapters.typestore import EVENT_PACKET, rclpy_type
 from vibes_ros.core.events import EVENT_DTYPE, make_events
 from vibes_ros.nodes import graph
 from vibes_ros.nodes.common import DRIVER_QOS, LATCHED_QOS
@@ -32,32 +33,61 @@ def _message_module(package):
                                'with scripts/build_interfaces')
 
 
+class _Listener:
+    """The decoded EventPackets of one topic: events per message, payloads, seq numbers."""
+
+    def __init__(self, node, topic):
+        self.receiver = PacketReceiver()
+        self.events, self.payloads, self.seqs = [], [], []
+        node.create_subscription(rclpy_type(EVENT_PACKET), topic, self._on_packet, RELIABLE,
+                                 raw=True)
+
+    def _on_packet(self, data):
+        received = self.receiver.receive(data)
+        self.events.append(received.events)
+        self.payloads.append(bytes(received.packet.events))
+        self.seqs.append(int(received.packet.seq))
+
+    def payload(self):
+        return b''.join(self.payloads)
+
+
 def _collect(ros):
-    """Subscribe to the canonical events and sensor size; return the lists they fill."""
+    """Subscribe to /vibes/events and the sensor size: a _Listener and the CameraInfo list.
+
+    The listener's ``events`` is the list of decoded messages the checks read.
+    """
+    _message_module('event_camera_msgs')
     listener = ros.plain_node('listener')
-    clouds, infos = [], []
-    listener.create_subscription(
-        PointCloud2, graph.EVENTS, lambda msg: clouds.append(pointcloud_to_events(msg).copy()),
-        RELIABLE)
+    infos = []
+    events = _Listener(listener, graph.EVENTS)
     listener.create_subscription(CameraInfo, graph.CAMERA_INFO, infos.append, LATCHED_QOS)
-    return clouds, infos
+    return events, infos
 
 
 def _camera(ros, source, message_class, node_name):
     """Start ingestion of ``source`` and a driver-style publisher of ``message_class`` for it."""
-    clouds, infos = _collect(ros)
+    listener, infos = _collect(ros)
     ingest = ros.add(IngestNode, source=source)
     publisher = ros.plain_node(node_name).create_publisher(message_class, graph.DRIVER_EVENTS,
                                                            DRIVER_QOS)
     ros.wait_for(lambda: publisher.get_subscription_count() >= 1, 10, 'ingest subscribing')
-    return ingest, publisher, clouds, infos
+    return ingest, publisher, listener, infos
 
 
-def _check_ingested(ros, ingest, clouds, infos, sent, packets, size):
-    """Wait until ``packets`` arrived and every sent event came out unchanged at ``size``."""
+def _in_evt3_clock(events):
+    """Return ``events`` with times in whole microseconds, as EVT 3.0 carries them."""
+    events = events.copy()
+    events['t'] -= events['t'] % 1000
+    return events
+
+
+def _check_ingested(ros, ingest, listener, infos, sent, packets, size):
+    """Wait until ``packets`` arrived and every sent event came out (times in whole us)."""
+    clouds = listener.events
     ros.wait_for(lambda: ingest.counters['packets'] == packets, 10, f'{packets} packets ingested')
     ros.wait_for(lambda: sum(map(len, clouds)) == sum(map(len, sent)), 5, 'all events out')
-    received, expected = _joined(clouds), _joined(sent)
+    received, expected = _joined(clouds), _in_evt3_clock(_joined(sent))
     for field in ('x', 'y', 'p', 't'):
         assert np.array_equal(received[field], expected[field])
     ros.wait_for(lambda: infos, 5, 'the camera info')
@@ -82,9 +112,9 @@ def test_driver_style_evt3_publisher_feeds_ingestion(ros):
     EventPacket = _message_module('event_camera_msgs').EventPacket
     from msg_adapters.event_packet import PacketWriter
     rng = np.random.default_rng(7)
-    ingest, publisher, clouds, infos = _camera(ros, 'driver', EventPacket, 'event_camera')
+    ingest, publisher, listener, infos = _camera(ros, 'driver', EventPacket, 'event_camera')
     writer = PacketWriter(1280, 720, 'evt3', 'event_camera')
-    sent = []
+    sent, payloads = [], []
     for index in range(60):
         size = int(rng.integers(1, 400))
         t = np.sort(rng.integers(index * 1000, (index + 1) * 1000, size)) * 1000
@@ -92,14 +122,18 @@ def test_driver_style_evt3_publisher_feeds_ingestion(ros):
                              rng.integers(0, 2, size), t)
         sent.append(events)
         packet = writer.pack(events, 10**18 + index * 10**6)
+        payloads.append(bytes(packet.events))
         if index == 40:
             packet.seq += 2  # two packets "lost" by the driver
             writer.seq += 2
         publisher.publish(packet)
         time.sleep(0.002)  # ~1 ms packets as metavision_driver sends them
-    _check_ingested(ros, ingest, clouds, infos, sent, 60, (1280, 720))
+    _check_ingested(ros, ingest, listener, infos, sent, 60, (1280, 720))
     assert ingest.counters['sequence_gaps'] == 2
     assert ingest.counters['invalid_packets'] == 0
+    # The driver's evt3 bytes go on as they came, in messages of the ingest's own seq.
+    assert listener.payloads == payloads
+    assert listener.seqs == list(range(60))
 
     # A malformed packet is counted and dropped; the stream goes on.
     bad = EventPacket(encoding='evt3', width=0, height=720, seq=writer.seq)
@@ -112,7 +146,7 @@ def test_dvs_style_event_array_publisher_feeds_ingestion(ros):
     EventArray = _message_module('dvs_msgs').EventArray
     from msg_adapters.dvs import events_to_dvs
     rng = np.random.default_rng(13)
-    ingest, publisher, clouds, infos = _camera(ros, 'dvs', EventArray, 'dvs_camera')
+    ingest, publisher, listener, infos = _camera(ros, 'dvs', EventArray, 'dvs_camera')
     # Nanosecond times of a real recording's epoch, so the sec / nanosec split is exercised.
     start_ns = 1_691_878_988_653_097_653
     sent = []
@@ -124,7 +158,7 @@ def test_dvs_style_event_array_publisher_feeds_ingestion(ros):
         sent.append(events)
         publisher.publish(events_to_dvs(events, 346, 260, int(t[0]), 'dvs_camera'))
         time.sleep(0.002)
-    expected = _check_ingested(ros, ingest, clouds, infos, sent, 30, (346, 260))
+    expected = _check_ingested(ros, ingest, listener, infos, sent, 30, (346, 260))
     assert ingest.counters['invalid_packets'] == ingest.counters['decoder_drops'] == 0
 
     # Events outside the sensor are dropped and counted; the rest of the array goes through.
@@ -133,8 +167,9 @@ def test_dvs_style_event_array_publisher_feeds_ingestion(ros):
     publisher.publish(events_to_dvs(mixed, 346, 260, last_t + 1, 'dvs_camera'))
     ros.wait_for(lambda: ingest.counters['decoder_drops'] == 2, 5, 'the mixed array ingested')
     assert ingest.counters['packets'] == 31
+    clouds = listener.events
     ros.wait_for(lambda: sum(map(len, clouds)) == len(expected) + 1, 5, 'its valid event out')
-    assert np.array_equal(clouds[-1], mixed[:1])
+    assert np.array_equal(clouds[-1], _in_evt3_clock(mixed[:1]))
 
     # An array without a sensor size is counted as invalid and dropped; the stream goes on.
     publisher.publish(EventArray(width=0, height=260, events=[]))
@@ -144,7 +179,8 @@ def test_dvs_style_event_array_publisher_feeds_ingestion(ros):
 
 def test_real_driver_recording_replayed_best_effort_into_ingestion(ros, evt3_trigger_bag):
     _message_module('event_camera_msgs')
-    clouds, _ = _collect(ros)
+    listener, _ = _collect(ros)
+    clouds = listener.events
     ingest = ros.add(IngestNode, source='driver')
     player = ros.add(PlayerNode, bag=str(evt3_trigger_bag), reliability='best_effort',
                      wait_for_subscribers=1)
@@ -153,10 +189,18 @@ def test_real_driver_recording_replayed_best_effort_into_ingestion(ros, evt3_tri
     ros.wait_for(lambda: ingest.counters['packets'] == 105, 10, '105 packets ingested')
     ros.wait_for(lambda: sum(map(len, clouds)) == len(expected), 5, 'all events out')
     assert np.array_equal(_joined(clouds), expected)
+    assert listener.payload() == _bag_payload(evt3_trigger_bag)
+
+
+def _bag_payload(path):
+    """Return the evt3 bytes of every EventPacket of the bag at ``path``, in order."""
+    return b''.join(bytes(record.events) for _, _, _, record in iter_messages(path)
+                    if getattr(record, 'encoding', None) == 'evt3')
 
 
 def test_bag_source_replays_with_counters(ros, evt3_trigger_bag):
-    clouds, infos = _collect(ros)
+    listener, infos = _collect(ros)
+    clouds = listener.events
     ingest = ros.add(IngestNode, source='bag', path=str(evt3_trigger_bag), topic='',
                      rate=4.0, wait_for_subscribers=1)
     ros.wait_for(ingest.finished.is_set, 20, 'the bag source to end')
@@ -165,6 +209,9 @@ def test_bag_source_replays_with_counters(ros, evt3_trigger_bag):
     assert np.array_equal(_joined(clouds), expected)
     assert ingest.counters['events'] == len(expected)
     assert (infos[-1].width, infos[-1].height) == (1280, 720)
+    # Forwarded, not encoded again: the bag's own bytes, one message per bag message.
+    assert listener.payload() == _bag_payload(evt3_trigger_bag)
+    assert listener.seqs == list(range(len(listener.seqs)))
 
 
 def test_file_source_without_path_is_rejected(ros):
@@ -178,13 +225,17 @@ def test_raw_file_source_decodes_evt3_file(ros, tmp_path):
     events = make_events(rng.integers(0, 640, 5000), rng.integers(0, 480, 5000),
                          rng.integers(0, 2, 5000), t)
     path = _raw_file(tmp_path, events, 640, 480)
-    clouds, infos = _collect(ros)
+    listener, infos = _collect(ros)
+    clouds = listener.events
     ingest = ros.add(IngestNode, source='raw', path=str(path), rate=0.0, chunk_bytes=1024,
                      wait_for_subscribers=1)
     ros.wait_for(ingest.finished.is_set, 20, 'the file to be read')
     ros.wait_for(lambda: sum(map(len, clouds)) == 5000, 5, 'all events out')
     assert np.array_equal(_joined(clouds), events)
     assert (infos[-1].width, infos[-1].height) == (640, 480)
+    from vibes_ros.core.codecs.raw_file import RawFile
+    raw = RawFile(path)
+    assert listener.payload() == path.read_bytes()[raw.data_offset:]
 
 
 def test_sampled_stream_carries_whole_messages_within_the_rate(ros, tmp_path):
@@ -193,11 +244,10 @@ def test_sampled_stream_carries_whole_messages_within_the_rate(ros, tmp_path):
     events = make_events(rng.integers(0, 640, 20_000), rng.integers(0, 480, 20_000), 1,
                          np.sort(rng.integers(0, 1_000_000, 20_000)) * 1000)
     path = _raw_file(tmp_path, events, 640, 480)
-    clouds, _ = _collect(ros)
-    sampled = []
-    ros.plain_node('sampled_listener').create_subscription(
-        PointCloud2, graph.EVENTS_SAMPLED,
-        lambda msg: sampled.append(pointcloud_to_events(msg).copy()), RELIABLE)
+    listener, _ = _collect(ros)
+    clouds = listener.events
+    sampled_listener = _Listener(ros.plain_node('sampled_listener'), graph.EVENTS_SAMPLED)
+    sampled = sampled_listener.events
     # one subscriber on each topic: the replay waits for both
     ingest = ros.add(IngestNode, source='raw', path=str(path), rate=0.0, chunk_bytes=2048,
                      sampled_rate=5000.0, wait_for_subscribers=2)
@@ -210,6 +260,8 @@ def test_sampled_stream_carries_whole_messages_within_the_rate(ros, tmp_path):
     ros.wait_for(lambda: sum(map(len, sampled)) == ingest.counters['sampled_events'], 5,
                  'the sampled messages')
     assert sampled and all(np.array_equal(full[int(cloud['t'][0])], cloud) for cloud in sampled)
+    # a stream of its own, every message counted
+    assert sampled_listener.seqs == list(range(len(sampled)))
     largest = max(map(len, clouds))
     assert 4000 <= sum(map(len, sampled)) <= 5000 + largest
 
@@ -230,7 +282,8 @@ def test_replay_waits_for_a_subscriber_on_each_named_topic(ros, tmp_path):
 
 def test_raw_file_source_reads_the_real_evt2_file_at_a_given_resolution(ros, shared_data):
     path = shared_data / 'evt2_gen3_grass' / 'evt2.raw'
-    clouds, infos = _collect(ros)
+    listener, infos = _collect(ros)
+    clouds = listener.events
     ingest = ros.add(IngestNode, source='raw', path=str(path), rate=0.0, chunk_bytes=1 << 20,
                      resolution='320x240', wait_for_subscribers=1)
     ros.wait_for(ingest.finished.is_set, 60, 'the file to be read')
@@ -255,7 +308,8 @@ def test_raw_file_source_reads_the_real_aedat4_file_with_its_imu(ros, shared_dat
     recording = AedatFile(path)
     expected = np.concatenate([r.events for r in recording.iter_chunks()])
     imu = recording.imu()
-    clouds, infos = _collect(ros)
+    listener, infos = _collect(ros)
+    clouds = listener.events
     received_imu = []
     ros.plain_node('imu_listener').create_subscription(
         Imu, graph.IMU, received_imu.append,
@@ -279,7 +333,8 @@ def test_real_libcaer_driver_recordings_replayed_into_ingestion(ros, shared_data
                                                                 messages):
     _message_module('event_camera_msgs')
     bag = shared_data / folder
-    clouds, _ = _collect(ros)
+    listener, _ = _collect(ros)
+    clouds = listener.events
     ingest = ros.add(IngestNode, source='driver')
     player = ros.add(PlayerNode, bag=str(bag), reliability='best_effort',
                      wait_for_subscribers=1)
@@ -287,7 +342,8 @@ def test_real_libcaer_driver_recordings_replayed_into_ingestion(ros, shared_data
     expected = _joined([chunk.result.events for chunk in EventBagReader(bag)])
     ros.wait_for(lambda: ingest.counters['packets'] == messages, 10, 'every packet ingested')
     ros.wait_for(lambda: sum(map(len, clouds)) == len(expected), 10, 'all events out')
-    assert np.array_equal(_joined(clouds), expected)
+    # libcaer's nanosecond times go on in EVT 3.0's microseconds
+    assert np.array_equal(_joined(clouds), _in_evt3_clock(expected))
     assert ingest.counters['invalid_packets'] == ingest.counters['decoder_drops'] == 0
 
 

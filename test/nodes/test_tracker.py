@@ -2,9 +2,10 @@
 
 import numpy as np
 import pytest
-from sensor_msgs.msg import CameraInfo, PointCloud2
+from sensor_msgs.msg import CameraInfo
 
-from msg_adapters.pointcloud import camera_info, events_to_pointcloud
+from msg_adapters.pointcloud import camera_info
+from nodes.ros_harness import EventPacketTalker
 from vibes_ros.core.events import make_events
 from vibes_ros.nodes import graph
 from vibes_ros.nodes.common import EVENT_QOS, LATCHED_QOS
@@ -26,15 +27,15 @@ def test_tracker_follows_the_sampled_topic_within_its_budget(ros):
     talker = ros.plain_node('talker')
     talker.create_publisher(CameraInfo, graph.CAMERA_INFO, LATCHED_QOS).publish(
         camera_info(320, 240))
-    full = talker.create_publisher(PointCloud2, graph.EVENTS, EVENT_QOS)
-    sampled = talker.create_publisher(PointCloud2, graph.EVENTS_SAMPLED, EVENT_QOS)
+    full = EventPacketTalker(talker, graph.EVENTS, 320, 240, EVENT_QOS)
+    sampled = EventPacketTalker(talker, graph.EVENTS_SAMPLED, 320, 240, EVENT_QOS)
     ros.wait_for(lambda: sampled.get_subscription_count() == 1 and tracker.pipeline is not None,
                  10, 'the tracker on the sampled topic')
     assert full.get_subscription_count() == 0
     for index in range(200):
-        sampled.publish(events_to_pointcloud(_packet(index), 0, 'cam'))
+        sampled.publish(_packet(index))
     ros.wait_for(lambda: tracker.counters['events'] + tracker.counters['skipped_events']
-                 == 200_000, 10, 'every packet taken or skipped')
+                 == 200_000, 30, 'every packet taken or skipped')
     assert tracker.counters['events'] == pytest.approx(0.25 * 200_000, abs=2000)
 
 
@@ -43,11 +44,11 @@ def test_tracker_gathers_small_messages_into_batches_and_runs_the_rest_when_idle
     talker = ros.plain_node('talker')
     talker.create_publisher(CameraInfo, graph.CAMERA_INFO, LATCHED_QOS).publish(
         camera_info(320, 240))
-    events = talker.create_publisher(PointCloud2, graph.EVENTS, EVENT_QOS)
+    events = EventPacketTalker(talker, graph.EVENTS, 320, 240, EVENT_QOS)
     ros.wait_for(lambda: events.get_subscription_count() == 1 and tracker.pipeline is not None,
                  10, 'the tracker')
     for index in range(9):
-        events.publish(events_to_pointcloud(_packet(index), 0, 'cam'))
+        events.publish(_packet(index))
     # every packet reaches the estimator: a batch of 6 ms, then the last 3 ms after the idle wait
     ros.wait_for(lambda: tracker.pipeline.totals.events_in == 9000, 10, 'all events estimated')
     assert tracker.counters['messages'] == 9
@@ -68,13 +69,13 @@ def test_tracker_publishes_the_relative_depth_map_of_two_planes(ros):
     talker.create_subscription(Image, graph.DEPTH, maps.append, STATE_QOS)
     talker.create_publisher(CameraInfo, graph.CAMERA_INFO, LATCHED_QOS).publish(
         camera_info(320, 240))
-    events = talker.create_publisher(PointCloud2, graph.EVENTS, EVENT_QOS)
+    events = EventPacketTalker(talker, graph.EVENTS, 320, 240, EVENT_QOS)
     ros.wait_for(lambda: events.get_subscription_count() == 1 and tracker.pipeline is not None,
                  10, 'the tracker')
     ms = recording.events['t'] // 1_000_000
     edges = np.flatnonzero(np.diff(ms)) + 1
     for packet in np.split(recording.events, edges):
-        events.publish(events_to_pointcloud(packet, 0, 'cam'))
+        events.publish(packet)
     ros.wait_for(lambda: tracker.counters['events'] == len(recording.events), 30,
                  'every event tracked')
 

@@ -116,22 +116,17 @@ def _read_bag(bag):
     import numpy as np
 
     from msg_adapters.bags import iter_event_packets, iter_messages
-    from msg_adapters.pointcloud import pointcloud_to_events
     from vibes_ros.core.events import join_events
     from vibes_ros.nodes import graph
-    raw = []
     estimates = []
-    for topic, _, _, record in iter_messages(bag, [graph.EVENTS, graph.MOTION]):
-        if topic == graph.MOTION:
-            twist = record.twist.twist
-            estimates.append((record.header.stamp.sec * 10**9 + record.header.stamp.nanosec,
-                              twist.angular.z, math.hypot(twist.linear.x, twist.linear.y),
-                              math.hypot(twist.linear.z, twist.angular.x)))
-        else:
-            raw.append(pointcloud_to_events(record))
-    # the compensated stream is EventPacket evt3, decoded in order by one stream
-    compensated = [result.events for _, _, _, result in iter_event_packets(
-        bag, graph.COMPENSATED)]
+    for _, _, _, record in iter_messages(bag, [graph.MOTION]):
+        twist = record.twist.twist
+        estimates.append((record.header.stamp.sec * 10**9 + record.header.stamp.nanosec,
+                          twist.angular.z, math.hypot(twist.linear.x, twist.linear.y),
+                          math.hypot(twist.linear.z, twist.angular.x)))
+    # both event streams are EventPacket evt3, each decoded in order by one stream
+    raw, compensated = ([result.events for _, _, _, result in iter_event_packets(bag, topic)]
+                        for topic in (graph.EVENTS, graph.COMPENSATED))
     joined = [join_events(raw), join_events(compensated)]
     return joined[0], joined[1], np.array(estimates).reshape(-1, 4)
 

@@ -106,3 +106,20 @@ def diagnostics(node, values, message='ok', warn=False):
     array = DiagnosticArray(status=[status])
     array.header.stamp = node.get_clock().now().to_msg()
     return array
+
+
+def count_sequence(node, received, topic):
+    """Count and log the messages missing before a ReceivedPacket, and a restarted stream.
+
+    ``node.counters`` holds ``sequence_gaps`` (messages lost between the publisher and this
+    node, as ``seq`` shows) and ``input_restarts``.
+    """
+    seq = received.packet.seq
+    if received.missing:
+        node.counters['sequence_gaps'] += received.missing
+        node.get_logger().warning(
+            f'{received.missing} messages missing before seq {seq} on {topic} '
+            f'({node.counters["sequence_gaps"]} so far)', throttle_duration_sec=2.0)
+    if received.restarted:
+        node.counters['input_restarts'] += 1
+        node.get_logger().info(f'{topic} started a new stream (seq {seq})')

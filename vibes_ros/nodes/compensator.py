@@ -1,6 +1,7 @@
 """Compensator node: remove the estimated vibration from every event and publish the result.
 
-Consumes ``/vibes/events``, the latest ``/vibes/motion`` estimate and its ``/vibes/harmonics``
+Consumes ``/vibes/events`` (EventPacket; a gap in its ``seq`` is counted as
+``sequence_gaps`` and logged), the latest ``/vibes/motion`` estimate and its ``/vibes/harmonics``
 (the harmonics apply when their stamp equals the estimate's; the model is valid before and after
 its stamp, so packets are compensated on arrival, never held back) and publishes
 
@@ -33,16 +34,16 @@ from geometry_msgs.msg import TwistWithCovarianceStamped
 from rclpy.node import Node
 from sensor_msgs.msg import CameraInfo, Image, PointCloud2
 
-from msg_adapters.event_packet import PacketWriter
-from msg_adapters.pointcloud import cdr_to_events, events_to_cdr
-from msg_adapters.typestore import EVENT_PACKET, get_typestore, rclpy_type
+from msg_adapters.event_packet import PacketError, packet_to_cdr, PacketReceiver, PacketWriter
+from msg_adapters.pointcloud import events_to_cdr
+from msg_adapters.typestore import EVENT_PACKET, rclpy_type
 from vibes_ros.core.compensation import compensate, global_grid
 from vibes_ros.core.events import EVENT_DTYPE, empty_events, event_buffer, join_events
 from vibes_ros.core.latency import LatencyHistogram
 from vibes_ros.core.metrics.accumulation import EventsOutsideSensorError, accumulate_counts
 from vibes_ros.nodes import graph
 from vibes_ros.nodes.common import (
-    diagnostics, EVENT_QOS, LATCHED_QOS, PREVIEW_QOS, STATE_QOS, spin_node)
+    count_sequence, diagnostics, EVENT_QOS, LATCHED_QOS, PREVIEW_QOS, STATE_QOS, spin_node)
 from vibes_ros.nodes.motion_messages import message_to_harmonics, message_to_motion
 from vibes_ros.nodes.parameters import ParameterSet, Spec
 
@@ -73,7 +74,6 @@ class CompensatorNode(Node):
         super().__init__(NODE_NAME, **node_options)
         self.params = ParameterSet(self, SPECS, _build, self._reconfigure)
         config = self.params.config
-        self._typestore = get_typestore()
         self._size = None
         self._frame_id = ''
         #: Latest (t_ref_ns, omega, theta, coefficients) from the tracker.
@@ -83,7 +83,8 @@ class CompensatorNode(Node):
         self._motion_received = None
         #: Counters for the diagnostics.
         self.counters = {'messages': 0, 'events_in': 0, 'events_out': 0, 'dropped_off_sensor': 0,
-                         'invalid_messages': 0, 'before_camera_info': 0, 'stream_restarts': 0}
+                         'invalid_messages': 0, 'before_camera_info': 0, 'sequence_gaps': 0,
+                         'input_restarts': 0, 'stream_restarts': 0}
         self._latency_s = 0.0
         #: Stamp-to-publish latencies since the last diagnostics, and over the whole run.
         self._latency = LatencyHistogram()
@@ -92,8 +93,9 @@ class CompensatorNode(Node):
         #: Output buffer reused for every packet (event_buffer).
         self._out = None
         self._rates = [0, 0, time.monotonic()]
-        self._packet_pub = self.create_publisher(rclpy_type(EVENT_PACKET), graph.COMPENSATED,
-                                                 EVENT_QOS)
+        packet_type = rclpy_type(EVENT_PACKET)
+        self._packet_pub = self.create_publisher(packet_type, graph.COMPENSATED, EVENT_QOS)
+        self._receiver = PacketReceiver()
         self._packet_writer = None
         self._cloud_pub = (self.create_publisher(PointCloud2, graph.COMPENSATED_CLOUD, EVENT_QOS)
                            if config['publish_cloud'] else None)
@@ -107,7 +109,7 @@ class CompensatorNode(Node):
         self.create_subscription(TwistWithCovarianceStamped, graph.MOTION, self._on_motion,
                                  STATE_QOS)
         self.create_subscription(PointCloud2, graph.HARMONICS, self._on_harmonics, STATE_QOS)
-        self.create_subscription(PointCloud2, graph.EVENTS, self._on_events, EVENT_QOS,
+        self.create_subscription(packet_type, graph.EVENTS, self._on_events, EVENT_QOS,
                                  raw=True)
         self.create_timer(1.0, self._publish_diagnostics)
         self._preview_timer = None
@@ -130,7 +132,7 @@ class CompensatorNode(Node):
         if size != self._size:
             self._size = size
             self._frame_id = message.header.frame_id
-            _load_kernels(self._frame_id)
+            _load_kernels()
             self._packet_writer = PacketWriter(*size, 'evt3', self._frame_id)
 
     def _on_harmonics(self, message):
@@ -147,15 +149,16 @@ class CompensatorNode(Node):
         self._motion_received = time.monotonic()
 
     def _on_events(self, data):
-        """Compensate one serialized event cloud and publish the results."""
+        """Compensate one serialized EventPacket and publish the results."""
         started = time.perf_counter()
         try:
-            cloud = cdr_to_events(data)
-        except ValueError as error:
+            received = self._receiver.receive(data)
+        except (PacketError, ValueError) as error:
             self.counters['invalid_messages'] += 1
             self.get_logger().warning(f'dropped a message: {error}', throttle_duration_sec=2.0)
             return
-        events = cloud.events
+        count_sequence(self, received, graph.EVENTS)
+        events = received.events
         if self._size is None:
             # Without the sensor size nothing can be compensated nor encoded: a counted drop.
             self.counters['before_camera_info'] += 1
@@ -163,10 +166,12 @@ class CompensatorNode(Node):
                                       throttle_duration_sec=2.0)
             return
         out = self.compensate(events)
+        stamp_ns = received.stamp_ns
         if len(out):
-            self._publish_packet(out, cloud.stamp_ns)
+            self._publish_packet(out, stamp_ns)
         if self._cloud_pub is not None:
-            self._cloud_pub.publish(events_to_cdr(out, cloud.stamp_ns, cloud.frame_id))
+            self._cloud_pub.publish(events_to_cdr(out, stamp_ns,
+                                                  received.packet.header.frame_id))
         if self.params.config['preview_rate_hz'] > 0.0:
             # ``out`` may lie in the reused buffer: the preview keeps its own copy
             self._remember(events, join_events([out]))
@@ -176,7 +181,7 @@ class CompensatorNode(Node):
         self._rates[0] += len(events)
         self._rates[1] += len(out)
         self._latency_s = time.perf_counter() - started
-        latency_s = (self.get_clock().now().nanoseconds - cloud.stamp_ns) * 1e-9
+        latency_s = (self.get_clock().now().nanoseconds - stamp_ns) * 1e-9
         self._latency.add(latency_s)
         self._latency_run.add(latency_s)
 
@@ -194,7 +199,7 @@ class CompensatorNode(Node):
                                       throttle_duration_sec=2.0)
             self._packet_writer.encoder.reset()
             packet = self._packet_writer.pack(out, stamp_ns, record=True)
-        self._packet_pub.publish(bytes(self._typestore.serialize_cdr(packet, EVENT_PACKET)))
+        self._packet_pub.publish(packet_to_cdr(packet))
 
     def compensate(self, events):
         """Return ``events`` with the current estimate's displacement removed."""
@@ -260,8 +265,9 @@ class CompensatorNode(Node):
         message = 'compensating' if self.motion is not None else 'no estimate yet'
         if not self.params.config['enable']:
             message = 'disabled (passing through)'
-        self._diag_pub.publish(diagnostics(self, values, message,
-                                           warn=self.counters['invalid_messages'] > 0))
+        self._diag_pub.publish(diagnostics(
+            self, values, message,
+            warn=self.counters['invalid_messages'] + self.counters['sequence_gaps'] > 0))
 
     def close(self):
         """Log the final counters and the run's stamp-to-publish latency percentiles."""
@@ -269,10 +275,9 @@ class CompensatorNode(Node):
         self.get_logger().info(f'stopping: {self.counters} {latency}')
 
 
-def _load_kernels(frame_id):
-    """Load the compensation kernel compiled for received clouds now, not at the first cloud."""
-    events = cdr_to_events(events_to_cdr(empty_events(1), 0, frame_id)).events
-    compensate(events, 0, 0.0, 0.0, global_grid(0.0, 0.0, 0.0, 0.0), 1, 1)
+def _load_kernels():
+    """Load the compensation kernel compiled for decoded packets now, not at the first one."""
+    compensate(empty_events(1), 0, 0.0, 0.0, global_grid(0.0, 0.0, 0.0, 0.0), 1, 1)
 
 
 #: Time bins of the y-t slice.

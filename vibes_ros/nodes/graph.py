@@ -6,8 +6,8 @@ sections match their names):
 ==========================  ======================================  ==========================
 topic                       type                                    publisher
 ==========================  ======================================  ==========================
-/vibes/events               sensor_msgs/PointCloud2 (event layout)  vibes_ingest
-/vibes/events_sampled       the same, packets within sampled_rate   vibes_ingest (optional)
+/vibes/events               event_camera_msgs/EventPacket (evt3)    vibes_ingest
+/vibes/events_sampled       the same, messages within sampled_rate  vibes_ingest (optional)
 /vibes/camera_info          sensor_msgs/CameraInfo (latched)        vibes_ingest
 /vibes/ingest/rate          std_msgs/Float32 (events/s, 10 Hz)      vibes_ingest
 /vibes/imu                  sensor_msgs/Imu (a file's IMU samples)  vibes_ingest (AEDAT files)
@@ -22,6 +22,9 @@ topic                       type                                    publisher
 /vibes/motor/command        std_msgs/Float32 (volts)                vibes_motor (topic backend)
 /diagnostics                diagnostic_msgs/DiagnosticArray         every node
 ==========================  ======================================  ==========================
+
+On every event topic ``seq`` counts the publisher's messages from 0 (a new stream starts again
+at 0); every consumer counts a gap as dropped messages in its /diagnostics.
 """
 
 from dataclasses import dataclass

@@ -18,32 +18,43 @@ Sources (parameter ``source``, fixed at start):
 Files and the simulator are replayed by event time scaled by ``rate`` (0: as fast as
 possible), optionally in a loop; their event times continue across loops.
 
-Publishes ``/vibes/events`` (PointCloud2 in the event layout, reliable KeepAll), with
-``sampled_rate`` > 0 the same messages within that many events/s on ``/vibes/events_sampled``
-(for a tracker that cannot take the whole stream: the rest never crosses to it),
-``/vibes/camera_info`` (latched sensor size), ``/vibes/ingest/rate`` (events/s, 10 Hz) and
-``/diagnostics`` (counters: packets, events, invalid packets, sequence gaps, decoder drops).
-Bad input is counted and logged, never fatal.
+Publishes ``/vibes/events`` (``event_camera_msgs/EventPacket`` evt3, as metavision_driver
+sends it; reliable KeepAll), with ``sampled_rate`` > 0 the events of whole messages within that
+many events/s as a stream of its own on ``/vibes/events_sampled`` (for a tracker that cannot
+take the whole stream: the rest never crosses to it), ``/vibes/camera_info`` (latched sensor
+size), ``/vibes/ingest/rate`` (events/s, 10 Hz) and ``/diagnostics`` (counters: packets, events,
+invalid packets, sequence gaps, decoder drops). Bad input is counted and logged, never fatal.
+
+Where the source speaks evt3 already (a driver's evt3 packets, an EVT 3.0 ``.raw`` file, the one
+evt3 topic of a bag) its bytes go out as they came, gathered into messages of ``batch_s``;
+they are decoded only for the counters, the pacing and the sampled copy. Other sources are
+encoded to evt3. Each message's ``seq`` counts the messages of the stream from 0; every pass of
+a file or simulator source (and a restarted driver) starts a new stream at seq 0, whose times
+continue the last pass's through ``time_base``.
 """
 
 import threading
 import time
 
+import numpy as np
+
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from sensor_msgs.msg import CameraInfo, PointCloud2
+from sensor_msgs.msg import CameraInfo
 from std_msgs.msg import Float32, Float64MultiArray
 
 from msg_adapters.bags import BagError, deserialize, EventBagReader
-from msg_adapters.event_packet import PacketError, PacketStream
-from msg_adapters.pointcloud import camera_info, events_to_cdr
+from msg_adapters.event_packet import (
+    events_to_packet, PacketError, packet_to_cdr, PacketStream, PacketWriter, SequenceGaps,
+    stamp_ns_of)
+from msg_adapters.pointcloud import camera_info
 from msg_adapters.typestore import (
     DVS_EVENT_ARRAY, EVENT_PACKET, MessagePackageMissingError, rclpy_type)
 from vibes_ros.core.budget import EventBudget
 from vibes_ros.core.codecs.raw_file import parse_resolution
-from vibes_ros.core.events import empty_events
+from vibes_ros.core.events import empty_events, join_events
 from vibes_ros.core.simulation.names import SCENE_NAMES
 from vibes_ros.nodes import graph
 from vibes_ros.nodes.common import (
@@ -124,7 +135,8 @@ class IngestNode(Node):
         config = self.params.config
         #: Counters published on /diagnostics.
         self.counters = {'packets': 0, 'events': 0, 'invalid_packets': 0, 'sequence_gaps': 0,
-                         'decoder_drops': 0, 'sampled_events': 0, 'imu_samples': 0}
+                         'decoder_drops': 0, 'unencodable_events': 0, 'sampled_events': 0,
+                         'imu_samples': 0}
         self._rate_events = 0
         self._rate_since = time.monotonic()
         self._size = None
@@ -132,10 +144,18 @@ class IngestNode(Node):
         #: Set when the first motor state arrived.
         self._motor_known = threading.Event()
         self._stream = None
-        self._last_seq = None
+        self._gaps = SequenceGaps()
         self._batch = []
-        self._events_pub = self.create_publisher(PointCloud2, graph.EVENTS, EVENT_QOS)
-        self._sampled_pub = self.create_publisher(PointCloud2, graph.EVENTS_SAMPLED, EVENT_QOS)
+        #: Forwarded evt3 bytes gathered for the next message, and their time base.
+        self._payloads = []
+        self._time_base_ns = 0
+        #: Messages published on /vibes/events in the current stream; the evt3 encoders.
+        self._seq = 0
+        self._writer = None
+        self._sampled_writer = None
+        packet_type = rclpy_type(EVENT_PACKET)
+        self._events_pub = self.create_publisher(packet_type, graph.EVENTS, EVENT_QOS)
+        self._sampled_pub = self.create_publisher(packet_type, graph.EVENTS_SAMPLED, EVENT_QOS)
         self._sampled = EventBudget()
         self._info_pub = self.create_publisher(CameraInfo, graph.CAMERA_INFO, LATCHED_QOS)
         # Made on the first IMU sample of a file that has them.
@@ -178,6 +198,20 @@ class IngestNode(Node):
         """Decode one serialized packet; a bad one is counted and logged, never fatal."""
         try:
             record = deserialize(data, self._msgtype)
+            seq = getattr(record, 'seq', None)
+            if seq is not None:
+                missing, restarted = self._gaps.see(seq)
+                if missing:
+                    self.counters['sequence_gaps'] = self._gaps.missing
+                    self.get_logger().warning(
+                        f'{missing} packets missing before seq {seq} of '
+                        f'{self.params.config["topic"]} ({self._gaps.missing} so far)',
+                        throttle_duration_sec=2.0)
+                if restarted:
+                    # A restarted driver: its evt3 state starts over, and so does ours.
+                    self._flush(stamp_ns_of(record))
+                    self._stream = None
+                    self._restart_output()
             if self._stream is None:
                 self._stream = _make_stream(self._msgtype)
             result = self._stream.decode(record)
@@ -186,20 +220,16 @@ class IngestNode(Node):
             self.get_logger().warning(f'dropped an invalid packet: {error}',
                                       throttle_duration_sec=2.0)
             return
-        seq = getattr(record, 'seq', None)
-        if seq is not None:
-            if self._last_seq is not None and seq > self._last_seq + 1:
-                self.counters['sequence_gaps'] += int(seq - self._last_seq - 1)
-            self._last_seq = int(seq)
         self._emit(result.events, self._stream.width, self._stream.height,
-                   stamp_ns=record.header.stamp.sec * 10**9 + record.header.stamp.nanosec)
+                   stamp_ns=stamp_ns_of(record), payload=_forwardable(record))
 
     # -- file and simulator sources ----------------------------------------------------------
 
     def _chunks(self):
-        """Yield ``(events, width, height, imu)`` from the file or simulator source, once.
+        """Yield ``(events, width, height, imu, payload)`` from the file or simulator, once.
 
-        ``imu`` holds the file's IMU samples up to the chunk's last event (None: none).
+        ``imu`` holds the file's IMU samples up to the chunk's last event (None: none);
+        ``payload`` is (evt3 bytes, time base ns) of a source that speaks evt3, else None.
         """
         config = self.params.config
         if config['source'] == 'raw':
@@ -211,22 +241,31 @@ class IngestNode(Node):
                 f'{recording.width}x{recording.height} from {recording.size_source}')
             imu = recording.imu() if getattr(recording, 'has_imu', False) else None
             next_imu = 0
-            for result in recording.iter_chunks(config['chunk_bytes']):
+            if recording.encoding == 'evt3':
+                chunks = recording.iter_payload_chunks(config['chunk_bytes'])
+            else:
+                chunks = ((None, result)
+                          for result in recording.iter_chunks(config['chunk_bytes']))
+            for data, result in chunks:
                 samples = None
                 if imu is not None and result.events.size:
                     end = int(imu['t'].searchsorted(result.events['t'][-1], 'right'))
                     samples, next_imu = imu[next_imu:end], end
-                yield result.events, recording.width, recording.height, samples
+                payload = None if data is None else (data, 0)
+                yield result.events, recording.width, recording.height, samples, payload
             if imu is not None and next_imu < imu.size:
                 # Samples after the last event still go out.
-                yield empty_events(), recording.width, recording.height, imu[next_imu:]
+                yield empty_events(), recording.width, recording.height, imu[next_imu:], None
         elif config['source'] == 'bag':
             topics = [config['topic']] if config['topic'] else None
-            for chunk in EventBagReader(config['path'], topics, config['resolution']):
-                yield chunk.result.events, chunk.width, chunk.height, None
+            reader = EventBagReader(config['path'], topics, config['resolution'])
+            for chunk in reader:
+                # Bytes of one evt3 topic pass on; interleaved streams would mix their states.
+                payload = _forwardable(chunk.record) if len(reader.streams) == 1 else None
+                yield chunk.result.events, chunk.width, chunk.height, None, payload
         else:
             for chunk, width, height in self._simulated_chunks():
-                yield chunk, width, height, None
+                yield chunk, width, height, None, None
 
     def _simulated_chunks(self):
         """Yield one simulated segment, vibrating with the current motor voltage."""
@@ -270,12 +309,19 @@ class IngestNode(Node):
             while not self._stop.is_set():
                 last_t = None
                 anchor = None
-                for events, width, height, imu in self._chunks():
+                for events, width, height, imu, payload in self._chunks():
                     if self._stop.is_set():
                         return
+                    if payload is not None and offset_ns:
+                        # A later pass: the same bytes, their times moved on by the time base.
+                        payload = (payload[0], payload[1] + offset_ns)
                     if len(events) == 0:
                         if imu is not None:
                             self._publish_imu(imu, offset_ns)
+                        if payload is not None:
+                            # Time and row words without events still belong to the stream.
+                            self._emit(events, width, height,
+                                       self.get_clock().now().nanoseconds, payload)
                         continue
                     if offset_ns:
                         events = events.copy()
@@ -285,12 +331,15 @@ class IngestNode(Node):
                         started, cpu_started = time.monotonic(), time.process_time()
                     if imu is not None:
                         self._publish_imu(imu, offset_ns)
-                    self._emit(events, width, height, self.get_clock().now().nanoseconds)
+                    self._emit(events, width, height, self.get_clock().now().nanoseconds,
+                               payload)
                     last_t = int(events['t'][-1])
                     self.replayed_s = last_t * 1e-9
+                self._flush(self.get_clock().now().nanoseconds)
                 if last_t is None or not self.params.config['loop']:
-                    self._flush(self.get_clock().now().nanoseconds)
                     break
+                # The next pass is a new stream (its evt3 words start over).
+                self._restart_output()
                 offset_ns = last_t + 1
         except (BagError, PacketError, OSError, ValueError) as error:
             self.counters['invalid_packets'] += 1
@@ -359,9 +408,15 @@ class IngestNode(Node):
         self._motor_voltage = float(message.data[0])
         self._motor_known.set()
 
-    def _emit(self, events, width, height, stamp_ns):
-        """Publish events (and the sensor size when it is new)."""
+    def _emit(self, events, width, height, stamp_ns, payload=None):
+        """Gather events (and the evt3 ``payload`` they came in) for the next message.
+
+        ``payload`` is (bytes, time base ns) to forward, None to encode ``events``. The sensor
+        size goes out on /vibes/camera_info when it is new.
+        """
         if self._size != (width, height):
+            self._flush(stamp_ns)
+            self._restart_output()
             self._size = (width, height)
             self._info_pub.publish(camera_info(width, height, stamp_ns,
                                                self.params.config['frame_id']))
@@ -373,24 +428,66 @@ class IngestNode(Node):
             self.counters['decoder_drops'] = int(
                 getattr(stats, 'out_of_range', 0) + getattr(stats, 'truncated_bytes', 0)
                 + getattr(stats, 'unknown_words', 0) + getattr(stats, 'invalid', 0))
+        if payload is not None:
+            if self._payloads and payload[1] != self._time_base_ns:
+                self._flush(stamp_ns)  # one message, one time base
+            self._payloads.append(payload[0])
+            self._time_base_ns = payload[1]
         if len(events):
             self._batch.append(events)
             span_ns = int(events['t'][-1]) - int(self._batch[0]['t'][0])
             if span_ns >= self.params.config['batch_s'] * 1e9:
                 self._flush(stamp_ns)
 
+    def _restart_output(self):
+        """Start new output streams: seq from 0, evt3 encoders without state."""
+        self._seq = 0
+        self._writer = self._sampled_writer = None
+
     def _flush(self, stamp_ns):
-        """Publish the gathered events as one cloud (copied once, into its CDR bytes)."""
-        if not self._batch:
+        """Publish the gathered bytes (or the gathered events, encoded) as one EventPacket."""
+        if not self._batch and not self._payloads:
             return
         batch, self._batch = self._batch, []
+        payloads, self._payloads = self._payloads, []
         config = self.params.config
-        cloud = events_to_cdr(batch, stamp_ns, config['frame_id'])
-        self._events_pub.publish(cloud)
-        if config['sampled_rate'] > 0.0 and self._sampled.admit(
-                batch[-1]['t'][-1], sum(map(len, batch)), config['sampled_rate']):
-            self._sampled_pub.publish(cloud)
-            self.counters['sampled_events'] = self._sampled.admitted
+        width, height = self._size
+        events = batch[0] if len(batch) == 1 else join_events(batch)
+        if payloads:
+            payload = (np.frombuffer(payloads[0], np.uint8) if len(payloads) == 1 else
+                       np.concatenate([np.frombuffer(data, np.uint8) for data in payloads]))
+            packet = events_to_packet(
+                payload, encoding='evt3', width=width, height=height, stamp_ns=stamp_ns,
+                seq=self._seq, time_base_ns=self._time_base_ns, frame_id=config['frame_id'],
+                record=True)
+        else:
+            if self._writer is None:
+                self._writer = PacketWriter(width, height, 'evt3', config['frame_id'])
+            self._writer.seq = self._seq
+            packet = self._encoded(self._writer, events, stamp_ns)
+            if packet is None:
+                return
+        self._seq += 1
+        self._events_pub.publish(packet_to_cdr(packet))
+        if config['sampled_rate'] > 0.0 and len(events) and self._sampled.admit(
+                events['t'][-1], len(events), config['sampled_rate']):
+            if self._sampled_writer is None:
+                self._sampled_writer = PacketWriter(width, height, 'evt3', config['frame_id'])
+            packet = self._encoded(self._sampled_writer, events, stamp_ns)
+            if packet is not None:
+                self._sampled_pub.publish(packet_to_cdr(packet))
+                self.counters['sampled_events'] = self._sampled.admitted
+
+    def _encoded(self, writer, events, stamp_ns):
+        """Return ``events`` as ``writer``'s next EventPacket record; None (counted) if they
+        cannot be encoded (EVT 3.0 cannot go back in time)."""
+        try:
+            return writer.pack(events, stamp_ns, record=True)
+        except ValueError as error:
+            self.counters['unencodable_events'] += len(events)
+            self.get_logger().warning(f'dropped {len(events)} events: {error}',
+                                      throttle_duration_sec=2.0)
+            return None
 
     def _publish_rate(self):
         """Publish the event rate of the last period."""
@@ -404,7 +501,8 @@ class IngestNode(Node):
         if self._thread is not None and not self.finished.is_set():
             self.get_logger().info(f'replayed t={self.replayed_s:.3f} s, '
                                    f'{self.counters["events"]} events')
-        dropped = self.counters['invalid_packets'] + self.counters['sequence_gaps']
+        dropped = (self.counters['invalid_packets'] + self.counters['sequence_gaps']
+                   + self.counters['unencodable_events'])
         self._diag_pub.publish(diagnostics(
             self, {**self.counters, 'source': self.params.config['source']},
             message='dropping input' if dropped else 'ok', warn=bool(dropped)))
@@ -416,6 +514,13 @@ class IngestNode(Node):
             # The thread sees the stop between chunks; inside one (a first Numba compile takes
             # seconds) it is a daemon that a signalled process need not wait for.
             self._thread.join(timeout=5.0 if self.context.ok() else 0.5)
+
+
+def _forwardable(record):
+    """Return (payload, time base ns) of an evt3 EventPacket record to pass on, else None."""
+    if getattr(record, 'encoding', None) != 'evt3':
+        return None
+    return record.events, int(record.time_base)
 
 
 def _make_stream(msgtype):

@@ -5,6 +5,10 @@ message is deserialized on the way to disk. A topic is subscribed as soon as a p
 appears, with the publisher's reliability (a reliable subscription would not match a
 best-effort camera driver) and a queue deep enough for bursts.
 
+On EventPacket topics the ``seq`` of each message is read (nothing else is deserialized): a gap
+is counted in ``sequence_gaps`` per topic, logged and published on ``/diagnostics`` with the
+message counts every second.
+
 On SIGINT / SIGTERM / shutdown the bag is closed properly: the MCAP summary and footer and
 rosbag2's metadata.yaml are written. After a SIGKILL the MCAP file holds every chunk flushed so
 far but neither summary nor metadata.yaml: ``mcap recover`` restores the chunks that were
@@ -14,11 +18,16 @@ complete.
 import pathlib
 import time
 
+from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
 from msg_adapters.bags import BagWriter
-from msg_adapters.typestore import get_typestore, MessagePackageMissingError, rclpy_type
-from vibes_ros.nodes.common import spin_node
+from msg_adapters.event_packet import cdr_to_packet, PacketError, SequenceGaps
+from msg_adapters.typestore import (
+    EVENT_PACKET, get_typestore, MessagePackageMissingError, rclpy_type)
+from vibes_ros.nodes import graph
+from vibes_ros.nodes.common import diagnostics, spin_node, STATE_QOS
 from vibes_ros.nodes.parameters import ParameterSet, Spec
 
 NODE_NAME = 'vibes_recorder'
@@ -69,10 +78,14 @@ class RecorderNode(Node):
         #: Topic -> True once subscribed, False when it cannot be recorded.
         self._recording = {}
         self._inputs = []
-        #: Messages written per topic.
+        #: Messages written per topic; messages missing (by seq) per EventPacket topic.
         self.counts = {}
+        self.sequence_gaps = {}
+        self._gaps = {}
         self._depth = config['queue_depth']
+        self._diag_pub = self.create_publisher(DiagnosticArray, graph.DIAGNOSTICS, STATE_QOS)
         self.create_timer(config['discovery_period'], self._discover)
+        self.create_timer(1.0, self._publish_diagnostics)
         self.get_logger().info(f'recording {sorted(self._wanted)} to {self.path}')
 
     def _discover(self):
@@ -107,6 +120,9 @@ class RecorderNode(Node):
         self._writer.add_topic(topic, msgtype)
         self._recording[topic] = True
         self.counts[topic] = 0
+        if msgtype == EVENT_PACKET:
+            self._gaps[topic] = SequenceGaps()
+            self.sequence_gaps[topic] = 0
         self._inputs.append(self.create_subscription(
             message_class, topic, lambda data, topic=topic: self._write(topic, data), qos,
             raw=True))
@@ -119,6 +135,31 @@ class RecorderNode(Node):
             return
         self._writer.write_raw(topic, self.get_clock().now().nanoseconds, data)
         self.counts[topic] += 1
+        gaps = self._gaps.get(topic)
+        if gaps is not None:
+            self._count_gap(topic, gaps, data)
+
+    def _count_gap(self, topic, gaps, data):
+        """Count the messages missing before the EventPacket ``data`` of ``topic``."""
+        try:
+            seq = cdr_to_packet(data).seq
+        except PacketError as error:
+            self.get_logger().warning(f'{topic}: {error}', throttle_duration_sec=2.0)
+            return
+        missing, _ = gaps.see(seq)
+        if missing:
+            self.sequence_gaps[topic] = gaps.missing
+            self.get_logger().warning(f'{missing} messages missing before seq {seq} on {topic} '
+                                      f'({gaps.missing} so far)', throttle_duration_sec=2.0)
+
+    def _publish_diagnostics(self):
+        """Publish the messages written and the sequence gaps per topic."""
+        values = {f'messages {topic}': count for topic, count in self.counts.items()}
+        values.update({f'sequence_gaps {topic}': gaps
+                       for topic, gaps in self.sequence_gaps.items()})
+        missing = sum(self.sequence_gaps.values())
+        self._diag_pub.publish(diagnostics(self, values, 'missing messages' if missing else 'ok',
+                                           warn=bool(missing)))
 
     def close(self):
         """Close the bag: write the MCAP summary and metadata.yaml."""

@@ -1,8 +1,10 @@
 """Tracker node: seeding, HASTE tracking, NUFFT initialisation and the EKF on the event stream.
 
-Consumes ``/vibes/events`` (canonical PointCloud2; the sensor size from the latched
-``/vibes/camera_info``), or the ingest's sampled copy ``/vibes/events_sampled`` (``events_topic``),
-and publishes the motion estimate on ``/vibes/motion``, its harmonics on ``/vibes/harmonics``
+Consumes ``/vibes/events`` (EventPacket evt3; the sensor size from the latched
+``/vibes/camera_info``), or the ingest's sampled copy ``/vibes/events_sampled`` (``events_topic``);
+every packet is decoded (EVT 3.0 state runs through the stream) and a gap in ``seq`` (packets
+its queue of 1000 lost while it fell behind) is counted as ``sequence_gaps`` and logged. It
+publishes the motion estimate on ``/vibes/motion``, its harmonics on ``/vibes/harmonics``
 and the tracks on ``/vibes/tracks`` (mapping in :mod:`vibes_ros.nodes.motion_messages`) after
 every ``publish_period_s`` of events, plus ``/diagnostics`` (state, frequency, amplitude, EKF
 health, latency). Every estimation parameter of config/vibes.yaml's ``vibes_tracker`` section is
@@ -32,7 +34,8 @@ from rclpy.parameter import Parameter
 from sensor_msgs.msg import CameraInfo, Image, PointCloud2
 from std_msgs.msg import Float64MultiArray
 
-from msg_adapters.pointcloud import cdr_to_events
+from msg_adapters.event_packet import PacketError, PacketReceiver
+from msg_adapters.typestore import EVENT_PACKET, rclpy_type
 from vibes_ros.core.budget import EventBudget
 from vibes_ros.core.estimation import harmonics
 from vibes_ros.core.estimation.depth_map import DepthMapper
@@ -42,7 +45,7 @@ from vibes_ros.core.params import params_from_dict, params_to_dict, VibesParams
 from vibes_ros.core.pipeline import ACTIVE, VibesPipeline
 from vibes_ros.nodes import graph
 from vibes_ros.nodes.common import (
-    diagnostics, LATCHED_QOS, SAMPLED_EVENT_QOS, STATE_QOS, spin_node)
+    count_sequence, diagnostics, LATCHED_QOS, SAMPLED_EVENT_QOS, STATE_QOS, spin_node)
 from vibes_ros.nodes.motion_messages import (
     harmonics_to_message, motion_to_message, tracks_to_message)
 from vibes_ros.nodes.parameters import ParameterSet, Spec
@@ -108,7 +111,8 @@ class TrackerNode(Node):
         self._next_publish_ns = None
         #: Counters for the diagnostics.
         self.counters = {'events': 0, 'messages': 0, 'invalid_messages': 0, 'restarts': 0,
-                         'skipped_events': 0, 'motor_hints': 0, 'depth_maps': 0}
+                         'skipped_events': 0, 'motor_hints': 0, 'depth_maps': 0,
+                         'sequence_gaps': 0, 'input_restarts': 0}
         self._budget = EventBudget()
         self._latency_s = 0.0
         #: Admitted packets not yet given to the estimator, and when the last one came.
@@ -122,7 +126,8 @@ class TrackerNode(Node):
         self._diag_pub = self.create_publisher(DiagnosticArray, graph.DIAGNOSTICS, STATE_QOS)
         self.create_subscription(CameraInfo, graph.CAMERA_INFO, self._on_camera_info,
                                  LATCHED_QOS)
-        self.create_subscription(PointCloud2, self.params.config[0]['events_topic'],
+        self._receiver = PacketReceiver()
+        self.create_subscription(rclpy_type(EVENT_PACKET), self.params.config[0]['events_topic'],
                                  self._on_events, SAMPLED_EVENT_QOS, raw=True)
         self._motor = DcMotor()
         self._motor_voltage = None
@@ -177,14 +182,17 @@ class TrackerNode(Node):
             self.mapper.close()
 
     def _on_events(self, data):
-        """Feed one serialized event cloud to the estimator; publish once a period passed."""
-        if self.pipeline is None:
-            return
+        """Feed one serialized EventPacket to the estimator; publish once a period passed."""
         try:
-            events = cdr_to_events(data).events
-        except ValueError as error:
+            # Decoded before the estimator exists too: the evt3 stream's state carries on.
+            received = self._receiver.receive(data)
+        except (PacketError, ValueError) as error:
             self.counters['invalid_messages'] += 1
             self.get_logger().warning(f'dropped a message: {error}', throttle_duration_sec=2.0)
+            return
+        count_sequence(self, received, self.params.config[0]['events_topic'])
+        events = received.events
+        if self.pipeline is None:
             return
         if len(events) == 0:
             return
@@ -281,7 +289,7 @@ class TrackerNode(Node):
                               amplitude_y_px=float(estimate.amplitude_px[1]))
             if self.mapper is not None:
                 values.update(depth_skipped=self.mapper.skipped)
-            warn = self.counters['invalid_messages'] > 0
+            warn = self.counters['invalid_messages'] + self.counters['sequence_gaps'] > 0
         self._diag_pub.publish(diagnostics(self, values, message=message, warn=warn))
 
     def close(self):

@@ -224,8 +224,8 @@ class RawFile:
     def _largest_coordinates(self):
         """Return (largest x + 1, largest y + 1) over the whole file, decoded at full range."""
         width = height = 0
-        for result in self._decoded_chunks(ADDRESS_LIMIT, ADDRESS_LIMIT, DEFAULT_CHUNK_BYTES,
-                                           None):
+        for _, result in self._decoded_chunks(ADDRESS_LIMIT, ADDRESS_LIMIT,
+                                              DEFAULT_CHUNK_BYTES, None):
             if result.events.size:
                 width = max(width, int(np.max(result.events['x'])) + 1)
                 height = max(height, int(np.max(result.events['y'])) + 1)
@@ -236,7 +236,7 @@ class RawFile:
         return width, height
 
     def _decoded_chunks(self, width, height, chunk_bytes, threads):
-        """Yield a DecodeResult per ``chunk_bytes`` of event data, decoded with one decoder."""
+        """Yield (bytes, DecodeResult) per ``chunk_bytes`` of event data, with one decoder."""
         decoder = (Evt3Decoder(width, height, threads=threads) if self.encoding == 'evt3'
                    else get_decoder(self.encoding, width, height))
         with open(self.path, 'rb') as stream:
@@ -247,7 +247,7 @@ class RawFile:
                     break
                 result = decoder.decode(chunk)
                 self.stats = decoder.stats
-                yield result
+                yield chunk, result
 
     def iter_chunks(self, chunk_bytes=DEFAULT_CHUNK_BYTES, threads=None):
         """Yield a DecodeResult per ``chunk_bytes`` of event data, decoded with one decoder.
@@ -255,6 +255,12 @@ class RawFile:
         ``threads`` is passed to :class:`Evt3Decoder` (None: its default; 1: one thread); the
         EVT 2.0 decoder runs on one.
         """
+        for _, result in self.iter_payload_chunks(chunk_bytes, threads):
+            yield result
+
+    def iter_payload_chunks(self, chunk_bytes=DEFAULT_CHUNK_BYTES, threads=None):
+        """Yield ``(payload, DecodeResult)`` per ``chunk_bytes``: the file's bytes as they are
+        beside what they decode to (a forwarder passes the bytes on without encoding again)."""
         if chunk_bytes < 1:
             raise ValueError(f'chunk_bytes must be >= 1, got {chunk_bytes}')
         yield from self._decoded_chunks(self.width, self.height, chunk_bytes, threads)
