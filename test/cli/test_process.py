@@ -87,6 +87,16 @@ def test_process_writes_compensated_packets_motion_and_tracks(simulated, tmp_pat
                in zip(outputs[-10:], [np.concatenate([e for _, e in inputs[start:end]])
                                       for start, end in zip(starts[-10:],
                                                             starts[-9:] + [len(inputs)])]))
+    # the input goes on as the graph records it: its evt3 bytes as they came, one message per
+    # batch; seq counts each event topic's messages
+    forwarded = [r for _, _, _, r in iter_messages(out, ['/vibes/events'])]
+    assert b''.join(bytes(r.events) for r in forwarded) == b''.join(
+        bytes(r.events) for _, _, _, r in iter_messages(bag, ['/event_camera/events']))
+    assert [r.seq for r in forwarded] == list(range(len(outputs)))
+    assert [r.seq for _, _, _, r in iter_messages(out, ['/vibes/compensated'])] == [
+        r.seq for r in forwarded]
+    assert [(r.width, r.height) for _, _, _, r in iter_messages(out, ['/vibes/camera_info'])] == [
+        (160, 120)]
     motions = [r for _, _, _, r in iter_messages(out, ['/vibes/motion'])]
     assert len(motions) == len(outputs)
     assert motions[-1].twist.twist.angular.z == pytest.approx(summary['omega_rad_s'])
@@ -219,3 +229,21 @@ def test_prefetched_keeps_order_and_raises_the_readers_error_in_place():
     for item in prefetched(iter(range(1000)), depth=2):
         if item == 3:
             break
+
+
+def test_a_processed_bag_has_the_topics_and_types_the_graph_records(simulated, tmp_path):
+    from msg_adapters.bags import topic_types
+    from vibes_ros.cli.eval import _event_topic
+    from vibes_ros.nodes import graph
+    bag, params = simulated
+    out = tmp_path / 'out'
+    assert main(['process', bag.as_posix(), out.as_posix(), '--params', params.as_posix()]) == 0
+    packet = 'event_camera_msgs/msg/EventPacket'
+    assert topic_types(out) == {
+        graph.CAMERA_INFO: 'sensor_msgs/msg/CameraInfo', graph.EVENTS: packet,
+        graph.COMPENSATED: packet, graph.HARMONICS: 'sensor_msgs/msg/PointCloud2',
+        graph.MOTION: 'geometry_msgs/msg/TwistWithCovarianceStamped',
+        graph.TRACKS: 'sensor_msgs/msg/PointCloud2'}
+    # `vibes eval` takes the compensated stream of such a bag unless told otherwise
+    assert _event_topic(out, None)[0] == graph.COMPENSATED
+    assert _event_topic(out, graph.EVENTS)[0] == graph.EVENTS

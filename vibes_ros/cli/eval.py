@@ -1,8 +1,10 @@
 """``vibes eval BAG [BAG ...] [--topic T] [--out DIR] [--json]``: the paper's metrics per bag.
 
-For each bag's event topic: Shannon entropy of 10 ms binary frames, variance and mean gradient
-magnitude of 10 ms count frames, components / contour length / junctions of 33 ms edge maps, and
-NIQE of high-pass-filter reconstructions at 100 Hz (a model-free stand-in for the paper's E2VID,
+For each bag's event topic (its only one; /vibes/compensated in a bag the graph recorded or ``vibes
+process`` wrote, which also hold the input on /vibes/events): Shannon entropy of 10 ms binary
+frames, variance and mean gradient magnitude of 10 ms count frames, components / contour length /
+junctions of 33 ms edge maps, and NIQE of high-pass-filter reconstructions at 100 Hz (a model-free
+stand-in for the paper's E2VID,
 see :mod:`vibes_ros.core.metrics.reconstruction`). Prints mean +- std per metric and bag and a
 Markdown table in the paper's layout, or with ``--json`` one object
 ``{"<bag>": {"entropy": [mean, std], ...}}`` (null where a metric has no value). ``--out DIR``
@@ -33,7 +35,8 @@ def configure(parser):
     """Add the bag arguments, --topic, --out, --json and the metric windows."""
     parser.add_argument('bags', nargs='*', type=pathlib.Path, metavar='BAG',
                         help='rosbag2 folders or .mcap files with an event topic')
-    parser.add_argument('--topic', help="event topic (default: the bag's only event topic)")
+    parser.add_argument('--topic', help="event topic (default: the bag's only event topic, "
+                        "else /vibes/compensated)")
     parser.add_argument('--out', type=pathlib.Path, metavar='DIR', help='write PNG figures here')
     parser.add_argument('--json', action='store_true', help='print one JSON object')
     parser.add_argument('--frame-window-ms', type=float, default=10.0,
@@ -72,6 +75,10 @@ def _event_topic(path, requested):
             raise CommandError(f'{path}: no event topic {requested} (event topics: {found})')
         return requested, counts[requested]
     if len(counts) != 1:
+        from vibes_ros.nodes.graph import COMPENSATED
+        if COMPENSATED in counts:
+            # a recorded or processed bag: its input and the compensated stream
+            return COMPENSATED, counts[COMPENSATED]
         found = ', '.join(sorted(counts)) or 'none'
         raise CommandError(f'{path}: choose the event topic with --topic (event topics: {found})')
     return next(iter(counts.items()))

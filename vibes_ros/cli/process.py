@@ -9,6 +9,8 @@ bag are interchangeable:
 =============================  ==========================================  ==================
 topic                          type                                        when
 =============================  ==========================================  ==================
+/vibes/camera_info             sensor_msgs/msg/CameraInfo                  once, first
+/vibes/events                  event_camera_msgs/msg/EventPacket (evt3)    one per batch
 /vibes/compensated             event_camera_msgs/msg/EventPacket (evt3)    one per batch
 /vibes/harmonics               sensor_msgs/msg/PointCloud2                 one per batch,
                                                                            before the motion
@@ -24,6 +26,9 @@ topic                          type                                        when
 Consecutive input messages are gathered into batches of at least ``--batch-s`` of event time
 (5 ms; 0: one batch per message) before the pipeline sees them, so the cost per event does not
 grow as messages shrink; each batch's outputs carry the stamp of its first message.
+/vibes/events holds the input as the ingest node publishes it: the bytes of an evt3 bag topic as
+they came (gathered per batch), other inputs encoded to evt3; each event topic's ``seq`` counts
+its messages from 0.
 
 /vibes/motion, /vibes/harmonics and /vibes/tracks use the tracker node's layout
 (vibes_ros/nodes/motion_messages): twist.linear = (a_x, b_x, a_y), twist.angular = (b_y, theta,
@@ -113,7 +118,10 @@ def _stamp_ns(record, fallback):
 
 
 def bag_packets(path, topic, resolution=None):
-    """Yield (bag time ns, stamp ns, width, height, events) per event message of ``topic``."""
+    """Yield (bag time ns, stamp ns, width, height, events, payload) per message of ``topic``.
+
+    ``payload`` is the message's (evt3 bytes, time base ns), None for other encodings.
+    """
     from msg_adapters.bags import EVENT_MSGTYPES, iter_messages
     from msg_adapters.dvs import DvsStream
     from msg_adapters.event_packet import PacketStream
@@ -125,11 +133,13 @@ def bag_packets(path, topic, resolution=None):
         if stream is None:
             stream = (PacketStream if msgtype == EVENT_PACKET else DvsStream)(resolution)
         result = stream.decode(record)
-        yield t_ns, _stamp_ns(record, t_ns), stream.width, stream.height, result.events
+        payload = ((record.events, int(record.time_base))
+                   if getattr(record, 'encoding', None) == 'evt3' else None)
+        yield t_ns, _stamp_ns(record, t_ns), stream.width, stream.height, result.events, payload
 
 
 def file_packets(recording):
-    """Yield (t, t, width, height, events) per 1 ms of a recording file (open_recording)."""
+    """Yield (t, t, width, height, events, None) per 1 ms of a recording file (open_recording)."""
     import numpy as np
 
     for result in recording.iter_chunks(RAW_CHUNK_BYTES):
@@ -140,7 +150,7 @@ def file_packets(recording):
         edges = np.flatnonzero(np.diff(slots)) + 1
         for part in np.split(events, edges):
             stamp = int(part['t'][0])
-            yield stamp, stamp, recording.width, recording.height, part
+            yield stamp, stamp, recording.width, recording.height, part, None
 
 
 def _motion_record(types, make_header, estimate, t_ns):
@@ -229,23 +239,40 @@ def summary(pipeline, seconds):
 
 
 def batches(packets, batch_ns):
-    """Yield (bag time ns, stamp ns, width, height, events, messages) per batch of ``packets``.
+    """Yield (bag time ns, stamp ns, width, height, events, messages, payload) per batch.
 
-    A batch gathers consecutive messages until their events span ``batch_ns`` (0: one message
-    each) and carries its first message's times; ``messages`` counts the messages it holds.
+    A batch gathers consecutive messages of ``packets`` until their events span ``batch_ns``
+    (0: one message each), or until the evt3 time base of their payloads changes, and carries
+    its first message's times; ``messages`` counts the messages it holds, ``payload`` is their
+    (evt3 bytes joined, time base ns) when every message had one, else None.
     """
+    import numpy as np
+
     from vibes_ros.core.events import join_events
     pending = []
+
+    def batch():
+        events = [part[4] for part in pending if len(part[4])]
+        payloads = [part[5] for part in pending]
+        payload = None
+        if all(payloads):
+            joined = (np.frombuffer(payloads[0][0], np.uint8) if len(payloads) == 1 else
+                      np.concatenate([np.frombuffer(data, np.uint8) for data, _ in payloads]))
+            payload = joined, payloads[0][1]
+        joined_events = events[0] if len(events) == 1 else join_events(events)
+        return (*pending[0][:4], joined_events, len(pending), payload)
+
     for packet in packets:
+        if pending and packet[5] and pending[-1][5] and packet[5][1] != pending[-1][5][1]:
+            yield batch()
+            pending = []
         pending.append(packet)
         events = [part[4] for part in pending if len(part[4])]
         if events and int(events[-1]['t'][-1]) - int(events[0]['t'][0]) >= batch_ns:
-            yield (*pending[0][:4], join_events(events) if len(events) > 1 else events[0],
-                   len(pending))
+            yield batch()
             pending = []
     if pending:
-        events = [part[4] for part in pending]
-        yield *pending[0][:4], join_events(events), len(pending)
+        yield batch()
 
 
 def prefetched(items, depth=4):
@@ -327,17 +354,20 @@ def process(input_path, output_path, params, packets, total, progress=True,
     (a PNG and the .npy beside it), under the final estimate.
     """
     from msg_adapters.bags import BagWriter
-    from msg_adapters.event_packet import PacketWriter
+    from msg_adapters.event_packet import events_to_packet, PacketWriter
     from msg_adapters.imu import IMU as IMU_TYPE, imu_message
-    from msg_adapters.typestore import EVENT_PACKET, get_typestore, make_header
+    from msg_adapters.pointcloud import camera_info
+    from msg_adapters.typestore import CAMERA_INFO, EVENT_PACKET, get_typestore, make_header
     from vibes_ros.cli.progress import progress_bar
     from vibes_ros.core.estimation.depth_map import DepthMapper
     from vibes_ros.core.events import event_buffer, join_events
     from vibes_ros.core.pipeline import VibesPipeline
+    from vibes_ros.nodes import graph
     from vibes_ros.nodes.graph import COMPENSATED, DEPTH, HARMONICS, IMU, MOTION, TRACKS
 
     types = get_typestore().types
-    pipeline = writer = buffer = mapper = None
+    pipeline = writer = input_writer = buffer = mapper = None
+    input_seq = 0
     next_tracks = None
     elapsed = 0.0
     bar = progress_bar(total=total, unit='msg', disable=None if progress else True,
@@ -348,6 +378,18 @@ def process(input_path, output_path, params, packets, total, progress=True,
         for sample in samples:
             bag.write(IMU, int(sample['t']), imu_message(sample, FRAME_ID, record=True))
 
+    def write_input(bag, t_ns, stamp_ns, events, payload, seq):
+        if payload is None:
+            input_writer.seq = seq
+            packet = input_writer.pack(events, stamp_ns, record=True)
+        else:
+            # The evt3 bytes as they came, not decoded and encoded again.
+            packet = events_to_packet(
+                payload[0], encoding='evt3', width=input_writer.width,
+                height=input_writer.height, stamp_ns=stamp_ns, seq=seq,
+                time_base_ns=payload[1], frame_id=FRAME_ID, record=True)
+        bag.write(graph.EVENTS, t_ns, packet)
+
     def write(bag, t_ns, stamp_ns, events, records, imu_samples):
         write_imu(bag, imu_samples)
         bag.write(COMPENSATED, t_ns, writer.pack(events, stamp_ns, record=True))
@@ -356,6 +398,8 @@ def process(input_path, output_path, params, packets, total, progress=True,
 
     try:
         with BagWriter(output_path) as bag:
+            bag.add_topic(graph.CAMERA_INFO, CAMERA_INFO)
+            bag.add_topic(graph.EVENTS, EVENT_PACKET)
             bag.add_topic(COMPENSATED, EVENT_PACKET)
             bag.add_topic(HARMONICS, 'sensor_msgs/msg/PointCloud2')
             bag.add_topic(MOTION, 'geometry_msgs/msg/TwistWithCovarianceStamped')
@@ -365,14 +409,20 @@ def process(input_path, output_path, params, packets, total, progress=True,
             next_imu = 0
             writes = _OrderedWriter()
             try:
-                for t_ns, stamp_ns, width, height, events, messages in prefetched(
+                for t_ns, stamp_ns, width, height, events, messages, payload in prefetched(
                         batches(packets, int(batch_s * 1e9))):
                     if pipeline is None:
                         pipeline = VibesPipeline(params, width, height)
                         mapper = (DepthMapper(params.depth, width, height, background=False)
                                   if depth_path is not None else None)
                         writer = PacketWriter(width, height, 'evt3', FRAME_ID)
+                        input_writer = PacketWriter(width, height, 'evt3', FRAME_ID)
+                        bag.write(graph.CAMERA_INFO, t_ns,
+                                  camera_info(width, height, stamp_ns, FRAME_ID, record=True))
                         next_tracks = t_ns
+                    writes.submit(write_input, bag, t_ns, stamp_ns, events, payload,
+                                  input_seq)
+                    input_seq += 1
                     started = time.perf_counter()
                     buffer = event_buffer(len(events), buffer)
                     out, _ = pipeline.process(events, buffer)
