@@ -136,32 +136,35 @@ def collect_event_packets(node, topic, outputs, qos):
 
     Skips the test where event_camera_msgs is not built (scripts/build_interfaces builds it).
     """
-    from msg_adapters.event_packet import PacketStream
+    from msg_adapters.event_packet import PacketReceiver
     messages = pytest.importorskip('event_camera_msgs.msg', reason='event_camera_msgs is not '
                                    'installed: build it with scripts/build_interfaces')
-    stream = PacketStream()
-    return node.create_subscription(messages.EventPacket, topic,
-                                    lambda msg: outputs.append(stream.decode(msg).events), qos)
+    # a new stream (seq 0 again) is decoded afresh
+    receiver = PacketReceiver()
+    return node.create_subscription(
+        messages.EventPacket, topic, lambda data: outputs.append(receiver.receive(data).events),
+        qos, raw=True)
 
 
 class EventPacketTalker:
-    """Publish event arrays on ``topic`` as one EventPacket evt3 stream, as the ingest does.
+    """Publish event arrays on ``topic`` as one EventPacket stream (evt3, as the ingest does).
 
     Skips the test where event_camera_msgs is not built (scripts/build_interfaces builds it).
     """
 
-    def __init__(self, node, topic, width, height, qos):
+    def __init__(self, node, topic, width, height, qos, encoding='evt3'):
         messages = pytest.importorskip('event_camera_msgs.msg', reason='event_camera_msgs is '
                                        'not installed: build it with scripts/build_interfaces')
         self.publisher = node.create_publisher(messages.EventPacket, topic, qos)
         self.size = (width, height)
+        self.encoding = encoding
         self.writer = None
         self.restart()
 
     def restart(self):
         """Start a new stream (seq 0, fresh encoder state), as a restarted driver does."""
         from msg_adapters.event_packet import PacketWriter
-        self.writer = PacketWriter(*self.size, 'evt3', 'cam')
+        self.writer = PacketWriter(*self.size, self.encoding, 'cam')
 
     def publish(self, events, stamp_ns=0):
         """Encode ``events`` (after the last published) into the next packet and publish it."""

@@ -55,6 +55,7 @@ def test_compensator_removes_displacement_and_switches_off_live(ros):
     assert np.array_equal(outputs[0]['x'], np.floor(events['x'] - 2.0 * np.sin(phase) + 0.5))
     assert np.array_equal(outputs[0]['y'], np.floor(events['y'] - np.cos(phase) + 0.5))
     assert np.array_equal(outputs[0]['t'], events['t'])
+    assert compensator.counters['events_out'] == len(outputs[0])
     # the preview of the compensated stream counts that packet, 64 grey levels per event
     seen = len(previews)
     ros.wait_for(lambda: len(previews) > seen, 5, 'a preview of the compensated packet')
@@ -76,11 +77,14 @@ def test_compensator_removes_displacement_and_switches_off_live(ros):
     assert not rejected.successful and compensator.params.config['preview_rate_hz'] == 20.0
 
 
-def test_packets_before_the_camera_info_are_counted_drops_and_the_cloud_is_optional(ros):
+@pytest.mark.parametrize('encoding', ['evt3', 'mono'])
+def test_packets_before_the_camera_info_and_the_optional_cloud(ros, encoding):
+    # evt3 packets state their sensor size and go on at once; other encodings are dropped
+    # (counted) until the CameraInfo gives the size their events are encoded for
     compensator = ros.add(CompensatorNode, preview_rate_hz=0.0, publish_cloud=True)
     talker = ros.plain_node('talker')
     info_pub = talker.create_publisher(CameraInfo, graph.CAMERA_INFO, LATCHED_QOS)
-    events_pub = EventPacketTalker(talker, graph.EVENTS, 64, 48, EVENT_QOS)
+    events_pub = EventPacketTalker(talker, graph.EVENTS, 64, 48, EVENT_QOS, encoding)
     packets, clouds, reports = [], [], []
     collect_event_packets(talker, graph.COMPENSATED, packets, EVENT_QOS)
     talker.create_subscription(
@@ -93,16 +97,21 @@ def test_packets_before_the_camera_info_are_counted_drops_and_the_cloud_is_optio
     events = make_events(np.arange(50) % 64, 7, 1, np.arange(50) * 1000)
     ros.wait_for(lambda: events_pub.get_subscription_count() >= 1, 10, 'the subscription')
     events_pub.publish(events)
-    ros.wait_for(lambda: compensator.counters['before_camera_info'] == 1, 10, 'the counted drop')
+    ros.wait_for(lambda: compensator.counters['messages']
+                 + compensator.counters['before_camera_info'] == 1, 10, 'the first packet')
+    first = [events] if encoding == 'evt3' else []
+    assert compensator.counters['before_camera_info'] == 1 - len(first)
     info_pub.publish(camera_info(64, 48))
     ros.wait_for(lambda: compensator._size == (64, 48), 10, 'the sensor size')
     events = events.copy()
-    events['t'] += 1_000_000  # the stream goes on after the dropped packet
+    events['t'] += 1_000_000  # the stream goes on
     events_pub.publish(events)
-    ros.wait_for(lambda: len(packets) == 1 and len(clouds) == 1, 10, 'both outputs')
+    sent = first + [events]
+    ros.wait_for(lambda: len(packets) == len(clouds) == len(sent), 10, 'both outputs')
     # no estimate yet: both carry the events unchanged
-    assert np.array_equal(packets[0], events) and np.array_equal(clouds[0], events)
-    assert compensator.counters['messages'] == 1
+    assert all(np.array_equal(packet, want) and np.array_equal(cloud, want)
+               for packet, cloud, want in zip(packets, clouds, sent))
+    assert compensator.counters['messages'] == len(sent)
     # /diagnostics reports the stamp-to-publish latency of that packet (stamped at 0: the epoch)
     ros.wait_for(lambda: [values for values in reports if values['latency_p50_s'] != 'nan'], 5,
                  'a report with the latency')
@@ -132,3 +141,30 @@ def test_a_gap_in_the_input_seq_is_counted_as_dropped_messages(ros):
     assert compensator.counters['sequence_gaps'] == 2
     ros.wait_for(lambda: any(values.get('sequence_gaps') == '2' for values in reports), 5,
                  'the gap in /diagnostics')
+
+
+@pytest.mark.parametrize('encoding', ['evt3', 'mono'])
+def test_events_moved_off_the_sensor_are_counted_in_either_path(ros, encoding):
+    # evt3 packets are rewritten in their words; others decoded, compensated and encoded
+    compensator = ros.add(CompensatorNode, preview_rate_hz=0.0)
+    talker = ros.plain_node('talker')
+    talker.create_publisher(CameraInfo, graph.CAMERA_INFO, LATCHED_QOS).publish(
+        camera_info(64, 48))
+    motion_pub = talker.create_publisher(TwistWithCovarianceStamped, graph.MOTION, STATE_QOS)
+    events_pub = EventPacketTalker(talker, graph.EVENTS, 64, 48, EVENT_QOS, encoding)
+    outputs = []
+    collect_event_packets(talker, graph.COMPENSATED, outputs, EVENT_QOS)
+    motion_pub.publish(motion_to_message(0, (2.0, 0.0, 0.0, 0.0, 0.0, OMEGA), np.zeros(6), ''))
+    ros.wait_for(lambda: compensator.motion is not None and compensator._size == (64, 48)
+                 and events_pub.get_subscription_count() >= 1, 10, 'the estimate and sensor')
+    # column 0 over one period: where 2 sin(phase) > 0.5 px the events leave the sensor
+    t = np.arange(0, 20_000, 50) * 1000
+    events = make_events(np.zeros(len(t)), 7, 1, t)
+    events_pub.publish(events)
+    ros.wait_for(lambda: compensator.counters['messages'] == 1, 10, 'the packet')
+    ros.wait_for(lambda: outputs, 10, 'the compensated packet')
+    kept = np.floor(-2.0 * np.sin(OMEGA * t * 1e-9) + 0.5) >= 0
+    assert 0 < kept.sum() < len(t)
+    assert np.array_equal(outputs[0]['t'], t[kept])
+    assert compensator.counters['events_out'] == kept.sum()
+    assert compensator.counters['dropped_off_sensor'] == len(t) - kept.sum()

@@ -70,9 +70,8 @@ def test_the_compensator_removes_every_order_whose_stamp_matches(ros):
     events_pub.restart()
     events_pub.publish(events)
     ros.wait_for(lambda: len(outputs) == 2, 10, 'the second packet')
-    # the same times again in a new input stream: the evt3 output starts over, counted
+    # the same times again in a new input stream: the evt3 output starts over with it
     assert compensator.counters['input_restarts'] == 1
-    assert compensator.counters['stream_restarts'] == 1
     theta = OMEGA * (t - 5_000_000) * 1e-9
     np.testing.assert_array_equal(outputs[1]['x'], np.floor(
         events['x'] - 2.0 * np.sin(theta) + 0.5))

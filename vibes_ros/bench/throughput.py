@@ -5,8 +5,9 @@ sensor) is replayed by ``vibes_ingest`` at each target rate; the tracker, the co
 the recorder (writing ``/vibes/compensated`` to MCAP) run as separate processes, as on a robot.
 A rate passes when the recorded bag holds every event (zero loss), the replay kept the target
 pace and the recorder finished within a second of the source (no backlog building up). The
-baseline in the same run is the source alone (bag reading, EVT 3.0 decoding and publishing by
-``vibes_ingest`` without subscribers, as fast as possible); the printed ratio is graph / source.
+baseline in the same run is the source alone (bag reading, EVT 3.0 decoding for its counters
+and forwarding the bytes by ``vibes_ingest`` without subscribers, as fast as possible); the
+printed ratio is graph / source. Every event topic carries EventPacket evt3.
 Each node's CPU seconds per million events are counted from just before the replay (process
 start-up left out; in brackets with it), the share of the two cores each stage needs. The
 compensator's latency p50/p99 (from a packet's stamp at the ingest to its compensated publish)
@@ -178,7 +179,8 @@ def run(args):
         print(f'synthesizing {args.seconds} s at {args.native_rate} Mev/s into {bag}',
               file=sys.stderr)
         synthesize(bag, args.native_rate, args.seconds)
-    print('baseline: the source alone (bag read, evt3 decode, publish), as fast as possible',
+    print('baseline: the source alone (bag read, evt3 decode, bytes forwarded), as fast as '
+          'possible',
           file=sys.stderr)
     _, seconds, counters, _ = _run_graph(work / 'baseline', bag, ['vibes_ingest'], 0.0, None,
                                          0.0, args.batch_s)

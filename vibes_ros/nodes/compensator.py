@@ -18,10 +18,16 @@ its stamp, so packets are compensated on arrival, never held back) and publishes
   last packet and the latency p50/p99 since the last report: from a packet's stamp (its host
   time at the source) to its compensated publish.
 
-Messages are received and sent as serialized CDR: the event payload is copied once into the
-outgoing message and never converted element by element. The EventPacket type comes from the
-event_camera_msgs package (scripts/build_interfaces builds it where the distribution's package
-is absent); without it the node stops at start with that advice.
+An evt3 input is compensated where the bytes are (core/compensation_evt3.py, one global plane:
+the node applies no undistortion table): each packet's words are rewritten with the current
+estimate's integer shift per microsecond, its time words and time base kept, so the output
+clock is the input's; without an estimate (or with ``enable`` off) the same rewrite runs with
+no shift. Other encodings are decoded, compensated as 16-byte events and encoded to evt3. The
+compensated preview compensates the raw preview window at publish time with the current
+estimate. Messages are received and sent as serialized CDR: the event payload is copied once
+into the outgoing message and never converted element by element. The EventPacket type comes
+from the event_camera_msgs package (scripts/build_interfaces builds it where the
+distribution's package is absent); without it the node stops at start with that advice.
 """
 
 import array
@@ -34,10 +40,12 @@ from geometry_msgs.msg import TwistWithCovarianceStamped
 from rclpy.node import Node
 from sensor_msgs.msg import CameraInfo, Image, PointCloud2
 
-from msg_adapters.event_packet import PacketError, packet_to_cdr, PacketReceiver, PacketWriter
+from msg_adapters.event_packet import (
+    events_to_packet, PacketError, packet_to_cdr, PacketReceiver, PacketStream, PacketWriter)
 from msg_adapters.pointcloud import events_to_cdr
 from msg_adapters.typestore import EVENT_PACKET, rclpy_type
 from vibes_ros.core.compensation import compensate, global_grid
+from vibes_ros.core.compensation_evt3 import Evt3Shifter
 from vibes_ros.core.events import EVENT_DTYPE, empty_events, event_buffer, join_events
 from vibes_ros.core.latency import LatencyHistogram
 from vibes_ros.core.metrics.accumulation import EventsOutsideSensorError, accumulate_counts
@@ -97,6 +105,13 @@ class CompensatorNode(Node):
         self._packet_pub = self.create_publisher(packet_type, graph.COMPENSATED, EVENT_QOS)
         self._receiver = PacketReceiver()
         self._packet_writer = None
+        #: The evt3 word rewriter of the input stream, and the decoder drops it has matched.
+        self._shifter = None
+        self._decoder_drops = 0
+        #: Messages published on /vibes/compensated in the current output stream.
+        self._seq = 0
+        #: Decodes the output for /vibes/compensated_cloud (only with publish_cloud).
+        self._cloud_stream = None
         self._cloud_pub = (self.create_publisher(PointCloud2, graph.COMPENSATED_CLOUD, EVENT_QOS)
                            if config['publish_cloud'] else None)
         self._preview_pubs = {name: self.create_publisher(Image, topic, PREVIEW_QOS) for name,
@@ -133,7 +148,14 @@ class CompensatorNode(Node):
             self._size = size
             self._frame_id = message.header.frame_id
             _load_kernels()
-            self._packet_writer = PacketWriter(*size, 'evt3', self._frame_id)
+            # the 16-byte path encodes for the new size (evt3 input states its own)
+            self._packet_writer = None
+
+    def _restart_output(self):
+        """Start a new output stream (seq 0) with a new input stream."""
+        self._seq = 0
+        self._packet_writer = None
+        self._cloud_stream = None
 
     def _on_harmonics(self, message):
         """Keep the newest harmonics (they come just before the estimate they belong to)."""
@@ -159,31 +181,83 @@ class CompensatorNode(Node):
             return
         count_sequence(self, received, graph.EVENTS)
         events = received.events
-        if self._size is None:
-            # Without the sensor size nothing can be compensated nor encoded: a counted drop.
+        packet = received.packet
+        if received.restarted or self._shifter is None:
+            # The rewriter follows the input stream from its first packet, as its decoder does.
+            self._shifter = Evt3Shifter(packet.width, packet.height)
+            self._decoder_drops = 0
+        if received.restarted:
+            self._restart_output()
+        stamp_ns = received.stamp_ns
+        if packet.encoding == 'evt3':
+            sent = self._publish_shifted(received, *self._shift(packet))
+        elif self._size is None:
+            # Without the sensor size these events cannot be encoded: a counted drop.
             self.counters['before_camera_info'] += 1
             self.get_logger().warning('dropped a packet that came before the CameraInfo',
                                       throttle_duration_sec=2.0)
             return
-        out = self.compensate(events)
-        stamp_ns = received.stamp_ns
-        if len(out):
-            self._publish_packet(out, stamp_ns)
-        if self._cloud_pub is not None:
-            self._cloud_pub.publish(events_to_cdr(out, stamp_ns,
-                                                  received.packet.header.frame_id))
+        else:
+            out, dropped = self.compensate(events)
+            self.counters['dropped_off_sensor'] += dropped
+            sent = len(out)
+            if sent:
+                self._publish_packet(out, stamp_ns)
+            if self._cloud_pub is not None:
+                self._cloud_pub.publish(events_to_cdr(out, stamp_ns, self._frame_id))
         if self.params.config['preview_rate_hz'] > 0.0:
-            # ``out`` may lie in the reused buffer: the preview keeps its own copy
-            self._remember(events, join_events([out]))
+            self._remember(events)
         self.counters['messages'] += 1
         self.counters['events_in'] += len(events)
-        self.counters['events_out'] += len(out)
+        self.counters['events_out'] += sent
         self._rates[0] += len(events)
-        self._rates[1] += len(out)
+        self._rates[1] += sent
         self._latency_s = time.perf_counter() - started
         latency_s = (self.get_clock().now().nanoseconds - stamp_ns) * 1e-9
         self._latency.add(latency_s)
         self._latency_run.add(latency_s)
+
+    def _shift(self, packet):
+        """Return an evt3 packet's words rewritten with the current estimate, and how many of
+        its events were moved off the sensor."""
+        t_ref_ns, theta, omega, plane = self._plane()
+        dropped = self._shifter.dropped
+        payload = self._shifter.shift(packet.events, int(packet.time_base), t_ref_ns, theta,
+                                      omega, plane)
+        # The rewriter drops what the decoder drops, and the events moved off the sensor.
+        stats = self._receiver.stream.stats
+        decoder_drops = stats.out_of_range + stats.skipped_before_time
+        off_sensor = (self._shifter.dropped - dropped) - (decoder_drops - self._decoder_drops)
+        self._decoder_drops = decoder_drops
+        return payload, off_sensor
+
+    def _publish_shifted(self, received, payload, off_sensor):
+        """Publish rewritten evt3 words as the next packet; return the events it carries."""
+        packet = received.packet
+        self.counters['dropped_off_sensor'] += off_sensor
+        if len(payload):
+            output = events_to_packet(
+                payload, encoding='evt3', width=packet.width, height=packet.height,
+                stamp_ns=received.stamp_ns, seq=self._seq, time_base_ns=int(packet.time_base),
+                frame_id=packet.header.frame_id, record=True)
+            self._seq += 1
+            self._packet_pub.publish(packet_to_cdr(output))
+            if self._cloud_pub is not None:
+                # decoded in order, from the output stream's first packet
+                self._cloud_stream = self._cloud_stream or PacketStream()
+                out = self._cloud_stream.decode(output).events
+                self._cloud_pub.publish(events_to_cdr(out, received.stamp_ns, self._frame_id))
+        return len(received.events) - off_sensor
+
+    def _plane(self):
+        """Return (t_ref_ns, theta, omega, (K, 4) plane) to compensate with (zero: none)."""
+        if not self.params.config['enable'] or self.motion is None:
+            return 0, 0.0, 0.0, np.zeros((1, 4))
+        t_ref_ns, omega, theta, coefficients = self.motion
+        plane = [coefficients]
+        if self.harmonics is not None and self.harmonics[0] == t_ref_ns:
+            plane = np.vstack([plane, self.harmonics[1]])
+        return t_ref_ns, theta, omega, np.asarray(plane, np.float64)
 
     def _publish_packet(self, out, stamp_ns):
         """Encode ``out`` into the next EventPacket and publish it.
@@ -192,41 +266,45 @@ class CompensatorNode(Node):
         stream, counted and logged: EVT 3.0 cannot step back in time.
         """
         try:
-            packet = self._packet_writer.pack(out, stamp_ns, record=True)
+            packet = self._next_packet(out, stamp_ns)
         except ValueError as error:
             self.counters['stream_restarts'] += 1
             self.get_logger().warning(f'restarting the evt3 stream: {error}',
                                       throttle_duration_sec=2.0)
-            self._packet_writer.encoder.reset()
-            packet = self._packet_writer.pack(out, stamp_ns, record=True)
+            self._restart_output()
+            packet = self._next_packet(out, stamp_ns)
+        self._seq += 1
         self._packet_pub.publish(packet_to_cdr(packet))
 
+    def _next_packet(self, out, stamp_ns):
+        """Return ``out`` encoded as the output stream's next packet (16-byte path)."""
+        if self._packet_writer is None:
+            self._packet_writer = PacketWriter(*self._size, 'evt3', self._frame_id)
+        self._packet_writer.seq = self._seq
+        return self._packet_writer.pack(out, stamp_ns, record=True)
+
     def compensate(self, events):
-        """Return ``events`` with the current estimate's displacement removed."""
+        """Return ``events`` with the current estimate's displacement removed, and how many
+        were dropped (beyond or moved off the sensor); the result may lie in a reused buffer."""
         if (not self.params.config['enable'] or self.motion is None or self._size is None
                 or len(events) == 0):
-            return events
-        t_ref_ns, omega, theta, coefficients = self.motion
-        plane = [coefficients]
-        if self.harmonics is not None and self.harmonics[0] == t_ref_ns:
-            plane = np.vstack([plane, self.harmonics[1]])
+            return events, 0
+        t_ref_ns, theta, omega, plane = self._plane()
         width, height = self._size
         self._out = event_buffer(len(events), self._out)
-        # events beyond the sensor or moved off it are dropped (and counted) by the kernel
         out, dropped = compensate(events, t_ref_ns, theta, omega, global_grid(plane),
                                   width, height, out=self._out)
-        self.counters['dropped_off_sensor'] += int(dropped)
-        return out
+        return out, int(dropped)
 
     # -- previews ----------------------------------------------------------------------------
 
-    def _remember(self, events, out):
-        """Keep the packets of the last preview window (views of immutable received bytes)."""
-        self._recent.append((events, out))
+    def _remember(self, events):
+        """Keep the decoded input packets of the last preview window."""
+        self._recent.append(events)
         window_ns = int(self.params.config['preview_window_s'] * 1e9)
         newest = int(events['t'][-1]) if len(events) else 0
-        while self._recent and len(self._recent[0][0]) and (
-                int(self._recent[0][0]['t'][-1]) < newest - window_ns):
+        while self._recent and len(self._recent[0]) and (
+                int(self._recent[0]['t'][-1]) < newest - window_ns):
             self._recent.popleft()
 
     def _publish_previews(self):
@@ -239,9 +317,11 @@ class CompensatorNode(Node):
         column = width // 2 if column < 0 else min(column, width - 1)
         stamp = self.get_clock().now().to_msg()
         slices = []
-        for name, stream in (('raw', 0), ('compensated', 1)):
+        raw = list(self._recent)
+        # compensated now, with the current estimate (a copy each: the buffer is reused)
+        compensated = [join_events([self.compensate(chunk)[0]]) for chunk in raw]
+        for name, chunks in (('raw', raw), ('compensated', compensated)):
             # packet by packet: concatenating the window first would copy every event once more
-            chunks = [pair[stream] for pair in self._recent]
             self._preview_pubs[name].publish(_mono8(_frame(chunks, width, height, gain), stamp,
                                                     self._frame_id))
             at_column = np.concatenate([chunk[chunk['x'] == column] for chunk in chunks],
