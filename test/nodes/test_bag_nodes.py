@@ -157,3 +157,27 @@ def test_recorder_process_closes_bag_on_signal(tmp_path, stop_signal):
     assert (out / 'metadata.yaml').is_file()
     messages = list(iter_messages(out))
     assert messages and all(topic == '/rosout' for topic, _, _, _ in messages)
+
+
+def test_a_processed_bag_plays_into_the_compensator_as_the_ingest_feeds_it(ros, tmp_path):
+    from nodes.ros_harness import collect_event_packets
+    from vibes_ros.cli.main import main
+    from vibes_ros.nodes import graph
+    from vibes_ros.nodes.common import EVENT_QOS
+    from vibes_ros.nodes.compensator import CompensatorNode
+    simulated, processed = tmp_path / 'sim', tmp_path / 'processed'
+    assert main(['simulate', '--scene', 'checkerboard', '--recording', 'vev', '--seconds', '0.2',
+                 '--resolution', '160x120', '--seed', '4', simulated.as_posix()]) == 0
+    assert main(['process', simulated.as_posix(), processed.as_posix()]) == 0
+    compensator = ros.add(CompensatorNode, preview_rate_hz=0.0)
+    outputs = []
+    collect_event_packets(ros.plain_node('listener'), graph.COMPENSATED, outputs, EVENT_QOS)
+    # the processed bag's input stream and its sensor size (latched, as the ingest sends it)
+    player = ros.add(PlayerNode, bag=str(processed), topics=[graph.CAMERA_INFO, graph.EVENTS],
+                     rate=4.0, wait_for_subscribers=1)
+    ros.wait_for(player.finished.is_set, 20, 'playback to end')
+    total = sum(len(result.events) for _, _, _, result in iter_event_packets(processed,
+                                                                             graph.EVENTS))
+    ros.wait_for(lambda: sum(map(len, outputs)) == total > 0, 10, 'every event compensated')
+    assert compensator._size == (160, 120)
+    assert compensator.counters['sequence_gaps'] == compensator.counters['invalid_messages'] == 0

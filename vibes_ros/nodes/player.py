@@ -2,8 +2,11 @@
 
 Messages are published as the serialized CDR stored in the bag (no deserialization), at their
 recorded spacing divided by ``rate``, starting ``start_offset`` seconds into the bag, once or in
-a loop. Header stamps stay as recorded (as ``ros2 bag play`` does). A topic whose rclpy message
-package is not installed (for example event_camera_msgs) is skipped with an error in the log.
+a loop. Header stamps stay as recorded (as ``ros2 bag play`` does). ``sensor_msgs/CameraInfo``
+topics are latched, as the ingest publishes ``/vibes/camera_info``, so the tracker and the
+compensator take a recorded or processed bag's sensor size as they take the ingest's. A topic
+whose rclpy message package is not installed (for example event_camera_msgs) is skipped with an
+error in the log.
 """
 
 import threading
@@ -14,8 +17,8 @@ from rclpy.parameter import Parameter
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from msg_adapters.bags import open_reader
-from msg_adapters.typestore import MessagePackageMissingError, rclpy_type
-from vibes_ros.nodes.common import EVENT_QOS, spin_node
+from msg_adapters.typestore import CAMERA_INFO, MessagePackageMissingError, rclpy_type
+from vibes_ros.nodes.common import EVENT_QOS, LATCHED_QOS, spin_node
 from vibes_ros.nodes.parameters import ParameterSet, Spec
 
 NODE_NAME = 'vibes_player'
@@ -70,7 +73,8 @@ class PlayerNode(Node):
                     self.get_logger().error(f'skipping {connection.topic}: {error}')
                     continue
                 self._outputs[connection.topic] = self.create_publisher(
-                    message_class, connection.topic, qos)
+                    message_class, connection.topic,
+                    LATCHED_QOS if connection.msgtype == CAMERA_INFO else qos)
         #: Messages published per topic (over all loops).
         self.counts = {topic: 0 for topic in self._outputs}
         #: Set when playback ended (not looping) or was stopped.
