@@ -131,6 +131,22 @@ def test_generated_bag_reports_its_events_and_plain_topics(tmp_path, capsys):
     assert topics['/dvs']['events'] == 10 and topics['/dvs']['encoding'] == 'dvs'
 
 
+def test_messages_missing_by_seq_are_counted(tmp_path, capsys):
+    # a recording that lost two packets between the driver and the recorder
+    events = make_events(np.arange(60) % 640, 5, 1, np.arange(60) * 1000)
+    bag = tmp_path / 'bag'
+    packets = PacketWriter(640, 480)
+    with BagWriter(bag) as writer:
+        writer.add_topic(TOPIC, EVENT_PACKET)
+        for index, chunk in enumerate(np.array_split(events, 6)):
+            if index == 4:
+                packets.seq += 2
+            writer.write(TOPIC, index, packets.pack(chunk, index, record=True))
+    assert info_json(bag, capsys)[TOPIC]['dropped']['missing_messages'] == 2
+    assert main(['info', str(bag)]) == 0
+    assert 'missing_messages 2' in capsys.readouterr().out
+
+
 def test_bare_mcap_file_is_summarised(tmp_path, capsys):
     bag = write_packets(tmp_path / 'bag', [evt3(*ONE_EVENT)])
     entry = info_json(next(bag.glob('*.mcap')), capsys)[TOPIC]

@@ -2,7 +2,8 @@
 
 Per topic: type and message count; for event topics also sensor size, CD event count, ON / OFF
 counts, first and last event time, sums of t (us, and exact in ns), x, y and p over the CD events,
-the trigger count and the counted drops of the decoder. Sums are exact (Python integers); times
+the trigger count and the counted drops of the decoder (on EventPacket topics also
+``missing_messages``: the gaps in the publisher's ``seq``). Sums are exact (Python integers); times
 are microseconds (a float where a source has sub-microsecond times).
 """
 
@@ -129,6 +130,8 @@ def _progress(total, unit, minimum):
 def summarize_bag(path, resolution=None):
     """Return ``{topic: fields}`` for every topic of the bag at ``path``."""
     from msg_adapters.bags import EVENT_MSGTYPES, EventBagReader, open_reader
+    from msg_adapters.event_packet import SequenceGaps
+    from msg_adapters.typestore import EVENT_PACKET
     with open_reader(path) as reader:
         topics = {}
         for connection in reader.connections:
@@ -139,13 +142,19 @@ def summarize_bag(path, resolution=None):
                  if entry['type'] in EVENT_MSGTYPES}
     bag = EventBagReader(path, resolution=resolution)
     total = sum(topics[topic]['messages'] for topic in summaries)
+    # messages the publisher's seq counted that the bag lacks (EventPacket topics)
+    gaps = {topic: SequenceGaps() for topic in summaries}
     with _progress(total, 'msg', PROGRESS_MIN_MESSAGES) as bar:
         for chunk in bag:
             summaries[chunk.topic].add(chunk.result)
+            if hasattr(chunk.record, 'seq'):
+                gaps[chunk.topic].see(chunk.record.seq)
             bar.update()
     for topic, summary in summaries.items():
         stream = bag.streams[topic]
         topics[topic].update(summary.report(stream.width, stream.height, stream.stats))
+        if topics[topic]['type'] == EVENT_PACKET:
+            topics[topic]['dropped']['missing_messages'] = gaps[topic].missing
         topics[topic]['messages'] = stream.messages
         if stream.encoding is not None:
             topics[topic]['encoding'] = stream.encoding
