@@ -402,7 +402,9 @@ if watch and len(seen['nodes']) == len(graph.DEFAULT_NODES):
     seen['set'] = client.set('preview_rate_hz', 2.5).successful
     seen['read_back'] = client.get(['preview_rate_hz'])[0].double_value
     deadline = time.monotonic() + 60.0
-    while time.monotonic() < deadline and (seen['events'] == 0 or len(seen['diagnostics']) < 3):
+    wanted = {'vibes_ingest', 'vibes_tracker', 'vibes_compensator'}
+    while time.monotonic() < deadline and (seen['events'] == 0
+                                           or not wanted <= seen['diagnostics']):
         rclpy.spin_once(node, timeout_sec=0.1)
 seen['diagnostics'] = sorted(seen['diagnostics'])
 print(json.dumps(seen))

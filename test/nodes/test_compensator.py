@@ -141,6 +141,12 @@ def test_a_gap_in_the_input_seq_is_counted_as_dropped_messages(ros):
     assert compensator.counters['sequence_gaps'] == 2
     ros.wait_for(lambda: any(values.get('sequence_gaps') == '2' for values in reports), 5,
                  'the gap in /diagnostics')
+    # half a word cannot be rewritten: a counted, logged drop, and the node goes on
+    from msg_adapters.event_packet import events_to_packet
+    events_pub.publisher.publish(events_to_packet(
+        np.zeros(3, np.uint8), encoding='evt3', width=64, height=48, stamp_ns=0,
+        seq=events_pub.writer.seq))
+    ros.wait_for(lambda: compensator.counters['invalid_messages'] == 1, 10, 'the counted drop')
 
 
 @pytest.mark.parametrize('encoding', ['evt3', 'mono'])

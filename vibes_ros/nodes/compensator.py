@@ -182,15 +182,18 @@ class CompensatorNode(Node):
         count_sequence(self, received, graph.EVENTS)
         events = received.events
         packet = received.packet
-        if received.restarted or self._shifter is None:
-            # The rewriter follows the input stream from its first packet, as its decoder does.
-            self._shifter = Evt3Shifter(packet.width, packet.height)
-            self._decoder_drops = 0
         if received.restarted:
             self._restart_output()
         stamp_ns = received.stamp_ns
         if packet.encoding == 'evt3':
-            sent = self._publish_shifted(received, *self._shift(packet))
+            try:
+                shifted = self._shift(packet, received.restarted)
+            except ValueError as error:  # a payload of a half word
+                self.counters['invalid_messages'] += 1
+                self.get_logger().warning(f'dropped a message: {error}',
+                                          throttle_duration_sec=2.0)
+                return
+            sent = self._publish_shifted(received, *shifted)
         elif self._size is None:
             # Without the sensor size these events cannot be encoded: a counted drop.
             self.counters['before_camera_info'] += 1
@@ -217,9 +220,13 @@ class CompensatorNode(Node):
         self._latency.add(latency_s)
         self._latency_run.add(latency_s)
 
-    def _shift(self, packet):
+    def _shift(self, packet, restarted):
         """Return an evt3 packet's words rewritten with the current estimate, and how many of
         its events were moved off the sensor."""
+        if restarted or self._shifter is None:
+            # The rewriter follows the input stream from its first packet, as its decoder does.
+            self._shifter = Evt3Shifter(packet.width, packet.height)
+            self._decoder_drops = 0
         t_ref_ns, theta, omega, plane = self._plane()
         dropped = self._shifter.dropped
         payload = self._shifter.shift(packet.events, int(packet.time_base), t_ref_ns, theta,

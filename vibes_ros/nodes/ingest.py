@@ -242,7 +242,8 @@ class IngestNode(Node):
             imu = recording.imu() if getattr(recording, 'has_imu', False) else None
             next_imu = 0
             if recording.encoding == 'evt3':
-                chunks = recording.iter_payload_chunks(config['chunk_bytes'])
+                # whole 16-bit words per message, as a driver sends them
+                chunks = recording.iter_payload_chunks(config['chunk_bytes'] // 2 * 2)
             else:
                 chunks = ((None, result)
                           for result in recording.iter_chunks(config['chunk_bytes']))
