@@ -142,6 +142,11 @@ def _run_graph(folder, bag, nodes, rate_factor, recorded_topic, tracker_rate, ba
     return recorded, seconds, counters, cpu
 
 
+def _bag_bytes(folder):
+    """Return the bytes of a bag folder's storage files."""
+    return sum(path.stat().st_size for path in folder.iterdir() if path.suffix == '.mcap')
+
+
 def _read(path):
     """Return the text of a log file ('' while it does not exist)."""
     return path.read_text(errors='replace') if path.exists() else ''
@@ -207,6 +212,10 @@ def run(args):
         print('    CPU s per Mev while replaying (with start-up): ' + ', '.join(
             f'{name.replace("vibes_", "")} {window / (total / 1e6):.3f} '
             f'({whole / (total / 1e6):.3f})' for name, (window, whole) in cpu.items()))
+        # the recorded stream against the driver's own bytes (floor: 1.2x)
+        ratio = (_bag_bytes(work / f'rate_{rate:g}' / 'bag') / max(recorded, 1)) / (
+            _bag_bytes(bag) / total)
+        print(f'    recorded bag: {ratio:.2f}x the input bag\'s bytes per event')
         if lossless and kept_pace and achieved > best:
             best, best_p99 = achieved, counters.get('latency_p99_ms', math.nan)
     print(f'sustained zero-loss rate: {best / 1e6:.1f} Mev/s through ingest -> tracker -> '
