@@ -238,6 +238,25 @@ def test_raw_file_source_decodes_evt3_file(ros, tmp_path):
     assert listener.payload() == path.read_bytes()[raw.data_offset:]
 
 
+def test_a_looping_evt3_file_starts_a_new_stream_per_pass_with_times_going_on(ros, tmp_path):
+    rng = np.random.default_rng(21)
+    t = np.sort(rng.integers(0, 20_000, 2000)) * 1000
+    events = make_events(rng.integers(0, 640, 2000), rng.integers(0, 480, 2000), 1, t)
+    path = _raw_file(tmp_path, events, 640, 480)
+    listener, _ = _collect(ros)
+    ros.add(IngestNode, source='raw', path=str(path), rate=0.0, chunk_bytes=1024, loop=True,
+            wait_for_subscribers=1)
+    ros.wait_for(lambda: sum(map(len, listener.events)) >= 2 * len(events), 20, 'two passes')
+    received = _joined(listener.events)[:2 * len(events)]
+    # the same bytes again, a new stream (seq from 0), its times after the first pass's
+    first_pass = listener.seqs.index(0, 1)
+    assert listener.seqs[:first_pass] == list(range(first_pass))
+    assert np.array_equal(received[:len(events)], events)
+    later = events.copy()
+    later['t'] += int(events['t'][-1]) + 1
+    assert np.array_equal(received[len(events):], later)
+
+
 def test_sampled_stream_carries_whole_messages_within_the_rate(ros, tmp_path):
     rng = np.random.default_rng(12)
     # 1 s of event time, 20 k events; the sampled copy may carry 5 k events/s of it
