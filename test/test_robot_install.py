@@ -21,7 +21,7 @@ import time
 import pytest
 import yaml
 
-from msg_adapters.bags import iter_event_packets, iter_messages
+from msg_adapters.bags import iter_event_packets
 from vibes_ros.nodes import graph
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
@@ -306,12 +306,10 @@ def _run_graph(command, install, tmp_path, document, node_pids):
 def _check_compensated_recording(bag):
     """Check that every ingested event reached the recorder compensated, within seconds."""
     first, events = {}, {}
-    for _, _, t_ns, record in iter_messages(bag, [graph.EVENTS]):
-        first.setdefault(graph.EVENTS, t_ns)
-        events[graph.EVENTS] = events.get(graph.EVENTS, 0) + record.width * record.height
-    for t_ns, _, _, result in iter_event_packets(bag, graph.COMPENSATED):
-        first.setdefault(graph.COMPENSATED, t_ns)
-        events[graph.COMPENSATED] = events.get(graph.COMPENSATED, 0) + len(result.events)
+    for topic in (graph.EVENTS, graph.COMPENSATED):
+        for t_ns, _, _, result in iter_event_packets(bag, topic):
+            first.setdefault(topic, t_ns)
+            events[topic] = events.get(topic, 0) + len(result.events)
     assert graph.COMPENSATED in first, f'no compensated events recorded: {events}'
     latency = (first[graph.COMPENSATED] - first[graph.EVENTS]) * 1e-9
     print(f'first compensated events {latency:.2f} s after the first ingested; {events}')
@@ -406,7 +404,9 @@ if watch and len(seen['nodes']) == len(graph.DEFAULT_NODES):
     seen['set'] = client.set('preview_rate_hz', 2.5).successful
     seen['read_back'] = client.get(['preview_rate_hz'])[0].double_value
     deadline = time.monotonic() + 60.0
-    while time.monotonic() < deadline and (seen['events'] == 0 or len(seen['diagnostics']) < 3):
+    wanted = {'vibes_ingest', 'vibes_tracker', 'vibes_compensator'}
+    while time.monotonic() < deadline and (seen['events'] == 0
+                                           or not wanted <= seen['diagnostics']):
         rclpy.spin_once(node, timeout_sec=0.1)
 seen['diagnostics'] = sorted(seen['diagnostics'])
 print(json.dumps(seen))

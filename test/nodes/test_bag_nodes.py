@@ -10,9 +10,10 @@ import numpy as np
 import pytest
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
-from msg_adapters.bags import BagWriter, iter_messages
+from msg_adapters.bags import BagWriter, iter_event_packets, iter_messages
 from msg_adapters.pointcloud import events_to_pointcloud, pointcloud_to_events
 from msg_adapters.typestore import rclpy_type
+from nodes.ros_harness import EventPacketTalker
 from vibes_ros.core.events import make_events
 from vibes_ros.nodes.player import PlayerNode
 from vibes_ros.nodes.recorder import RecorderNode
@@ -113,17 +114,24 @@ def test_recorder_output_reads_back_with_rosbags(ros, tmp_path):
     out = tmp_path / 'recording'
     recorder = ros.add(RecorderNode, output=str(out), topics=['/vibes/events'],
                        discovery_period=0.05)
-    talker = ros.plain_node('talker')
-    publisher = talker.create_publisher(rclpy_type(CLOUD), '/vibes/events', RELIABLE)
-    ros.wait_for(lambda: publisher.get_subscription_count() >= 1, 10, 'the recorder subscribing')
+    talker = EventPacketTalker(ros.plain_node('talker'), '/vibes/events', 640, 480, RELIABLE)
+    ros.wait_for(lambda: talker.get_subscription_count() >= 1, 10, 'the recorder subscribing')
     chunks = _clouds(200, seed=5)
     for index, events in enumerate(chunks):
-        publisher.publish(events_to_pointcloud(events, 1000 + index, 'cam'))
+        if index == 150:
+            talker.writer.seq += 3  # three messages lost on the way
+        talker.publish(events, 1000 + index)
     ros.wait_for(lambda: recorder.counts.get('/vibes/events', 0) == 200, 10, '200 written')
+    # the recorder counts what seq says it never received
+    assert recorder.sequence_gaps == {'/vibes/events': 3}
     ros.remove(recorder)
     records = [record for _, _, _, record in iter_messages(out, ['/vibes/events'])]
     assert [r.header.stamp.nanosec for r in records] == [1000 + i for i in range(200)]
-    assert all(np.array_equal(pointcloud_to_events(r), c) for r, c in zip(records, chunks))
+    decoded = [result.events for _, _, _, result in iter_event_packets(out, '/vibes/events')]
+    # EVT 3.0 carries whole microseconds
+    assert all(np.array_equal(got['t'], want['t'] - want['t'] % 1000)
+               and np.array_equal(got[['x', 'y', 'p']], want[['x', 'y', 'p']])
+               for got, want in zip(decoded, chunks))
 
 
 @pytest.mark.parametrize('stop_signal', [signal.SIGINT, signal.SIGTERM])
@@ -149,3 +157,27 @@ def test_recorder_process_closes_bag_on_signal(tmp_path, stop_signal):
     assert (out / 'metadata.yaml').is_file()
     messages = list(iter_messages(out))
     assert messages and all(topic == '/rosout' for topic, _, _, _ in messages)
+
+
+def test_a_processed_bag_plays_into_the_compensator_as_the_ingest_feeds_it(ros, tmp_path):
+    from nodes.ros_harness import collect_event_packets
+    from vibes_ros.cli.main import main
+    from vibes_ros.nodes import graph
+    from vibes_ros.nodes.common import EVENT_QOS
+    from vibes_ros.nodes.compensator import CompensatorNode
+    simulated, processed = tmp_path / 'sim', tmp_path / 'processed'
+    assert main(['simulate', '--scene', 'checkerboard', '--recording', 'vev', '--seconds', '0.2',
+                 '--resolution', '160x120', '--seed', '4', simulated.as_posix()]) == 0
+    assert main(['process', simulated.as_posix(), processed.as_posix()]) == 0
+    compensator = ros.add(CompensatorNode, preview_rate_hz=0.0)
+    outputs = []
+    collect_event_packets(ros.plain_node('listener'), graph.COMPENSATED, outputs, EVENT_QOS)
+    # the processed bag's input stream and its sensor size (latched, as the ingest sends it)
+    player = ros.add(PlayerNode, bag=str(processed), topics=[graph.CAMERA_INFO, graph.EVENTS],
+                     rate=4.0, wait_for_subscribers=1)
+    ros.wait_for(player.finished.is_set, 20, 'playback to end')
+    total = sum(len(result.events) for _, _, _, result in iter_event_packets(processed,
+                                                                             graph.EVENTS))
+    ros.wait_for(lambda: sum(map(len, outputs)) == total > 0, 10, 'every event compensated')
+    assert compensator._size == (160, 120)
+    assert compensator.counters['sequence_gaps'] == compensator.counters['invalid_messages'] == 0

@@ -5,8 +5,9 @@ sensor) is replayed by ``vibes_ingest`` at each target rate; the tracker, the co
 the recorder (writing ``/vibes/compensated`` to MCAP) run as separate processes, as on a robot.
 A rate passes when the recorded bag holds every event (zero loss), the replay kept the target
 pace and the recorder finished within a second of the source (no backlog building up). The
-baseline in the same run is the source alone (bag reading, EVT 3.0 decoding and publishing by
-``vibes_ingest`` without subscribers, as fast as possible); the printed ratio is graph / source.
+baseline in the same run is the source alone (bag reading, EVT 3.0 decoding for its counters
+and forwarding the bytes by ``vibes_ingest`` without subscribers, as fast as possible); the
+printed ratio is graph / source. Every event topic carries EventPacket evt3.
 Each node's CPU seconds per million events are counted from just before the replay (process
 start-up left out; in brackets with it), the share of the two cores each stage needs. The
 compensator's latency p50/p99 (from a packet's stamp at the ingest to its compensated publish)
@@ -141,6 +142,11 @@ def _run_graph(folder, bag, nodes, rate_factor, recorded_topic, tracker_rate, ba
     return recorded, seconds, counters, cpu
 
 
+def _bag_bytes(folder):
+    """Return the bytes of a bag folder's storage files."""
+    return sum(path.stat().st_size for path in folder.iterdir() if path.suffix == '.mcap')
+
+
 def _read(path):
     """Return the text of a log file ('' while it does not exist)."""
     return path.read_text(errors='replace') if path.exists() else ''
@@ -178,7 +184,8 @@ def run(args):
         print(f'synthesizing {args.seconds} s at {args.native_rate} Mev/s into {bag}',
               file=sys.stderr)
         synthesize(bag, args.native_rate, args.seconds)
-    print('baseline: the source alone (bag read, evt3 decode, publish), as fast as possible',
+    print('baseline: the source alone (bag read, evt3 decode, bytes forwarded), as fast as '
+          'possible',
           file=sys.stderr)
     _, seconds, counters, _ = _run_graph(work / 'baseline', bag, ['vibes_ingest'], 0.0, None,
                                          0.0, args.batch_s)
@@ -205,6 +212,10 @@ def run(args):
         print('    CPU s per Mev while replaying (with start-up): ' + ', '.join(
             f'{name.replace("vibes_", "")} {window / (total / 1e6):.3f} '
             f'({whole / (total / 1e6):.3f})' for name, (window, whole) in cpu.items()))
+        # the recorded stream against the driver's own bytes (floor: 1.2x)
+        ratio = (_bag_bytes(work / f'rate_{rate:g}' / 'bag') / max(recorded, 1)) / (
+            _bag_bytes(bag) / total)
+        print(f'    recorded bag: {ratio:.2f}x the input bag\'s bytes per event')
         if lossless and kept_pace and achieved > best:
             best, best_p99 = achieved, counters.get('latency_p99_ms', math.nan)
     print(f'sustained zero-loss rate: {best / 1e6:.1f} Mev/s through ingest -> tracker -> '
