@@ -1,6 +1,7 @@
 """Seed choice on textured regions, spacing, explicit seeds and re-seeding of lost trackers."""
 
 import numpy as np
+from naive import seeding as naive_seeding
 
 from vibes_ros.core.events import make_events
 from vibes_ros.core.params import HasteParams, SeedingParams
@@ -136,3 +137,28 @@ def test_cells_that_see_only_noise_get_no_seed():
     assert any(x < 150 for x, _ in anywhere)            # the best noise spot of the cell
     textured = choose_seeds(image, 8, 15, 30, 16, 1e-6, grid=(2, 1), min_relative_score=0.02)
     assert len(textured) == 8 and all(x >= 150 for x, _ in textured)
+
+
+def test_texture_score_equals_the_loop_oracle():
+    rng = np.random.default_rng(3)
+    image = rng.poisson(2.0, (23, 31)).astype(float)
+    image[5:9, 4:20] += 6.0                      # a bright bar: strong, one-sided gradients
+    for patch_size in (3, 5, 7):
+        np.testing.assert_allclose(texture_score(image, patch_size),
+                                   naive_seeding.texture_score(image, patch_size),
+                                   rtol=1e-9, atol=1e-12)
+    single = np.zeros((12, 12))
+    single[6, 6] = 1.0                           # one event still has texture
+    np.testing.assert_allclose(texture_score(single, 3), naive_seeding.texture_score(single, 3),
+                               atol=1e-12)
+    assert texture_score(single, 3).max() > 0
+    np.testing.assert_array_equal(texture_score(np.zeros((12, 12)), 3), 0.0)
+
+
+def test_seeds_fill_the_view_up_to_the_patch_margin():
+    # without a border, seeds keep half a patch and two pixels from the edges (the patch fits)
+    image = np.random.default_rng(1).poisson(3.0, (120, 160)).astype(float)
+    seeds = np.array(choose_seeds(image, 500, 15, 1, 0, 0.0))
+    margin = 15 // 2 + 2
+    assert (seeds.min(axis=0) == margin).all()
+    assert seeds[:, 0].max() < 160 - margin and seeds[:, 1].max() < 120 - margin
