@@ -370,7 +370,8 @@ def _load_kernels():
     compensate(events, 0, 0.0, 0.0, global_grid(0.0, 0.0, 0.0, 0.0), 1, 1)
     packet = PacketWriter(1, 1, 'evt3').pack(events, 0, record=True)
     PacketReceiver().receive(packet_to_cdr(packet))
-    Evt3Shifter(1, 1).shift(packet.events, 0, 0, 0.0, 0.0, np.zeros((1, 4)))
+    # received payloads are read-only buffers, a type of their own to the compiled kernel
+    Evt3Shifter(1, 1).shift(bytes(packet.events), 0, 0, 0.0, 0.0, np.zeros((1, 4)))
 
 
 #: Time bins of the y-t slice.

@@ -142,9 +142,14 @@ if __name__ == '__main__':
 
 def _workers_of(pid):
     """Return the pids of the pool workers that multiprocessing spawned from ``pid``."""
-    children = pathlib.Path(f'/proc/{pid}/task/{pid}/children').read_text().split()
-    return [int(child) for child in children
-            if b'spawn_main' in pathlib.Path(f'/proc/{child}/cmdline').read_bytes()]
+    workers = []
+    for child in pathlib.Path(f'/proc/{pid}/task/{pid}/children').read_text().split():
+        try:
+            if b'spawn_main' in pathlib.Path(f'/proc/{child}/cmdline').read_bytes():
+                workers.append(int(child))
+        except OSError:
+            pass    # a child that has just ended
+    return workers
 
 
 def _alive(pid):
@@ -193,6 +198,9 @@ def test_a_dead_worker_is_replaced_and_maps_again():
     before = set(_workers_of(os.getpid()))
     mapper = DepthMapper(DepthParams(period_s=1e-6), 64, 48)
     try:
+        deadline = time.monotonic() + 30.0
+        while not set(_workers_of(os.getpid())) - before and time.monotonic() < deadline:
+            time.sleep(0.05)    # a forked child shows its own command line once it has run exec
         [worker] = set(_workers_of(os.getpid())) - before
         os.kill(worker, signal.SIGKILL)
         assert _wait_until_ended(worker)
