@@ -46,9 +46,10 @@ sys.exit(service.run())
 '''
 #: Seconds a cold start may take (Numba compiles every kernel of the installed copy once).
 START_TIMEOUT_S = 240.0
-#: Seconds from the first ingested events to the first compensated ones in the recorder (a cold
-#: start compiles the compensation kernel first: 3.5-8.5 s on the loaded 2-core machine).
-COMPENSATED_WITHIN_S = 15.0
+#: Seconds from the first ingested events to the first compensated ones in the recorder (the
+#: compensator compiles its kernels before it subscribes: 0.05-0.16 s on the loaded 2-core
+#: machine with a cold cache; 6-23 s when it compiled at the first packet).
+COMPENSATED_WITHIN_S = 5.0
 #: Seconds each node has to exit after one SIGINT (launch sends SIGTERM after 5).
 STOP_WITHIN_S = 5.0
 
