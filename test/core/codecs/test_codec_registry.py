@@ -9,12 +9,17 @@ from vibes_ros.core.codecs.base import MAX_TIME_BASE_NS
 from vibes_ros.core.events import make_events
 
 
-@pytest.mark.parametrize('encoding', ENCODABLE_ENCODINGS)
-def test_every_encoding_written_round_trips(encoding):
+def _encoded(encoding):
+    """Return (events, their payload in ``encoding`` on a 16 x 8 sensor, its time base)."""
     events = make_events([1, 5, 9], [2, 2, 7], [1, 0, 1], [1000, 2000, 9000])
     encoder = get_encoder(encoding, 16, 8)
     payload = encoder.encode(events)
-    time_base = getattr(encoder, 'time_base_ns', 0)
+    return events, payload, getattr(encoder, 'time_base_ns', 0)
+
+
+@pytest.mark.parametrize('encoding', ENCODABLE_ENCODINGS)
+def test_every_encoding_written_round_trips(encoding):
+    events, payload, time_base = _encoded(encoding)
     decoded = get_decoder(encoding, 16, 8).decode(payload, time_base).events
     np.testing.assert_array_equal(decoded, events)
 
@@ -41,10 +46,7 @@ def test_unknown_encoding_is_a_value_error():
 @pytest.mark.parametrize('encoding', ENCODABLE_ENCODINGS)
 def test_the_largest_time_base_keeps_times_exact_and_a_larger_one_is_refused(encoding):
     # Found by vibes fuzz: a time base near 2^63 ns overflowed into negative or lost events.
-    events = make_events([1, 5, 9], [2, 2, 7], [1, 0, 1], [1000, 2000, 9000])
-    encoder = get_encoder(encoding, 16, 8)
-    payload = encoder.encode(events)
-    time_base = getattr(encoder, 'time_base_ns', 0)
+    events, payload, time_base = _encoded(encoding)
     decoder = get_decoder(encoding, 16, 8)
     decoded = decoder.decode(payload, MAX_TIME_BASE_NS - time_base).events
     np.testing.assert_array_equal(decoded['t'], events['t'] + MAX_TIME_BASE_NS - 2 * time_base)
