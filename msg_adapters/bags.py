@@ -3,11 +3,15 @@
 Reading accepts a rosbag2 folder (sqlite3 or MCAP storage) or a bare ``.mcap`` / ``.db3`` file;
 writing produces a rosbag2 folder with MCAP storage (written by the ``mcap`` package, see
 :mod:`msg_adapters.mcap_storage`), format version 9, rihs01 type hashes set.
-Every failure to open, read or deserialize a bag raises :class:`BagError`.
+Every failure to open, read or deserialize a bag raises :class:`BagError`. An MCAP file left
+unfinished (its writer killed: no summary, no footer, no metadata.yaml) is read from a
+recovered copy of its complete chunks, with a warning that says so.
 """
 
 import contextlib
+import logging
 import pathlib
+import tempfile
 from typing import NamedTuple
 
 import yaml
@@ -15,7 +19,7 @@ from rosbags.rosbag2 import Reader, StoragePlugin
 
 from msg_adapters.dvs import DvsStream
 from msg_adapters.event_packet import PacketStream
-from msg_adapters.mcap_storage import McapRosbag2Writer
+from msg_adapters.mcap_storage import is_unfinished_mcap, McapRosbag2Writer, recover_mcap
 from msg_adapters.typestore import DVS_EVENT_ARRAY, EVENT_PACKET, get_typestore
 from vibes_ros.core.codecs import DecodeResult
 
@@ -52,19 +56,39 @@ def _storage_path(path):
                    f'{len(storage_files)} storage files)')
 
 
+_log = logging.getLogger(__name__)
+
+
 @contextlib.contextmanager
 def open_reader(path):
     """Open the bag at ``path`` and yield an open ``rosbags.rosbag2.Reader``."""
     storage = _storage_path(path)
+    with contextlib.ExitStack() as stack:
+        if storage.suffix == '.mcap' and is_unfinished_mcap(storage):
+            storage = _recovered(stack, storage, path)
+        try:
+            reader = Reader(storage)
+            reader.open()
+        except Exception as error:  # rosbags and sqlite report corrupt files with many types
+            raise BagError(f'cannot open bag {str(path)!r}: {error}') from error
+        try:
+            yield reader
+        finally:
+            reader.close()
+
+
+def _recovered(stack, storage, path):
+    """Return a recovered copy of the unfinished MCAP ``storage``, removed when ``stack`` ends."""
+    folder = pathlib.Path(stack.enter_context(tempfile.TemporaryDirectory(prefix='vibes_bag_')))
+    copy = folder / storage.name
     try:
-        reader = Reader(storage)
-        reader.open()
-    except Exception as error:  # rosbags and sqlite report corrupt files with many error types
-        raise BagError(f'cannot open bag {str(path)!r}: {error}') from error
-    try:
-        yield reader
-    finally:
-        reader.close()
+        messages = recover_mcap(storage, copy)
+    except Exception as error:  # the header itself or a schema may be damaged
+        raise BagError(f'cannot recover the unfinished bag {str(path)!r}: {error}') from error
+    _log.warning('bag %r was not closed (its writer was killed?): reading the %d messages of '
+                 'its complete chunks; the chunk being written when it stopped is lost',
+                 str(path), messages)
+    return copy
 
 
 def _raw_messages(reader, connections, path):

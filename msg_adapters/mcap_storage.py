@@ -6,8 +6,14 @@ file is what rosbags writes: profile ``ros2``, one ``ros2msg`` / ``ros2idl`` sch
 channels carrying ``offered_qos_profiles``, chunks with message indexes (so ``ros2 bag`` and
 Foxglove seek), the summary, and the ``rosbag2`` metadata record holding
 ``serialized_metadata``.
+
+A file whose writer was killed (SIGKILL, power loss) ends without summary and footer, which
+rosbags refuses; :func:`recover_mcap` copies its complete chunks into a finished file.
 """
 
+from mcap.exceptions import McapError
+from mcap.records import Channel, Message, Schema
+from mcap.stream_reader import StreamReader
 from mcap.writer import CompressionType, Writer as McapFileWriter
 from rosbags.interfaces import MessageDefinitionFormat
 from rosbags.rosbag2 import CompressionMode, StoragePlugin, Writer
@@ -68,3 +74,49 @@ class McapRosbag2Writer(Writer):
     """``rosbags.rosbag2.Writer`` whose MCAP storage is :class:`McapStorage`."""
 
     STORAGE_PLUGINS = {**Writer.STORAGE_PLUGINS, StoragePlugin.MCAP: McapStorage}
+
+
+#: The magic bytes an MCAP file starts and, once finished, ends with.
+MCAP_MAGIC = b'\x89MCAP0\r\n'
+
+
+def is_unfinished_mcap(path):
+    """Return True if the MCAP file ``path`` starts as one but lacks its closing magic."""
+    with open(path, 'rb') as file:
+        head = file.read(len(MCAP_MAGIC))
+        file.seek(max(file.seek(0, 2) - len(MCAP_MAGIC), len(MCAP_MAGIC)))
+        return head == MCAP_MAGIC and file.read() != MCAP_MAGIC
+
+
+def recover_mcap(source, target):
+    """Copy the schemas, channels and messages of ``source``'s complete chunks into ``target``.
+
+    Records are read in order until the first one that is cut off (the chunk being filled when
+    the writer died); ``target`` is a finished MCAP file. Returns the messages recovered.
+    """
+    schema_ids, channel_ids = {}, {}
+    recovered = 0
+    with open(source, 'rb') as file, open(target, 'xb') as out:
+        writer = McapFileWriter(out, chunk_size=CHUNK_SIZE, compression=CompressionType.NONE,
+                                enable_crcs=False)
+        writer.start(profile='ros2')
+        records = StreamReader(file).records
+        while True:
+            try:
+                record = next(records)
+            except (StopIteration, McapError):
+                # the end of the file, or the cut-off record after the last complete chunk
+                break
+            if isinstance(record, Schema):
+                schema_ids[record.id] = writer.register_schema(record.name, record.encoding,
+                                                               record.data)
+            elif isinstance(record, Channel):
+                channel_ids[record.id] = writer.register_channel(
+                    record.topic, record.message_encoding, schema_ids.get(record.schema_id, 0),
+                    record.metadata)
+            elif isinstance(record, Message) and record.channel_id in channel_ids:
+                writer.add_message(channel_ids[record.channel_id], record.log_time,
+                                   record.data, record.publish_time, record.sequence)
+                recovered += 1
+        writer.finish()
+    return recovered

@@ -5,6 +5,9 @@ An exception raised in a callback is kept and raised again in the test thread: b
 that caused it fails with it instead of passing or timing out.
 """
 
+import contextlib
+import subprocess
+import sys
 import threading
 import time
 
@@ -173,3 +176,25 @@ class EventPacketTalker:
     def get_subscription_count(self):
         """Return the publisher's subscriber count."""
         return self.publisher.get_subscription_count()
+
+
+@contextlib.contextmanager
+def node_process(module, log, **parameters):
+    """Run the node ``vibes_ros.nodes.<module>`` as a process of its own, its output to ``log``.
+
+    Yields the ``subprocess.Popen``; one still running at the end is killed.
+    """
+    arguments = []
+    for name, value in parameters.items():
+        text = f'[{",".join(map(str, value))}]' if isinstance(value, (list, tuple)) else value
+        arguments += ['-p', f'{name}:={text}']
+    with open(log, 'wb') as output:
+        process = subprocess.Popen(
+            [sys.executable, '-m', f'vibes_ros.nodes.{module}', '--ros-args', *arguments],
+            stdout=output, stderr=subprocess.STDOUT)
+    try:
+        yield process
+    finally:
+        if process.poll() is None:
+            process.kill()
+        process.wait()

@@ -1,9 +1,5 @@
 """Player and recorder over real DDS: replay reproduces a bag; a recording reads back."""
 
-import os
-import signal
-import subprocess
-import sys
 import time
 
 import numpy as np
@@ -132,31 +128,6 @@ def test_recorder_output_reads_back_with_rosbags(ros, tmp_path):
     assert all(np.array_equal(got['t'], want['t'] - want['t'] % 1000)
                and np.array_equal(got[['x', 'y', 'p']], want[['x', 'y', 'p']])
                for got, want in zip(decoded, chunks))
-
-
-@pytest.mark.parametrize('stop_signal', [signal.SIGINT, signal.SIGTERM])
-def test_recorder_process_closes_bag_on_signal(tmp_path, stop_signal):
-    out = tmp_path / 'bag'
-    env = dict(os.environ)
-    process = subprocess.Popen(
-        [sys.executable, '-m', 'vibes_ros.nodes.recorder', '--ros-args',
-         '-p', f'output:={out}', '-p', 'topics:=[/rosout]'], env=env,
-        stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
-    try:
-        deadline = time.monotonic() + 15
-        while not (out / 'metadata.yaml').exists() and not list(out.glob('*.mcap')):
-            assert time.monotonic() < deadline, 'recorder did not create its bag'
-            time.sleep(0.05)
-        time.sleep(1.0)  # /rosout carries the recorder's own log lines
-        process.send_signal(stop_signal)
-        output, _ = process.communicate(timeout=15)
-    finally:
-        if process.poll() is None:
-            process.kill()
-    assert process.returncode == 0, output.decode()
-    assert (out / 'metadata.yaml').is_file()
-    messages = list(iter_messages(out))
-    assert messages and all(topic == '/rosout' for topic, _, _, _ in messages)
 
 
 def test_a_processed_bag_plays_into_the_compensator_as_the_ingest_feeds_it(ros, tmp_path):

@@ -11,8 +11,9 @@ message counts every second.
 
 On SIGINT / SIGTERM / shutdown the bag is closed properly: the MCAP summary and footer and
 rosbag2's metadata.yaml are written. After a SIGKILL the MCAP file holds every chunk flushed so
-far but neither summary nor metadata.yaml: ``mcap recover`` restores the chunks that were
-complete.
+far but neither summary nor metadata.yaml: the package's bag reader (``vibes info``, ``vibes
+process``, the player) reads the complete chunks and warns; the chunk being filled (at most
+``CHUNK_SIZE`` of messages) is lost.
 """
 
 import pathlib
