@@ -1,6 +1,7 @@
 """Injected faults with real nodes over real DDS: what survives, what is counted, what is lost."""
 
 import logging
+import time
 import signal
 
 import numpy as np
@@ -85,3 +86,72 @@ def test_recorder_process_stopped_mid_stream_leaves_a_readable_bag(ros, tmp_path
     assert len(seqs) >= before and 'was not closed' not in caplog.text
     metadata = yaml.safe_load((out / 'metadata.yaml').read_text())
     assert metadata['rosbag2_bagfile_information']['message_count'] == len(seqs)
+
+
+FREQUENCY_HZ = 40.0
+SIM_WIDTH, SIM_HEIGHT = 240, 180
+
+
+@pytest.fixture(scope='module')
+def vibrating_stream():
+    """Return 2 s of a camera vibrating over a checkerboard as 10 ms chunks, and the truth.
+
+    0.5 s are simulated (20 whole periods) and repeated, so the vibration runs on seamlessly.
+    """
+    from vibes_ros.core.simulation import SimulationConfig, Simulator
+    lap_ns = 500_000_000
+    simulator = Simulator(SimulationConfig(
+        scene='checkerboard', scene_motion='static', recording='vev', seconds=lap_ns / 1e9,
+        width=SIM_WIDTH, height=SIM_HEIGHT, frequency_hz=FREQUENCY_HZ, amplitude_px=(2.0, 1.5),
+        seed=1))
+    lap = np.concatenate(list(simulator.chunks()))
+    chunks = []
+    for index in range(4):
+        events = lap.copy()
+        events['t'] += index * lap_ns
+        chunks += np.array_split(events, np.searchsorted(
+            events['t'], np.arange(1, 50) * 10_000_000 + index * lap_ns))
+    return chunks, simulator.ground_truth
+
+
+def _tracking_after(tracker, t_ns):
+    """Return True once the tracker's estimate is ``tracking`` at sensor time past ``t_ns``."""
+    estimate = tracker.pipeline.estimate if tracker.pipeline is not None else None
+    return estimate is not None and estimate.state == 'tracking' and estimate.t_ns > t_ns
+
+
+def test_camera_topic_stops_and_resumes(ros, vibrating_stream):
+    from vibes_ros.nodes.common import DRIVER_QOS
+    from vibes_ros.nodes.compensator import CompensatorNode
+    from vibes_ros.nodes.ingest import IngestNode
+    from vibes_ros.nodes.tracker import TrackerNode
+    chunks, truth = vibrating_stream
+    ingest = ros.add(IngestNode, source='driver')
+    tracker = ros.add(TrackerNode)
+    compensator = ros.add(CompensatorNode, preview_rate_hz=0.0)
+    driver = EventPacketTalker(ros.plain_node('driver'), graph.DRIVER_EVENTS, SIM_WIDTH,
+                               SIM_HEIGHT, DRIVER_QOS)
+    ros.wait_for(lambda: driver.get_subscription_count() >= 1, 10, 'the ingest')
+    ros.wait_for(lambda: ingest._events_pub.get_subscription_count() >= 2, 10, 'the graph')
+    # 0.9 s of stream, 0.3 s whose packets the driver counted but never delivered, 0.8 s more
+    paused = range(90, 120)
+    for index, events in enumerate(chunks):
+        if index in paused:
+            driver.writer.seq += 1
+            continue
+        driver.publish(events, int(events['t'][-1]))
+        time.sleep(0.005)
+        if index == paused.start - 1:
+            ros.wait_for(lambda: _tracking_after(tracker, 0), 60, 'tracking before the pause')
+            time.sleep(1.0)  # no packet for a second
+    resumed_ns = int(chunks[paused.stop]['t'][0])
+    sent = sum(len(events) for index, events in enumerate(chunks) if index not in paused)
+    ros.wait_for(lambda: ingest.counters['events'] == sent, 30, 'every delivered event ingested')
+    # the lost packets are counted where they went missing, and nothing downstream
+    assert ingest.counters['sequence_gaps'] == len(paused)
+    ros.wait_for(lambda: compensator.counters['events_in'] == sent, 60, 'compensation of all')
+    ros.wait_for(lambda: tracker.counters['events'] == sent, 60, 'tracking of all')
+    assert compensator.counters['sequence_gaps'] == tracker.counters['sequence_gaps'] == 0
+    # the estimate came back after the pause, at the true frequency
+    assert _tracking_after(tracker, resumed_ns), tracker.pipeline.estimate
+    assert tracker.pipeline.estimate.frequency_hz == pytest.approx(truth.frequency_hz, abs=0.05)
