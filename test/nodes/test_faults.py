@@ -94,19 +94,19 @@ SIM_WIDTH, SIM_HEIGHT = 240, 180
 
 @pytest.fixture(scope='module')
 def vibrating_stream():
-    """Return 2 s of a camera vibrating over a checkerboard as 10 ms chunks, and the truth.
+    """Return 3 s of a camera vibrating over a checkerboard as 10 ms chunks, and the truth.
 
     0.5 s are simulated (20 whole periods) and repeated, so the vibration runs on seamlessly.
     """
-    from vibes_ros.core.simulation import SimulationConfig, Simulator
+    from vibes_ros.core.simulation import SensorConfig, SimulationConfig, Simulator
     lap_ns = 500_000_000
     simulator = Simulator(SimulationConfig(
         scene='checkerboard', scene_motion='static', recording='vev', seconds=lap_ns / 1e9,
         width=SIM_WIDTH, height=SIM_HEIGHT, frequency_hz=FREQUENCY_HZ, amplitude_px=(2.0, 1.5),
-        seed=1))
+        seed=1, sensor=SensorConfig(contrast_on=0.5, contrast_off=0.5)))
     lap = np.concatenate(list(simulator.chunks()))
     chunks = []
-    for index in range(4):
+    for index in range(6):
         events = lap.copy()
         events['t'] += index * lap_ns
         chunks += np.array_split(events, np.searchsorted(
@@ -114,10 +114,29 @@ def vibrating_stream():
     return chunks, simulator.ground_truth
 
 
+#: Hz the estimate may be off 1.8 s after the stream came back (the filter is still settling).
+SETTLING_HZ = 0.1
+
+
 def _tracking_after(tracker, t_ns):
     """Return True once the tracker's estimate is ``tracking`` at sensor time past ``t_ns``."""
     estimate = tracker.pipeline.estimate if tracker.pipeline is not None else None
     return estimate is not None and estimate.state == 'tracking' and estimate.t_ns > t_ns
+
+
+def _assert_estimate_back(tracker, t_ns, truth):
+    """Assert the tracker's estimate is ``tracking`` past ``t_ns`` at the true frequency."""
+    assert _tracking_after(tracker, t_ns), tracker.pipeline.estimate
+    assert tracker.pipeline.estimate.frequency_hz == pytest.approx(truth.frequency_hz,
+                                                                   abs=SETTLING_HZ)
+
+
+def _drive(driver, chunks, indices):
+    """Publish ``chunks[i]`` for ``i`` in ``indices`` as the driver's packets, paced loosely."""
+    for index in indices:
+        events = chunks[index]
+        driver.publish(events, int(events['t'][-1]))
+        time.sleep(0.01)
 
 
 def test_camera_topic_stops_and_resumes(ros, vibrating_stream):
@@ -133,17 +152,13 @@ def test_camera_topic_stops_and_resumes(ros, vibrating_stream):
                                SIM_HEIGHT, DRIVER_QOS)
     ros.wait_for(lambda: driver.get_subscription_count() >= 1, 10, 'the ingest')
     ros.wait_for(lambda: ingest._events_pub.get_subscription_count() >= 2, 10, 'the graph')
-    # 0.9 s of stream, 0.3 s whose packets the driver counted but never delivered, 0.8 s more
+    # 0.9 s of stream, 0.3 s whose packets the driver counted but never delivered, 1.8 s more
     paused = range(90, 120)
-    for index, events in enumerate(chunks):
-        if index in paused:
-            driver.writer.seq += 1
-            continue
-        driver.publish(events, int(events['t'][-1]))
-        time.sleep(0.005)
-        if index == paused.start - 1:
-            ros.wait_for(lambda: _tracking_after(tracker, 0), 60, 'tracking before the pause')
-            time.sleep(1.0)  # no packet for a second
+    _drive(driver, chunks, range(paused.start))
+    ros.wait_for(lambda: _tracking_after(tracker, 0), 60, 'tracking before the pause')
+    time.sleep(1.0)  # no packet for a second
+    driver.writer.seq += len(paused)
+    _drive(driver, chunks, range(paused.stop, len(chunks)))
     resumed_ns = int(chunks[paused.stop]['t'][0])
     sent = sum(len(events) for index, events in enumerate(chunks) if index not in paused)
     ros.wait_for(lambda: ingest.counters['events'] == sent, 30, 'every delivered event ingested')
@@ -153,5 +168,55 @@ def test_camera_topic_stops_and_resumes(ros, vibrating_stream):
     ros.wait_for(lambda: tracker.counters['events'] == sent, 60, 'tracking of all')
     assert compensator.counters['sequence_gaps'] == tracker.counters['sequence_gaps'] == 0
     # the estimate came back after the pause, at the true frequency
-    assert _tracking_after(tracker, resumed_ns), tracker.pipeline.estimate
-    assert tracker.pipeline.estimate.frequency_hz == pytest.approx(truth.frequency_hz, abs=0.05)
+    _assert_estimate_back(tracker, resumed_ns, truth)
+
+
+def test_ingest_killed_and_restarted_the_graph_runs_on(ros, vibrating_stream, tmp_path):
+    from vibes_ros.nodes.common import DRIVER_QOS
+    from vibes_ros.nodes.compensator import CompensatorNode
+    from vibes_ros.nodes.tracker import TrackerNode
+    chunks, truth = vibrating_stream
+    tracker = ros.add(TrackerNode)
+    compensator = ros.add(CompensatorNode, preview_rate_hz=0.0)
+    node = ros.plain_node('driver')
+    diagnostics = watch_diagnostics(node)
+    driver = EventPacketTalker(node, graph.DRIVER_EVENTS, SIM_WIDTH, SIM_HEIGHT, DRIVER_QOS)
+
+    def ingest_up():
+        diagnostics.pop('vibes_ingest', None)
+        ros.wait_for(lambda: driver.get_subscription_count() >= 1, 30, 'the ingest')
+        ros.wait_for(lambda: node.count_publishers(graph.EVENTS) >= 1
+                     and 'vibes_ingest' in diagnostics, 30, 'the ingest publishing')
+
+    def ingested(key='events'):
+        return int(diagnostics.get('vibes_ingest', {}).get(key, -1))
+
+    killed = range(90, 120)
+    with node_process('ingest', tmp_path / 'ingest.log', source='driver') as ingest:
+        ingest_up()
+        _drive(driver, chunks, range(killed.start))
+        ros.wait_for(lambda: _tracking_after(tracker, 0), 60, 'tracking before the kill')
+        ros.wait_for(lambda: compensator.counters['events_in'] == ingested() > 0, 30,
+                     'the first part compensated')
+        first = ingested()
+        ingest.send_signal(signal.SIGKILL)
+        ingest.wait(timeout=10)
+        # the driver runs on while no ingest takes its packets
+        _drive(driver, chunks, killed)
+    with node_process('ingest', tmp_path / 'ingest_restarted.log', source='driver'):
+        ingest_up()
+        _drive(driver, chunks, range(killed.stop, len(chunks)))
+        # best effort, as drivers publish: what the link dropped is counted by seq, but for
+        # the first packet, which can go before the new reader's match completes (the driver
+        # still sees the killed one's reader)
+        ros.wait_for(lambda: ingested('packets') + ingested('sequence_gaps')
+                     >= len(chunks) - killed.stop - 1, 30, 'the restarted ingest to take the rest')
+        ros.wait_for(lambda: compensator.counters['events_in'] == first + ingested()
+                     and tracker.counters['events'] == first + ingested(), 60,
+                     'the restarted ingest\'s events compensated and tracked')
+        log = (tmp_path / 'ingest_restarted.log').read_text()
+    resumed_ns = int(chunks[killed.stop]['t'][0])
+    # the consumers saw a new stream from the restarted ingest, nothing lost within either
+    assert tracker.counters['input_restarts'] == 1, log
+    assert compensator.counters['sequence_gaps'] == tracker.counters['sequence_gaps'] == 0
+    _assert_estimate_back(tracker, resumed_ns, truth)
