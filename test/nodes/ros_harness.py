@@ -179,10 +179,11 @@ class EventPacketTalker:
 
 
 @contextlib.contextmanager
-def node_process(module, log, **parameters):
+def node_process(module, log, env=None, **parameters):
     """Run the node ``vibes_ros.nodes.<module>`` as a process of its own, its output to ``log``.
 
-    Yields the ``subprocess.Popen``; one still running at the end is killed.
+    ``env`` replaces the environment (default: this process's). Yields the
+    ``subprocess.Popen``; one still running at the end is killed.
     """
     arguments = []
     for name, value in parameters.items():
@@ -191,7 +192,7 @@ def node_process(module, log, **parameters):
     with open(log, 'wb') as output:
         process = subprocess.Popen(
             [sys.executable, '-m', f'vibes_ros.nodes.{module}', '--ros-args', *arguments],
-            stdout=output, stderr=subprocess.STDOUT)
+            stdout=output, stderr=subprocess.STDOUT, env=env)
     try:
         yield process
     finally:

@@ -1,6 +1,8 @@
 """Injected faults with real nodes over real DDS: what survives, what is counted, what is lost."""
 
 import logging
+import os
+import pathlib
 import time
 import signal
 
@@ -220,3 +222,62 @@ def test_ingest_killed_and_restarted_the_graph_runs_on(ros, vibrating_stream, tm
     assert tracker.counters['input_restarts'] == 1, log
     assert compensator.counters['sequence_gaps'] == tracker.counters['sequence_gaps'] == 0
     _assert_estimate_back(tracker, resumed_ns, truth)
+
+
+PROFILES = pathlib.Path(__file__).resolve().parents[2] / 'config'
+
+
+def _large_packets(path, count=3, events_per_packet=700_000):
+    """Write ``count`` EventPackets of 2-4 MB of evt3 on /vibes/events; return their payloads."""
+    from msg_adapters.bags import BagWriter
+    from msg_adapters.event_packet import PacketWriter
+    from msg_adapters.typestore import EVENT_PACKET
+    rng = np.random.default_rng(11)
+    writer = PacketWriter(1280, 720)
+    payloads = []
+    with BagWriter(path) as bag:
+        bag.add_topic(graph.EVENTS, EVENT_PACKET)
+        for index in range(count):
+            t = np.sort(rng.integers(0, 100_000_000, events_per_packet)) + index * 100_000_000
+            events = make_events(rng.integers(0, 1280, events_per_packet),
+                                 rng.integers(0, 720, events_per_packet),
+                                 rng.integers(0, 2, events_per_packet), t)
+            packet = writer.pack(events, index, record=True)
+            payloads.append(bytes(packet.events))
+            bag.write(graph.EVENTS, 10**9 * (index + 1), packet)
+    return payloads
+
+
+@pytest.mark.parametrize('profile', ['fastdds_local.xml', 'fastdds_robot.xml', None],
+                         ids=['local', 'robot', 'default'])
+def test_packets_larger_than_the_default_shared_memory_segment_cross_processes(tmp_path,
+                                                                               profile):
+    # best effort, as a camera driver publishes: a lost fragment loses the whole packet
+    payloads = _large_packets(tmp_path / 'large')
+    assert all(2 << 20 <= len(payload) <= 4 << 20 for payload in payloads)
+    env = dict(os.environ)
+    env.pop('FASTRTPS_DEFAULT_PROFILES_FILE', None)
+    if profile is not None:
+        env['FASTRTPS_DEFAULT_PROFILES_FILE'] = str(PROFILES / profile)
+    out = tmp_path / 'recorded'
+    with node_process('recorder', tmp_path / 'recorder.log', env=env, output=out,
+                      topics=[graph.EVENTS], discovery_period=0.05) as recorder, \
+            node_process('player', tmp_path / 'player.log', env=env, bag=tmp_path / 'large',
+                         topics=[graph.EVENTS], rate=10.0, wait_for_subscribers=1,
+                         reliability='best_effort') as player:
+        deadline = time.monotonic() + 60
+        while 'playback finished' not in (tmp_path / 'player.log').read_text():
+            assert time.monotonic() < deadline and player.poll() is None, 'no playback'
+            time.sleep(0.1)
+        time.sleep(1.0)  # the last packet on its way into the bag
+        recorder.send_signal(signal.SIGINT)
+        recorder.wait(timeout=20)
+    log = (tmp_path / 'recorder.log').read_text() + (tmp_path / 'player.log').read_text()
+    received = [bytes(record.events) for _, _, _, record in iter_messages(out, [graph.EVENTS])]
+    if profile is None:
+        # Fast DDS's own 512 KiB segments split each packet; best effort loses some (1-2 of the
+        # 3 in three runs): what arrives is intact and in order
+        assert all(payload in payloads for payload in received), log
+        assert received == sorted(received, key=payloads.index), log
+        return
+    assert received == payloads, log
