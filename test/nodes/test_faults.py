@@ -281,3 +281,70 @@ def test_packets_larger_than_the_default_shared_memory_segment_cross_processes(t
         assert received == sorted(received, key=payloads.index), log
         return
     assert received == payloads, log
+
+
+def test_a_subscriber_far_slower_than_the_publisher_drops_the_oldest_counted(ros):
+    from msg_adapters.event_packet import PacketReceiver
+    from msg_adapters.typestore import EVENT_PACKET, rclpy_type
+    receiver = PacketReceiver()
+    received = []
+
+    def slow(data):
+        received.append(receiver.receive(data).packet.seq)
+        time.sleep(0.01)
+    # the graph's event QoS on both sides, as between the ingest and a lagging consumer
+    ros.plain_node('slow').create_subscription(rclpy_type(EVENT_PACKET), '/fault/events', slow,
+                                               EVENT_QOS, raw=True)
+    talker = EventPacketTalker(ros.plain_node('fast'), '/fault/events', WIDTH, HEIGHT,
+                               EVENT_QOS)
+    ros.wait_for(lambda: talker.get_subscription_count() >= 1, 10, 'the slow subscriber')
+    rng = np.random.default_rng(3)
+    events = _packet_events(0, rng)[:200]
+    published = 4 * EVENT_QOS.depth
+    for index in range(published):
+        shifted = events.copy()
+        shifted['t'] += index * 1_000_000
+        talker.publish(shifted, index)
+    taken_while_publishing = len(received)
+    ros.wait_for(lambda: received and received[-1] == published - 1, 60, 'the last message')
+    # what waited was bounded by the queues (writer and reader), never the whole backlog
+    assert len(received) - taken_while_publishing <= 2 * EVENT_QOS.depth
+    # every message is received or counted missing by seq
+    assert len(received) + receiver.gaps.missing == published
+    assert receiver.gaps.missing > 0 and received == sorted(received)
+
+
+def test_sensor_clock_wraps_and_jumps_back_the_stream_goes_on(ros):
+    from vibes_ros.nodes.common import DRIVER_QOS
+    from vibes_ros.nodes.compensator import CompensatorNode
+    from vibes_ros.nodes.ingest import IngestNode
+    from vibes_ros.nodes.tracker import TrackerNode
+    ingest = ros.add(IngestNode, source='driver')
+    tracker = ros.add(TrackerNode)
+    compensator = ros.add(CompensatorNode, preview_rate_hz=0.0)
+    driver = EventPacketTalker(ros.plain_node('driver'), graph.DRIVER_EVENTS, WIDTH, HEIGHT,
+                               DRIVER_QOS)
+    ros.wait_for(lambda: driver.get_subscription_count() >= 1, 10, 'the ingest')
+    ros.wait_for(lambda: ingest._events_pub.get_subscription_count() >= 2, 10, 'the graph')
+    rng = np.random.default_rng(5)
+
+    def publish(start_ns, count):
+        for index in range(count):
+            events = _packet_events(0, rng)[::4]
+            events['t'] = start_ns + index * 10_000_000 + events['t'] * 10
+            driver.publish(events, index)
+            time.sleep(0.01)
+    # sensor time as the camera counts it: 16.70-16.90 s crosses EVT 3.0's 24-bit wrap
+    driver.writer.time_base_ns = 0
+    publish(16_700_000_000, 20)
+    # then the sensor clock jumps back 10 s (seq runs on): decoders read it as one more wrap
+    seq = driver.writer.seq
+    driver.restart()
+    driver.writer.seq, driver.writer.time_base_ns = seq, 0
+    publish(6_900_000_000, 20)
+    sent = 40 * len(_packet_events(0, rng)[::4])
+    ros.wait_for(lambda: ingest.counters['events'] == sent, 30, 'every event ingested')
+    assert ingest.counters['clock_wraps'] == 2 and ingest.counters['sequence_gaps'] == 0
+    ros.wait_for(lambda: compensator.counters['events_in'] == sent
+                 and tracker.counters['events'] == sent, 30, 'the stream through both')
+    assert compensator.counters['invalid_messages'] == tracker.counters['invalid_messages'] == 0

@@ -14,14 +14,11 @@ DRIVER_QOS = QoSProfile(
     history=HistoryPolicy.KEEP_LAST, depth=1000, reliability=ReliabilityPolicy.BEST_EFFORT,
     durability=DurabilityPolicy.VOLATILE)
 
-#: Event streams inside the graph: reliable and keep-all, so a consumer that falls behind during
-#: a burst receives every packet late instead of losing the oldest (memory grows meanwhile).
+#: Event streams inside the graph: reliable, the newest 1000 messages queued per writer and per
+#: reader, so a burst reaches a consumer that falls behind late, and one that stays behind loses
+#: the oldest (its seq counts them) instead of queuing without bound (keep-all did: 10 MB per
+#: 1000 small messages behind).
 EVENT_QOS = QoSProfile(
-    history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE,
-    durability=DurabilityPolicy.VOLATILE)
-
-#: Event input of consumers that may skip packets (the tracker): the newest 1000 are kept.
-SAMPLED_EVENT_QOS = QoSProfile(
     history=HistoryPolicy.KEEP_LAST, depth=1000, reliability=ReliabilityPolicy.RELIABLE,
     durability=DurabilityPolicy.VOLATILE)
 

@@ -19,11 +19,12 @@ Files and the simulator are replayed by event time scaled by ``rate`` (0: as fas
 possible), optionally in a loop; their event times continue across loops.
 
 Publishes ``/vibes/events`` (``event_camera_msgs/EventPacket`` evt3, as metavision_driver
-sends it; reliable KeepAll), with ``sampled_rate`` > 0 the events of whole messages within that
-many events/s as a stream of its own on ``/vibes/events_sampled`` (for a tracker that cannot
-take the whole stream: the rest never crosses to it), ``/vibes/camera_info`` (latched sensor
-size), ``/vibes/ingest/rate`` (events/s, 10 Hz) and ``/diagnostics`` (counters: packets, events,
-invalid packets, sequence gaps, decoder drops). Bad input is counted and logged, never fatal.
+sends it; reliable KeepLast(1000)), with ``sampled_rate`` > 0 the events of whole messages
+within that many events/s as a stream of its own on ``/vibes/events_sampled`` (for a tracker
+that cannot take the whole stream: the rest never crosses to it), ``/vibes/camera_info``
+(latched sensor size), ``/vibes/ingest/rate`` (events/s, 10 Hz) and ``/diagnostics``
+(counters: packets, events, invalid packets, sequence gaps, decoder drops, sensor clock wraps
+and events whose time stepped back). Bad input is counted and logged, never fatal.
 
 Where the source speaks evt3 already (a driver's evt3 packets, an EVT 3.0 ``.raw`` file, the one
 evt3 topic of a bag) its bytes go out as they came, gathered into messages of ``batch_s``;
@@ -136,7 +137,9 @@ class IngestNode(Node):
         #: Counters published on /diagnostics.
         self.counters = {'packets': 0, 'events': 0, 'invalid_packets': 0, 'sequence_gaps': 0,
                          'decoder_drops': 0, 'unencodable_events': 0, 'sampled_events': 0,
-                         'imu_samples': 0}
+                         'imu_samples': 0, 'clock_wraps': 0, 'time_backsteps': 0}
+        #: The decoder stream whose clock counts were last taken, and those counts.
+        self._clock_seen = (None, 0, 0)
         self._rate_events = 0
         self._rate_since = time.monotonic()
         self._size = None
@@ -428,6 +431,7 @@ class IngestNode(Node):
             self.counters['decoder_drops'] = int(
                 getattr(stats, 'out_of_range', 0) + getattr(stats, 'truncated_bytes', 0)
                 + getattr(stats, 'unknown_words', 0) + getattr(stats, 'invalid', 0))
+            self._count_clock(stats)
         if payload is not None:
             if self._payloads and payload[1] != self._time_base_ns:
                 self._flush(stamp_ns)  # one message, one time base
@@ -438,6 +442,26 @@ class IngestNode(Node):
             span_ns = int(events['t'][-1]) - int(self._batch[0]['t'][0])
             if span_ns >= self.params.config['batch_s'] * 1e9:
                 self._flush(stamp_ns)
+
+    def _count_clock(self, stats):
+        """Count and log the sensor clock's wraps and back-steps the decoder saw since last."""
+        stream, wraps, backsteps = self._clock_seen
+        if stream is not self._stream:
+            wraps = backsteps = 0
+        seen = getattr(stats, 'wraps', 0), getattr(stats, 'backsteps', 0)
+        new_wraps, new_backsteps = seen[0] - wraps, seen[1] - backsteps
+        self._clock_seen = (self._stream, *seen)
+        if new_wraps:
+            self.counters['clock_wraps'] += new_wraps
+            # a wrap that was a jump back of the sensor clock reads as a jump ahead of 2^24 us
+            self.get_logger().warning(
+                f'the sensor clock wrapped {new_wraps} time(s) '
+                f'({self.counters["clock_wraps"]} so far)', throttle_duration_sec=2.0)
+        if new_backsteps:
+            self.counters['time_backsteps'] += new_backsteps
+            self.get_logger().info(
+                f'{new_backsteps} events stepped back in time, held at the last time '
+                f'({self.counters["time_backsteps"]} so far)', throttle_duration_sec=10.0)
 
     def _restart_output(self):
         """Start new output streams: seq from 0, evt3 encoders without state."""

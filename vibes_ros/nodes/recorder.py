@@ -40,7 +40,8 @@ SPECS = (
                     '/vibes/motion', '/vibes/harmonics', '/vibes/tracks', '/vibes/depth',
                     '/vibes/motor/state', '/diagnostics'],
          'topics to record (absolute names)', live=False),
-    Spec('queue_depth', 1000, 'queue depth for best-effort topics (reliable ones keep all)',
+    Spec('queue_depth', 1000, 'messages queued per topic while the disk lags (then the oldest '
+         'go, counted by seq on EventPacket topics)',
          low=1, high=100000, live=False),
     Spec('discovery_period', 0.2, 'seconds between looks for new publishers', low=0.01,
          high=10.0, live=False),
@@ -111,11 +112,10 @@ class RecorderNode(Node):
         publishers = self.get_publishers_info_by_topic(topic)
         best_effort = any(info.qos_profile.reliability == ReliabilityPolicy.BEST_EFFORT
                           for info in publishers)
-        # Reliable publishers are met keep-all (nothing is dropped while the disk lags); a
-        # best-effort one (a camera driver) gets a queue of queue_depth messages.
+        # A queue of queue_depth messages: a keep-all reader acknowledges what it queues, so a
+        # lagging disk would grow it without bound.
         qos = QoSProfile(
-            depth=self._depth, durability=_durability(publishers),
-            history=HistoryPolicy.KEEP_LAST if best_effort else HistoryPolicy.KEEP_ALL,
+            depth=self._depth, durability=_durability(publishers), history=HistoryPolicy.KEEP_LAST,
             reliability=(ReliabilityPolicy.BEST_EFFORT if best_effort
                          else ReliabilityPolicy.RELIABLE))
         self._writer.add_topic(topic, msgtype)

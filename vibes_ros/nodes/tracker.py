@@ -45,7 +45,7 @@ from vibes_ros.core.params import params_from_dict, params_to_dict, VibesParams
 from vibes_ros.core.pipeline import ACTIVE, VibesPipeline
 from vibes_ros.nodes import graph
 from vibes_ros.nodes.common import (
-    count_sequence, diagnostics, LATCHED_QOS, SAMPLED_EVENT_QOS, STATE_QOS, spin_node)
+    count_sequence, diagnostics, EVENT_QOS, LATCHED_QOS, STATE_QOS, spin_node)
 from vibes_ros.nodes.motion_messages import (
     harmonics_to_message, motion_to_message, tracks_to_message)
 from vibes_ros.nodes.parameters import ParameterSet, Spec
@@ -128,7 +128,7 @@ class TrackerNode(Node):
                                  LATCHED_QOS)
         self._receiver = PacketReceiver()
         self.create_subscription(rclpy_type(EVENT_PACKET), self.params.config[0]['events_topic'],
-                                 self._on_events, SAMPLED_EVENT_QOS, raw=True)
+                                 self._on_events, EVENT_QOS, raw=True)
         self._motor = DcMotor()
         self._motor_voltage = None
         self.create_subscription(Float64MultiArray, graph.MOTOR_STATE, self._on_motor_state,
