@@ -337,11 +337,11 @@ def test_sensor_clock_wraps_and_jumps_back_the_stream_goes_on(ros):
     # sensor time as the camera counts it: 16.70-16.90 s crosses EVT 3.0's 24-bit wrap
     driver.writer.time_base_ns = 0
     publish(16_700_000_000, 20)
-    # then the sensor clock jumps back 10 s (seq runs on): decoders read it as one more wrap
+    # then the sensor clock jumps back 0.1 s (seq runs on): decoders read it as one more wrap
     seq = driver.writer.seq
     driver.restart()
     driver.writer.seq, driver.writer.time_base_ns = seq, 0
-    publish(6_900_000_000, 20)
+    publish(16_800_000_000, 20)
     sent = 40 * len(_packet_events(0, rng)[::4])
     ros.wait_for(lambda: ingest.counters['events'] == sent, 30, 'every event ingested')
     assert ingest.counters['clock_wraps'] == 2 and ingest.counters['sequence_gaps'] == 0
