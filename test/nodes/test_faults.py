@@ -94,26 +94,31 @@ FREQUENCY_HZ = 40.0
 SIM_WIDTH, SIM_HEIGHT = 240, 180
 
 
-@pytest.fixture(scope='module')
-def vibrating_stream():
-    """Return 3 s of a camera vibrating over a checkerboard as 10 ms chunks, and the truth.
+def _looped(recording, laps, start_ns=0, frequency_hz=FREQUENCY_HZ):
+    """Return ``laps`` x 0.5 s of a simulated checkerboard as 10 ms chunks from ``start_ns``.
 
-    0.5 s are simulated (20 whole periods) and repeated, so the vibration runs on seamlessly.
+    0.5 s are simulated (whole periods) and repeated, so a vibration runs on seamlessly.
     """
     from vibes_ros.core.simulation import SensorConfig, SimulationConfig, Simulator
     lap_ns = 500_000_000
     simulator = Simulator(SimulationConfig(
-        scene='checkerboard', scene_motion='static', recording='vev', seconds=lap_ns / 1e9,
-        width=SIM_WIDTH, height=SIM_HEIGHT, frequency_hz=FREQUENCY_HZ, amplitude_px=(2.0, 1.5),
+        scene='checkerboard', scene_motion='static', recording=recording, seconds=lap_ns / 1e9,
+        width=SIM_WIDTH, height=SIM_HEIGHT, frequency_hz=frequency_hz, amplitude_px=(2.0, 1.5),
         seed=1, sensor=SensorConfig(contrast_on=0.5, contrast_off=0.5)))
     lap = np.concatenate(list(simulator.chunks()))
     chunks = []
-    for index in range(6):
+    for index in range(laps):
         events = lap.copy()
-        events['t'] += index * lap_ns
+        events['t'] += start_ns + index * lap_ns
         chunks += np.array_split(events, np.searchsorted(
-            events['t'], np.arange(1, 50) * 10_000_000 + index * lap_ns))
+            events['t'], np.arange(1, 50) * 10_000_000 + start_ns + index * lap_ns))
     return chunks, simulator.ground_truth
+
+
+@pytest.fixture(scope='module')
+def vibrating_stream():
+    """Return 3 s of a camera vibrating over a checkerboard as 10 ms chunks, and the truth."""
+    return _looped('vev', 6)
 
 
 #: Hz the estimate may be off 1.8 s after the stream came back (the filter is still settling).
@@ -348,3 +353,33 @@ def test_sensor_clock_wraps_and_jumps_back_the_stream_goes_on(ros):
     ros.wait_for(lambda: compensator.counters['events_in'] == sent
                  and tracker.counters['events'] == sent, 30, 'the stream through both')
     assert compensator.counters['invalid_messages'] == tracker.counters['invalid_messages'] == 0
+
+
+def test_motor_stops_and_restarts_at_another_voltage(ros, vibrating_stream):
+    from sensor_msgs.msg import CameraInfo
+
+    from msg_adapters.pointcloud import camera_info
+    from vibes_ros.nodes.common import LATCHED_QOS
+    from vibes_ros.nodes.tracker import TrackerNode
+    # 1 s at 40 Hz, 0.5 s of the camera at rest, 1.5 s at 50 Hz
+    segments = [vibrating_stream[0][:100], _looped('sev', 1, 1_000_000_000)[0],
+                _looped('vev', 3, 1_500_000_000, frequency_hz=50.0)[0]]
+    tracker = ros.add(TrackerNode)
+    node = ros.plain_node('camera')
+    node.create_publisher(CameraInfo, graph.CAMERA_INFO, LATCHED_QOS).publish(
+        camera_info(SIM_WIDTH, SIM_HEIGHT, 0, 'cam'))
+    talker = EventPacketTalker(node, graph.EVENTS, SIM_WIDTH, SIM_HEIGHT, EVENT_QOS)
+    ros.wait_for(lambda: tracker.pipeline is not None
+                 and talker.get_subscription_count() >= 1, 10, 'the tracker subscribing')
+    states = []
+    sent = 0
+    for chunks in segments:
+        for events in chunks:
+            talker.publish(events, int(events['t'][-1]))
+            time.sleep(0.005)
+        sent += sum(len(events) for events in chunks)
+        ros.wait_for(lambda: tracker.counters['events'] == sent, 60, 'the tracker to take all')
+        states.append(tracker.pipeline.estimate.state)
+    # tracking, then no vibration (this run: recovering), then tracking the new frequency
+    assert states[0] == 'tracking' and states[1] != 'tracking' and states[2] == 'tracking', states
+    assert tracker.pipeline.estimate.frequency_hz == pytest.approx(50.0, abs=SETTLING_HZ)
