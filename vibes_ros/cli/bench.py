@@ -23,6 +23,7 @@ BENCHMARKS = {
     'throughput': 'vibes_ros.bench.throughput',
     'accuracy': 'vibes_ros.bench.accuracy',
     'depth': 'vibes_ros.bench.depth',
+    'soak': 'vibes_ros.bench.soak',
 }
 
 #: Options of each benchmark under ``--quick``.
@@ -34,6 +35,7 @@ QUICK = {
     'throughput': ['--rates', '10', '--seconds', '1'],
     'accuracy': ['--only', '0', '--no-depth'],
     'depth': ['--seconds', '0.5', '--trackers', '16', '--repeats', '1'],
+    'soak': ['--minutes', '0.5'],
 }
 
 
