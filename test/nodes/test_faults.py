@@ -3,8 +3,8 @@
 import logging
 import os
 import pathlib
-import time
 import signal
+import time
 
 import numpy as np
 import pytest
@@ -255,7 +255,7 @@ def _large_packets(path, count=3, events_per_packet=700_000):
 
 @pytest.mark.parametrize('profile', ['fastdds_local.xml', 'fastdds_robot.xml', None],
                          ids=['local', 'robot', 'default'])
-def test_packets_larger_than_the_default_shared_memory_segment_cross_processes(tmp_path,
+def test_packets_larger_than_the_default_shared_memory_segment_cross_processes(ros, tmp_path,
                                                                                profile):
     # best effort, as a camera driver publishes: a lost fragment loses the whole packet
     payloads = _large_packets(tmp_path / 'large')
@@ -265,6 +265,7 @@ def test_packets_larger_than_the_default_shared_memory_segment_cross_processes(t
     if profile is not None:
         env['FASTRTPS_DEFAULT_PROFILES_FILE'] = str(PROFILES / profile)
     out = tmp_path / 'recorded'
+    diagnostics = watch_diagnostics(ros.plain_node('watcher'))
     with node_process('recorder', tmp_path / 'recorder.log', env=env, output=out,
                       topics=[graph.EVENTS], discovery_period=0.05) as recorder, \
             node_process('player', tmp_path / 'player.log', env=env, bag=tmp_path / 'large',
@@ -274,7 +275,11 @@ def test_packets_larger_than_the_default_shared_memory_segment_cross_processes(t
         while 'playback finished' not in (tmp_path / 'player.log').read_text():
             assert time.monotonic() < deadline and player.poll() is None, 'no playback'
             time.sleep(0.1)
-        time.sleep(1.0)  # the last packet on its way into the bag
+        if profile is None:
+            time.sleep(1.0)  # what may still arrive
+        else:
+            ros.wait_for(lambda: _written(diagnostics, graph.EVENTS) == len(payloads), 30,
+                         'the recorder to write every packet')
         recorder.send_signal(signal.SIGINT)
         recorder.wait(timeout=20)
     log = (tmp_path / 'recorder.log').read_text() + (tmp_path / 'player.log').read_text()
