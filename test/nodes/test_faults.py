@@ -94,7 +94,7 @@ FREQUENCY_HZ = 40.0
 SIM_WIDTH, SIM_HEIGHT = 240, 180
 
 
-def _looped(recording, laps, start_ns=0, frequency_hz=FREQUENCY_HZ):
+def _looped(recording, laps, start_ns=0, frequency_hz=FREQUENCY_HZ, scene='checkerboard'):
     """Return ``laps`` x 0.5 s of a simulated checkerboard as 10 ms chunks from ``start_ns``.
 
     0.5 s are simulated (whole periods) and repeated, so a vibration runs on seamlessly.
@@ -102,7 +102,7 @@ def _looped(recording, laps, start_ns=0, frequency_hz=FREQUENCY_HZ):
     from vibes_ros.core.simulation import SensorConfig, SimulationConfig, Simulator
     lap_ns = 500_000_000
     simulator = Simulator(SimulationConfig(
-        scene='checkerboard', scene_motion='static', recording=recording, seconds=lap_ns / 1e9,
+        scene=scene, scene_motion='static', recording=recording, seconds=lap_ns / 1e9,
         width=SIM_WIDTH, height=SIM_HEIGHT, frequency_hz=frequency_hz, amplitude_px=(2.0, 1.5),
         seed=1, sensor=SensorConfig(contrast_on=0.5, contrast_off=0.5)))
     lap = np.concatenate(list(simulator.chunks()))
@@ -360,15 +360,13 @@ def test_sensor_clock_wraps_and_jumps_back_the_stream_goes_on(ros):
     assert compensator.counters['invalid_messages'] == tracker.counters['invalid_messages'] == 0
 
 
-def test_motor_stops_and_restarts_at_another_voltage(ros, vibrating_stream):
+def _track_segments(ros, segments):
+    """Feed the tracker ``segments`` of chunks in turn; return it and its state after each."""
     from sensor_msgs.msg import CameraInfo
 
     from msg_adapters.pointcloud import camera_info
     from vibes_ros.nodes.common import LATCHED_QOS
     from vibes_ros.nodes.tracker import TrackerNode
-    # 1 s at 40 Hz, 0.5 s of the camera at rest, 1.5 s at 50 Hz
-    segments = [vibrating_stream[0][:100], _looped('sev', 1, 1_000_000_000)[0],
-                _looped('vev', 3, 1_500_000_000, frequency_hz=50.0)[0]]
     tracker = ros.add(TrackerNode)
     node = ros.plain_node('camera')
     node.create_publisher(CameraInfo, graph.CAMERA_INFO, LATCHED_QOS).publish(
@@ -385,6 +383,24 @@ def test_motor_stops_and_restarts_at_another_voltage(ros, vibrating_stream):
         sent += sum(len(events) for events in chunks)
         ros.wait_for(lambda: tracker.counters['events'] == sent, 60, 'the tracker to take all')
         states.append(tracker.pipeline.estimate.state)
+    return tracker, states
+
+
+def test_motor_stops_and_restarts_at_another_voltage(ros, vibrating_stream):
+    # 1 s at 40 Hz, 0.5 s of the camera at rest, 1.5 s at 50 Hz
+    tracker, states = _track_segments(ros, [
+        vibrating_stream[0][:100], _looped('sev', 1, 1_000_000_000)[0],
+        _looped('vev', 3, 1_500_000_000, frequency_hz=50.0)[0]])
     # tracking, then no vibration (this run: recovering), then tracking the new frequency
     assert states[0] == 'tracking' and states[1] != 'tracking' and states[2] == 'tracking', states
     assert tracker.pipeline.estimate.frequency_hz == pytest.approx(50.0, abs=SETTLING_HZ)
+
+
+def test_scene_replaced_by_another_the_estimate_goes_on(ros, vibrating_stream):
+    # 1 s of the checkerboard, then another scene (the logo) at the same vibration
+    logo, truth = _looped('vev', 3, 1_000_000_000, scene='logo')
+    tracker, states = _track_segments(ros, [vibrating_stream[0][:100], logo])
+    assert states == ['tracking', 'tracking'], states
+    assert tracker.pipeline.estimate.t_ns > 2_000_000_000
+    assert tracker.pipeline.estimate.frequency_hz == pytest.approx(truth.frequency_hz,
+                                                                   abs=SETTLING_HZ)
