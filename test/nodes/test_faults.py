@@ -1,0 +1,406 @@
+"""Injected faults with real nodes over real DDS: what survives, what is counted, what is lost."""
+
+import logging
+import os
+import pathlib
+import signal
+import time
+
+import numpy as np
+import pytest
+import yaml
+
+from msg_adapters.bags import iter_messages
+from msg_adapters.mcap_storage import CHUNK_SIZE
+from nodes.ros_harness import EventPacketTalker, node_process
+from vibes_ros.core.events import make_events
+from vibes_ros.nodes import graph
+from vibes_ros.nodes.common import EVENT_QOS, STATE_QOS
+
+pytestmark = pytest.mark.ros
+
+WIDTH, HEIGHT = 640, 480
+#: Events per packet: about 10 kB of evt3, so a recording fills several MCAP chunks.
+PACKET_EVENTS = 4000
+
+
+def _packet_events(index, rng):
+    """Return the events of packet ``index``: 1 ms of random pixels, time-sorted."""
+    t = np.sort(rng.integers(0, 1_000_000, PACKET_EVENTS)) + index * 1_000_000
+    return make_events(rng.integers(0, WIDTH, PACKET_EVENTS), rng.integers(0, HEIGHT,
+                       PACKET_EVENTS), rng.integers(0, 2, PACKET_EVENTS), t)
+
+
+def watch_diagnostics(node):
+    """Return ``{node name: {key: value}}``, kept up to date from ``/diagnostics``."""
+    from diagnostic_msgs.msg import DiagnosticArray
+    latest = {}
+
+    def on_diagnostics(message):
+        for status in message.status:
+            latest[status.name] = {value.key: value.value for value in status.values}
+    node.create_subscription(DiagnosticArray, graph.DIAGNOSTICS, on_diagnostics, STATE_QOS)
+    return latest
+
+
+def _written(diagnostics, topic):
+    """Return the messages the recorder reported written on ``topic`` (0 before its first)."""
+    return int(diagnostics.get('vibes_recorder', {}).get(f'messages {topic}', 0))
+
+
+@pytest.mark.parametrize('stop_signal', [signal.SIGINT, signal.SIGTERM, signal.SIGKILL],
+                         ids=['SIGINT', 'SIGTERM', 'SIGKILL'])
+def test_recorder_process_stopped_mid_stream_leaves_a_readable_bag(ros, tmp_path, stop_signal,
+                                                                   caplog):
+    out = tmp_path / 'bag'
+    node = ros.plain_node('talker')
+    diagnostics = watch_diagnostics(node)
+    talker = EventPacketTalker(node, graph.EVENTS, WIDTH, HEIGHT, EVENT_QOS)
+    rng = np.random.default_rng(7)
+    with node_process('recorder', tmp_path / 'recorder.log', output=out,
+                      topics=[graph.EVENTS], discovery_period=0.05) as recorder:
+        ros.wait_for(lambda: talker.get_subscription_count() >= 1, 30, 'the recorder')
+        # a first part that the recorder reports written, then the signal mid-stream
+        before = 300
+        for index in range(before):
+            talker.publish(_packet_events(index, rng), index)
+        ros.wait_for(lambda: _written(diagnostics, graph.EVENTS) == before, 30,
+                     'the recorder to write the first part')
+        for index in range(before, before + 100):
+            talker.publish(_packet_events(index, rng), index)
+            if index == before + 50:
+                recorder.send_signal(stop_signal)
+        code = recorder.wait(timeout=20)
+    log = (tmp_path / 'recorder.log').read_text()
+    with caplog.at_level(logging.WARNING, logger='msg_adapters.bags'):
+        records = [record for _, _, _, record in iter_messages(out, [graph.EVENTS])]
+    seqs = [record.seq for record in records]
+    # what the bag holds is the stream from its start, nothing missing in between
+    assert seqs == list(range(len(seqs))), log
+    if stop_signal == signal.SIGKILL:
+        assert code == -signal.SIGKILL and not (out / 'metadata.yaml').exists()
+        # the complete chunks are read; the one being filled is lost
+        assert 'was not closed' in caplog.text
+        packet_bytes = min(len(record.events) for record in records)
+        assert before - CHUNK_SIZE // packet_bytes - 1 <= len(seqs) <= before + 51, log
+        return
+    assert code == 0 and 'Traceback' not in log, log
+    assert len(seqs) >= before and 'was not closed' not in caplog.text
+    metadata = yaml.safe_load((out / 'metadata.yaml').read_text())
+    assert metadata['rosbag2_bagfile_information']['message_count'] == len(seqs)
+
+
+FREQUENCY_HZ = 40.0
+SIM_WIDTH, SIM_HEIGHT = 240, 180
+
+
+def _looped(recording, laps, start_ns=0, frequency_hz=FREQUENCY_HZ, scene='checkerboard'):
+    """Return ``laps`` x 0.5 s of a simulated checkerboard as 10 ms chunks from ``start_ns``.
+
+    0.5 s are simulated (whole periods) and repeated, so a vibration runs on seamlessly.
+    """
+    from vibes_ros.core.simulation import SensorConfig, SimulationConfig, Simulator
+    lap_ns = 500_000_000
+    simulator = Simulator(SimulationConfig(
+        scene=scene, scene_motion='static', recording=recording, seconds=lap_ns / 1e9,
+        width=SIM_WIDTH, height=SIM_HEIGHT, frequency_hz=frequency_hz, amplitude_px=(2.0, 1.5),
+        seed=1, sensor=SensorConfig(contrast_on=0.5, contrast_off=0.5)))
+    lap = np.concatenate(list(simulator.chunks()))
+    chunks = []
+    for index in range(laps):
+        events = lap.copy()
+        events['t'] += start_ns + index * lap_ns
+        chunks += np.array_split(events, np.searchsorted(
+            events['t'], np.arange(1, 50) * 10_000_000 + start_ns + index * lap_ns))
+    return chunks, simulator.ground_truth
+
+
+@pytest.fixture(scope='module')
+def vibrating_stream():
+    """Return 3 s of a camera vibrating over a checkerboard as 10 ms chunks, and the truth."""
+    return _looped('vev', 6)
+
+
+#: Hz the estimate may be off 1.8 s after the stream came back (the filter is still settling).
+SETTLING_HZ = 0.1
+
+
+def _tracking_after(tracker, t_ns):
+    """Return True once the tracker's estimate is ``tracking`` at sensor time past ``t_ns``."""
+    estimate = tracker.pipeline.estimate if tracker.pipeline is not None else None
+    return estimate is not None and estimate.state == 'tracking' and estimate.t_ns > t_ns
+
+
+def _assert_estimate_back(tracker, t_ns, truth):
+    """Assert the tracker's estimate is ``tracking`` past ``t_ns`` at the true frequency."""
+    assert _tracking_after(tracker, t_ns), tracker.pipeline.estimate
+    assert tracker.pipeline.estimate.frequency_hz == pytest.approx(truth.frequency_hz,
+                                                                   abs=SETTLING_HZ)
+
+
+def _drive(driver, chunks, indices):
+    """Publish ``chunks[i]`` for ``i`` in ``indices`` as the driver's packets, paced loosely."""
+    for index in indices:
+        events = chunks[index]
+        driver.publish(events, int(events['t'][-1]))
+        time.sleep(0.01)
+
+
+def test_camera_topic_stops_and_resumes(ros, vibrating_stream):
+    from vibes_ros.nodes.common import DRIVER_QOS
+    from vibes_ros.nodes.compensator import CompensatorNode
+    from vibes_ros.nodes.ingest import IngestNode
+    from vibes_ros.nodes.tracker import TrackerNode
+    chunks, truth = vibrating_stream
+    ingest = ros.add(IngestNode, source='driver')
+    tracker = ros.add(TrackerNode)
+    compensator = ros.add(CompensatorNode, preview_rate_hz=0.0)
+    driver = EventPacketTalker(ros.plain_node('driver'), graph.DRIVER_EVENTS, SIM_WIDTH,
+                               SIM_HEIGHT, DRIVER_QOS)
+    ros.wait_for(lambda: driver.get_subscription_count() >= 1, 10, 'the ingest')
+    ros.wait_for(lambda: ingest._events_pub.get_subscription_count() >= 2, 10, 'the graph')
+    # 0.9 s of stream, 0.3 s whose packets the driver counted but never delivered, 1.8 s more
+    paused = range(90, 120)
+    _drive(driver, chunks, range(paused.start))
+    ros.wait_for(lambda: _tracking_after(tracker, 0), 60, 'tracking before the pause')
+    time.sleep(1.0)  # no packet for a second
+    driver.writer.seq += len(paused)
+    _drive(driver, chunks, range(paused.stop, len(chunks)))
+    resumed_ns = int(chunks[paused.stop]['t'][0])
+    sent = sum(len(events) for index, events in enumerate(chunks) if index not in paused)
+    ros.wait_for(lambda: ingest.counters['events'] == sent, 30, 'every delivered event ingested')
+    # the lost packets are counted where they went missing, and nothing downstream
+    assert ingest.counters['sequence_gaps'] == len(paused)
+    ros.wait_for(lambda: compensator.counters['events_in'] == sent, 60, 'compensation of all')
+    ros.wait_for(lambda: tracker.counters['events'] == sent, 60, 'tracking of all')
+    assert compensator.counters['sequence_gaps'] == tracker.counters['sequence_gaps'] == 0
+    # the estimate came back after the pause, at the true frequency
+    _assert_estimate_back(tracker, resumed_ns, truth)
+
+
+def test_ingest_killed_and_restarted_the_graph_runs_on(ros, vibrating_stream, tmp_path):
+    from vibes_ros.nodes.common import DRIVER_QOS
+    from vibes_ros.nodes.compensator import CompensatorNode
+    from vibes_ros.nodes.tracker import TrackerNode
+    chunks, truth = vibrating_stream
+    tracker = ros.add(TrackerNode)
+    compensator = ros.add(CompensatorNode, preview_rate_hz=0.0)
+    node = ros.plain_node('driver')
+    diagnostics = watch_diagnostics(node)
+    driver = EventPacketTalker(node, graph.DRIVER_EVENTS, SIM_WIDTH, SIM_HEIGHT, DRIVER_QOS)
+
+    def ingest_up():
+        diagnostics.pop('vibes_ingest', None)
+        ros.wait_for(lambda: driver.get_subscription_count() >= 1, 30, 'the ingest')
+        ros.wait_for(lambda: node.count_publishers(graph.EVENTS) >= 1
+                     and 'vibes_ingest' in diagnostics, 30, 'the ingest publishing')
+
+    def ingested(key='events'):
+        return int(diagnostics.get('vibes_ingest', {}).get(key, -1))
+
+    killed = range(90, 120)
+    with node_process('ingest', tmp_path / 'ingest.log', source='driver') as ingest:
+        ingest_up()
+        _drive(driver, chunks, range(killed.start))
+        ros.wait_for(lambda: _tracking_after(tracker, 0), 60, 'tracking before the kill')
+        ros.wait_for(lambda: compensator.counters['events_in'] == ingested() > 0, 30,
+                     'the first part compensated')
+        first = ingested()
+        ingest.send_signal(signal.SIGKILL)
+        ingest.wait(timeout=10)
+        # the driver runs on while no ingest takes its packets
+        _drive(driver, chunks, killed)
+    with node_process('ingest', tmp_path / 'ingest_restarted.log', source='driver'):
+        ingest_up()
+        _drive(driver, chunks, range(killed.stop, len(chunks)))
+        # best effort, as drivers publish: what the link dropped is counted by seq, but for
+        # the first packet, which can go before the new reader's match completes (the driver
+        # still sees the killed one's reader)
+        ros.wait_for(lambda: ingested('packets') + ingested('sequence_gaps')
+                     >= len(chunks) - killed.stop - 1, 30, 'the restarted ingest to take the rest')
+        ros.wait_for(lambda: compensator.counters['events_in'] == first + ingested()
+                     and tracker.counters['events'] == first + ingested(), 60,
+                     'the restarted ingest\'s events compensated and tracked')
+        log = (tmp_path / 'ingest_restarted.log').read_text()
+    resumed_ns = int(chunks[killed.stop]['t'][0])
+    # the consumers saw a new stream from the restarted ingest, nothing lost within either
+    assert tracker.counters['input_restarts'] == 1, log
+    assert compensator.counters['sequence_gaps'] == tracker.counters['sequence_gaps'] == 0
+    _assert_estimate_back(tracker, resumed_ns, truth)
+
+
+PROFILES = pathlib.Path(__file__).resolve().parents[2] / 'config'
+
+
+def _large_packets(path, count=3, events_per_packet=700_000):
+    """Write ``count`` EventPackets of 2-4 MB of evt3 on /vibes/events; return their payloads."""
+    from msg_adapters.bags import BagWriter
+    from msg_adapters.event_packet import PacketWriter
+    from msg_adapters.typestore import EVENT_PACKET
+    rng = np.random.default_rng(11)
+    writer = PacketWriter(1280, 720)
+    payloads = []
+    with BagWriter(path) as bag:
+        bag.add_topic(graph.EVENTS, EVENT_PACKET)
+        for index in range(count):
+            t = np.sort(rng.integers(0, 100_000_000, events_per_packet)) + index * 100_000_000
+            events = make_events(rng.integers(0, 1280, events_per_packet),
+                                 rng.integers(0, 720, events_per_packet),
+                                 rng.integers(0, 2, events_per_packet), t)
+            packet = writer.pack(events, index, record=True)
+            payloads.append(bytes(packet.events))
+            bag.write(graph.EVENTS, 10**9 * (index + 1), packet)
+    return payloads
+
+
+@pytest.mark.parametrize('profile', ['fastdds_local.xml', 'fastdds_robot.xml', None],
+                         ids=['local', 'robot', 'default'])
+def test_packets_larger_than_the_default_shared_memory_segment_cross_processes(ros, tmp_path,
+                                                                               profile):
+    # best effort, as a camera driver publishes: a lost fragment loses the whole packet
+    payloads = _large_packets(tmp_path / 'large')
+    assert all(2 << 20 <= len(payload) <= 4 << 20 for payload in payloads)
+    env = dict(os.environ)
+    env.pop('FASTRTPS_DEFAULT_PROFILES_FILE', None)
+    if profile is not None:
+        env['FASTRTPS_DEFAULT_PROFILES_FILE'] = str(PROFILES / profile)
+    out = tmp_path / 'recorded'
+    diagnostics = watch_diagnostics(ros.plain_node('watcher'))
+    with node_process('recorder', tmp_path / 'recorder.log', env=env, output=out,
+                      topics=[graph.EVENTS], discovery_period=0.05) as recorder, \
+            node_process('player', tmp_path / 'player.log', env=env, bag=tmp_path / 'large',
+                         topics=[graph.EVENTS], rate=10.0, wait_for_subscribers=1,
+                         reliability='best_effort') as player:
+        deadline = time.monotonic() + 60
+        while 'playback finished' not in (tmp_path / 'player.log').read_text():
+            assert time.monotonic() < deadline and player.poll() is None, 'no playback'
+            time.sleep(0.1)
+        if profile is None:
+            time.sleep(1.0)  # what may still arrive
+        else:
+            ros.wait_for(lambda: _written(diagnostics, graph.EVENTS) == len(payloads), 30,
+                         'the recorder to write every packet')
+        recorder.send_signal(signal.SIGINT)
+        recorder.wait(timeout=20)
+    log = (tmp_path / 'recorder.log').read_text() + (tmp_path / 'player.log').read_text()
+    received = [bytes(record.events) for _, _, _, record in iter_messages(out, [graph.EVENTS])]
+    if profile is None:
+        # Fast DDS's own 512 KiB segments split each packet; best effort loses some (1-2 of the
+        # 3 in three runs): what arrives is intact and in order
+        assert all(payload in payloads for payload in received), log
+        assert received == sorted(received, key=payloads.index), log
+        return
+    assert received == payloads, log
+
+
+def test_a_subscriber_far_slower_than_the_publisher_drops_the_oldest_counted(ros):
+    from msg_adapters.event_packet import PacketReceiver
+    from msg_adapters.typestore import EVENT_PACKET, rclpy_type
+    receiver = PacketReceiver()
+    received = []
+
+    def slow(data):
+        received.append(receiver.receive(data).packet.seq)
+        time.sleep(0.01)
+    # the graph's event QoS on both sides, as between the ingest and a lagging consumer
+    ros.plain_node('slow').create_subscription(rclpy_type(EVENT_PACKET), '/fault/events', slow,
+                                               EVENT_QOS, raw=True)
+    talker = EventPacketTalker(ros.plain_node('fast'), '/fault/events', WIDTH, HEIGHT,
+                               EVENT_QOS)
+    ros.wait_for(lambda: talker.get_subscription_count() >= 1, 10, 'the slow subscriber')
+    rng = np.random.default_rng(3)
+    events = _packet_events(0, rng)[:200]
+    published = 4 * EVENT_QOS.depth
+    for index in range(published):
+        shifted = events.copy()
+        shifted['t'] += index * 1_000_000
+        talker.publish(shifted, index)
+    taken_while_publishing = len(received)
+    ros.wait_for(lambda: received and received[-1] == published - 1, 60, 'the last message')
+    # what waited was bounded by the queues (writer and reader), never the whole backlog
+    assert len(received) - taken_while_publishing <= 2 * EVENT_QOS.depth
+    # every message is received or counted missing by seq
+    assert len(received) + receiver.gaps.missing == published
+    assert receiver.gaps.missing > 0 and received == sorted(received)
+
+
+def test_sensor_clock_wraps_and_jumps_back_the_stream_goes_on(ros):
+    from vibes_ros.nodes.common import DRIVER_QOS
+    from vibes_ros.nodes.compensator import CompensatorNode
+    from vibes_ros.nodes.ingest import IngestNode
+    from vibes_ros.nodes.tracker import TrackerNode
+    ingest = ros.add(IngestNode, source='driver')
+    tracker = ros.add(TrackerNode)
+    compensator = ros.add(CompensatorNode, preview_rate_hz=0.0)
+    driver = EventPacketTalker(ros.plain_node('driver'), graph.DRIVER_EVENTS, WIDTH, HEIGHT,
+                               DRIVER_QOS)
+    ros.wait_for(lambda: driver.get_subscription_count() >= 1, 10, 'the ingest')
+    ros.wait_for(lambda: ingest._events_pub.get_subscription_count() >= 2, 10, 'the graph')
+    rng = np.random.default_rng(5)
+
+    def publish(start_ns, count):
+        for index in range(count):
+            events = _packet_events(0, rng)[::4]
+            events['t'] = start_ns + index * 10_000_000 + events['t'] * 10
+            driver.publish(events, index)
+            time.sleep(0.01)
+    # sensor time as the camera counts it: 16.70-16.90 s crosses EVT 3.0's 24-bit wrap
+    driver.writer.time_base_ns = 0
+    publish(16_700_000_000, 20)
+    # then the sensor clock jumps back 0.1 s (seq runs on): decoders read it as one more wrap
+    seq = driver.writer.seq
+    driver.restart()
+    driver.writer.seq, driver.writer.time_base_ns = seq, 0
+    publish(16_800_000_000, 20)
+    sent = 40 * len(_packet_events(0, rng)[::4])
+    ros.wait_for(lambda: ingest.counters['events'] == sent, 30, 'every event ingested')
+    assert ingest.counters['clock_wraps'] == 2 and ingest.counters['sequence_gaps'] == 0
+    ros.wait_for(lambda: compensator.counters['events_in'] == sent
+                 and tracker.counters['events'] == sent, 30, 'the stream through both')
+    assert compensator.counters['invalid_messages'] == tracker.counters['invalid_messages'] == 0
+
+
+def _track_segments(ros, segments):
+    """Feed the tracker ``segments`` of chunks in turn; return it and its state after each."""
+    from sensor_msgs.msg import CameraInfo
+
+    from msg_adapters.pointcloud import camera_info
+    from vibes_ros.nodes.common import LATCHED_QOS
+    from vibes_ros.nodes.tracker import TrackerNode
+    tracker = ros.add(TrackerNode)
+    node = ros.plain_node('camera')
+    node.create_publisher(CameraInfo, graph.CAMERA_INFO, LATCHED_QOS).publish(
+        camera_info(SIM_WIDTH, SIM_HEIGHT, 0, 'cam'))
+    talker = EventPacketTalker(node, graph.EVENTS, SIM_WIDTH, SIM_HEIGHT, EVENT_QOS)
+    ros.wait_for(lambda: tracker.pipeline is not None
+                 and talker.get_subscription_count() >= 1, 10, 'the tracker subscribing')
+    states = []
+    sent = 0
+    for chunks in segments:
+        for events in chunks:
+            talker.publish(events, int(events['t'][-1]))
+            time.sleep(0.005)
+        sent += sum(len(events) for events in chunks)
+        ros.wait_for(lambda: tracker.counters['events'] == sent, 60, 'the tracker to take all')
+        states.append(tracker.pipeline.estimate.state)
+    return tracker, states
+
+
+def test_motor_stops_and_restarts_at_another_voltage(ros, vibrating_stream):
+    # 1 s at 40 Hz, 0.5 s of the camera at rest, 1.5 s at 50 Hz
+    tracker, states = _track_segments(ros, [
+        vibrating_stream[0][:100], _looped('sev', 1, 1_000_000_000)[0],
+        _looped('vev', 3, 1_500_000_000, frequency_hz=50.0)[0]])
+    # tracking, then no vibration (this run: recovering), then tracking the new frequency
+    assert states[0] == 'tracking' and states[1] != 'tracking' and states[2] == 'tracking', states
+    assert tracker.pipeline.estimate.frequency_hz == pytest.approx(50.0, abs=SETTLING_HZ)
+
+
+def test_scene_replaced_by_another_the_estimate_goes_on(ros, vibrating_stream):
+    # 1 s of the checkerboard, then another scene (the logo) at the same vibration
+    logo, truth = _looped('vev', 3, 1_000_000_000, scene='logo')
+    tracker, states = _track_segments(ros, [vibrating_stream[0][:100], logo])
+    assert states == ['tracking', 'tracking'], states
+    assert tracker.pipeline.estimate.t_ns > 2_000_000_000
+    assert tracker.pipeline.estimate.frequency_hz == pytest.approx(truth.frequency_hz,
+                                                                   abs=SETTLING_HZ)
