@@ -212,12 +212,18 @@ def test_ingest_killed_and_restarted_the_graph_runs_on(ros, vibrating_stream, tm
         _drive(driver, chunks, killed)
     with node_process('ingest', tmp_path / 'ingest_restarted.log', source='driver'):
         ingest_up()
-        _drive(driver, chunks, range(killed.stop, len(chunks)))
-        # best effort, as drivers publish: what the link dropped is counted by seq, but for
-        # the first packet, which can go before the new reader's match completes (the driver
-        # still sees the killed one's reader)
+        # best effort, as drivers publish: packets sent before the driver has matched the new
+        # reader (it may still see the killed one's) go unheard, so one at a time until one is
+        # taken; from then on what the link drops is counted by seq
+        sent, deadline = killed.stop, time.monotonic() + 30.0
+        while ingested('packets') < 1:
+            assert time.monotonic() < deadline, 'the restarted ingest took no packet'
+            _drive(driver, chunks, [sent])
+            sent += 1
+            time.sleep(0.3)
+        _drive(driver, chunks, range(sent, len(chunks)))
         ros.wait_for(lambda: ingested('packets') + ingested('sequence_gaps')
-                     >= len(chunks) - killed.stop - 1, 30, 'the restarted ingest to take the rest')
+                     >= len(chunks) - sent + 1, 30, 'the restarted ingest to take the rest')
         ros.wait_for(lambda: compensator.counters['events_in'] == first + ingested()
                      and tracker.counters['events'] == first + ingested(), 60,
                      'the restarted ingest\'s events compensated and tracked')
