@@ -203,6 +203,9 @@ def test_ingest_killed_and_restarted_the_graph_runs_on(ros, vibrating_stream, tm
         ingest_up()
         _drive(driver, chunks, range(killed.start))
         ros.wait_for(lambda: _tracking_after(tracker, 0), 60, 'tracking before the kill')
+        # every packet of the first part taken, so the count compared below no longer grows
+        ros.wait_for(lambda: ingested('packets') + ingested('sequence_gaps') >= killed.start,
+                     30, 'the first part ingested')
         ros.wait_for(lambda: compensator.counters['events_in'] == ingested() > 0, 30,
                      'the first part compensated')
         first = ingested()
