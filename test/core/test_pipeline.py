@@ -251,3 +251,48 @@ def test_a_motor_hint_stops_the_compensation_at_once(vev):
         following = chunks[index + 1]
         out, stats = pipeline.process(following)
         assert out is following and stats.events_passed_through == len(following)
+
+
+def test_a_gap_in_the_stream_is_bridged_without_a_false_divergence():
+    # 0.3 s without events: the refinement due at the resume waits for a full window
+    recording, oracle = simulate_with_truth(seconds=1.4)
+    kept = (recording.events['t'] < 600_000_000) | (recording.events['t'] >= 900_000_000)
+    params = dataclasses.replace(PARAMS, init=dataclasses.replace(PARAMS.init, background=False))
+    with VibesPipeline(params, WIDTH, HEIGHT) as pipeline:
+        outputs = run(pipeline, recording.events[kept])
+    assert pipeline.totals.divergences == 0 and pipeline.state == ACTIVE
+    compensated = np.concatenate([out for _, out, _ in outputs])
+    assert window_variance_ratio(compensated, oracle[(oracle['t'] < 600_000_000)
+                                                     | (oracle['t'] >= 900_000_000)],
+                                 950_000_000, int(recording.events['t'][-1])) > 0.9
+
+
+def test_a_running_refinement_does_not_hold_back_the_recovery(monkeypatch):
+    import threading
+
+    from vibes_ros.core import pipeline as module
+    refine = module._refinement
+    held, began = threading.Event(), threading.Event()
+
+    def held_refinement(*args):
+        began.set()
+        held.wait(30)
+        return refine(*args)
+    monkeypatch.setattr(module, '_refinement', held_refinement)
+    recording, _ = simulate_with_truth(frequency_step=(0.6, 58.0), seconds=1.3)
+    params = dataclasses.replace(PARAMS, init=dataclasses.replace(PARAMS.init, background=True))
+    pipeline = VibesPipeline(params, WIDTH, HEIGHT)
+    try:
+        for packet in packets(recording.events):
+            # the first refinement started before the step, and is held through the recovery
+            assert began.is_set() or packet['t'][0] < 600_000_000
+            pipeline.process(packet)
+            # every start runs to its end before the next packet, as on an idle machine
+            pipeline.wait_for_initialisation(timeout=10)
+            assert pipeline._job is None or pipeline._job.done(), 'a start waited'
+        assert pipeline.totals.divergences >= 1 and pipeline.totals.reinitialisations >= 1
+        assert pipeline.state == ACTIVE
+        assert pipeline.estimate.frequency_hz == pytest.approx(58.0, abs=0.05)
+    finally:
+        held.set()
+        pipeline.close()

@@ -51,14 +51,15 @@ is left; a track whose fit stays under ``seeding.min_quality`` (weak texture, a 
 tracker) is released and its spot avoided when it is seeded again.
 
 Contrast maximisation: soon after the filter starts and then every ``init.refine_interval_s``
-the worker searches every coefficient of the global plane for the motion that makes the events
-of the last ``init.refine_window_s`` sharpest (estimation/refine.py). Where it differs much from
-the trackers' plane (trackers that could not follow a fast swing, or that see one axis only) it
-enters the filter as a measurement of the weighted plane (variance ``ekf.r_plane``): the events
-themselves bring the trackers back to the motion, which they then follow in the compensated
-frame. Each track also gets its
-own scale and phase correction from the events around it (tracks on other depths move by other
-amplitudes), and its relative depth: the amplitude scale that makes those events sharpest.
+a second worker (no start waits behind it) searches every coefficient of the global plane for
+the motion that makes the events of the last ``init.refine_window_s`` sharpest
+(estimation/refine.py); a window that a gap in the stream cut short waits to fill. Where it
+differs much from the trackers' plane (trackers that could not follow a fast swing, or that see
+one axis only) it enters the filter as a measurement of the weighted plane (variance
+``ekf.r_plane``): the events themselves bring the trackers back to the motion, which they then
+follow in the compensated frame. Each track also gets its own scale and phase correction from
+the events around it (tracks on other depths move by other amplitudes), and its relative depth:
+the amplitude scale that makes those events sharpest.
 """
 
 import collections
@@ -105,6 +106,8 @@ SHARPNESS_CHECKS = 2
 #: stepped): no second check is awaited.
 SHARPNESS_COLLAPSE = 0.5
 
+#: A refinement waits until its events cover this share of ``init.refine_window_s``.
+REFINE_COVER = 0.9
 #: The sharpest plane overrides the trackers' beyond this change (px, and share of the motion).
 RESCUE_PX = 0.3
 RESCUE_SHARE = 0.25
@@ -292,20 +295,24 @@ class VibesPipeline:
         self._on_probation = False
         self._executor = (concurrent.futures.ThreadPoolExecutor(1, 'vibes-init')
                           if params.init.background else None)
+        #: Refinements take a second or so: on their own worker, no (re)start waits for one.
+        self._refine_executor = (concurrent.futures.ThreadPoolExecutor(1, 'vibes-refine')
+                                 if params.init.background else None)
         #: Wall seconds each of the last 100 initialisation jobs took, in the order they ended.
         self.init_seconds = collections.deque(maxlen=100)
 
     def close(self):
-        """Stop the initialisation worker."""
-        if self._executor is not None:
-            self._executor.shutdown(wait=True)
+        """Stop the initialisation and refinement workers."""
+        for executor in (self._executor, self._refine_executor):
+            if executor is not None:
+                executor.shutdown(wait=True)
 
     def __enter__(self):
         """Return the pipeline."""
         return self
 
     def __exit__(self, *exc):
-        """Stop the initialisation worker."""
+        """Stop the workers."""
         self.close()
 
     # -- streaming ---------------------------------------------------------------------------
@@ -626,6 +633,7 @@ class VibesPipeline:
         self._filter_started = True
         # the first refinement waits for a window of events compensated by the new filter
         self._next_refine_ns = self._now_ns + int(2e9 * self.params.init.refine_window_s)
+        self._refine_job = None     # a running one fits the old filter's phase
         self.track_corrections = {}
         self.track_depths = {}
         self.sharpened_gain = 1.0
@@ -742,7 +750,10 @@ class VibesPipeline:
             self.track_depths = {k: value for k, value in depths.items()
                                  if self.ekf.active[k]}
             self._grid_cache = None
-        if self._now_ns < self._next_refine_ns:
+        window_ns = self.params.init.refine_window_s * 1e9
+        # a window cut short by a gap in the stream holds too little of the swing to fit it
+        if (self._now_ns < self._next_refine_ns
+                or self._now_ns - int(self._recent[0]['t'][0]) < REFINE_COVER * window_ns):
             return
         self._next_refine_ns = self._now_ns + int(self.params.init.refine_interval_s * 1e9)
         events = np.concatenate([chunk.view(np.uint8) for chunk in self._recent]).view(
@@ -758,8 +769,8 @@ class VibesPipeline:
         job = (_refinement, events, stride, self.ekf.t_ns, float(self.ekf.x[0]),
                self.ekf.omega, self._plane(ids, coefficients), scales, tracks,
                self.params.haste.patch_size // 2, self.params.width, self.params.height)
-        self._refine_job = (_Done(job[0](*job[1:])) if self._executor is None
-                            else self._executor.submit(*job))
+        self._refine_job = (_Done(job[0](*job[1:])) if self._refine_executor is None
+                            else self._refine_executor.submit(*job))
 
     def _restart_lost_tracks(self, plane):
         """Restart at ``plane`` the track blocks that missed as much of it as the trackers did.
