@@ -120,6 +120,20 @@ def events_to_packet(payload, *, encoding, width, height, stamp_ns, seq=0, time_
         events=events)
 
 
+def evt3_payload(record):
+    """Return (payload, time base ns) of an evt3 EventPacket record to pass on, else None."""
+    if getattr(record, 'encoding', None) != 'evt3':
+        return None
+    return record.events, int(record.time_base)
+
+
+def joined_payloads(payloads):
+    """Return the byte payloads ``payloads`` (one stream's, in order) as one uint8 array."""
+    if len(payloads) == 1:
+        return np.frombuffer(payloads[0], np.uint8)
+    return np.concatenate([np.frombuffer(data, np.uint8) for data in payloads])
+
+
 def packet_to_cdr(packet):
     """Return the serialized CDR bytes of the EventPacket record ``packet`` (one copy)."""
     return bytes(get_typestore().serialize_cdr(packet, EVENT_PACKET))

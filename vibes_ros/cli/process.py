@@ -124,7 +124,7 @@ def bag_packets(path, topic, resolution=None):
     """
     from msg_adapters.bags import EVENT_MSGTYPES, iter_messages
     from msg_adapters.dvs import DvsStream
-    from msg_adapters.event_packet import PacketStream
+    from msg_adapters.event_packet import evt3_payload, PacketStream
     from msg_adapters.typestore import EVENT_PACKET
     stream = None
     for _, msgtype, t_ns, record in iter_messages(path, [topic]):
@@ -133,9 +133,8 @@ def bag_packets(path, topic, resolution=None):
         if stream is None:
             stream = (PacketStream if msgtype == EVENT_PACKET else DvsStream)(resolution)
         result = stream.decode(record)
-        payload = ((record.events, int(record.time_base))
-                   if getattr(record, 'encoding', None) == 'evt3' else None)
-        yield t_ns, _stamp_ns(record, t_ns), stream.width, stream.height, result.events, payload
+        yield (t_ns, _stamp_ns(record, t_ns), stream.width, stream.height, result.events,
+               evt3_payload(record))
 
 
 def file_packets(recording):
@@ -246,8 +245,7 @@ def batches(packets, batch_ns):
     its first message's times; ``messages`` counts the messages it holds, ``payload`` is their
     (evt3 bytes joined, time base ns) when every message had one, else None.
     """
-    import numpy as np
-
+    from msg_adapters.event_packet import joined_payloads
     from vibes_ros.core.events import join_events
     pending = []
 
@@ -256,9 +254,7 @@ def batches(packets, batch_ns):
         payloads = [part[5] for part in pending]
         payload = None
         if all(payloads):
-            joined = (np.frombuffer(payloads[0][0], np.uint8) if len(payloads) == 1 else
-                      np.concatenate([np.frombuffer(data, np.uint8) for data, _ in payloads]))
-            payload = joined, payloads[0][1]
+            payload = joined_payloads([data for data, _ in payloads]), payloads[0][1]
         joined_events = events[0] if len(events) == 1 else join_events(events)
         return (*pending[0][:4], joined_events, len(pending), payload)
 

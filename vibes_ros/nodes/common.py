@@ -117,9 +117,13 @@ def count_sequence(node, received, topic):
     seq = received.packet.seq
     if received.missing:
         node.counters['sequence_gaps'] += received.missing
-        node.get_logger().warning(
-            f'{received.missing} messages missing before seq {seq} on {topic} '
-            f'({node.counters["sequence_gaps"]} so far)', throttle_duration_sec=2.0)
+        warn_missing(node, topic, seq, received.missing, node.counters['sequence_gaps'])
     if received.restarted:
         node.counters['input_restarts'] += 1
         node.get_logger().info(f'{topic} started a new stream (seq {seq})')
+
+
+def warn_missing(node, topic, seq, missing, total):
+    """Log the ``missing`` messages before ``seq`` on ``topic`` (``total`` so far)."""
+    node.get_logger().warning(f'{missing} messages missing before seq {seq} on {topic} '
+                              f'({total} so far)', throttle_duration_sec=2.0)

@@ -37,8 +37,6 @@ continue the last pass's through ``time_base``.
 import threading
 import time
 
-import numpy as np
-
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.duration import Duration
 from rclpy.node import Node
@@ -48,8 +46,8 @@ from std_msgs.msg import Float32, Float64MultiArray
 
 from msg_adapters.bags import BagError, deserialize, EventBagReader
 from msg_adapters.event_packet import (
-    events_to_packet, PacketError, packet_to_cdr, PacketStream, PacketWriter, SequenceGaps,
-    stamp_ns_of)
+    events_to_packet, evt3_payload, joined_payloads, PacketError, packet_to_cdr, PacketStream,
+    PacketWriter, SequenceGaps, stamp_ns_of)
 from msg_adapters.pointcloud import camera_info
 from msg_adapters.typestore import (
     DVS_EVENT_ARRAY, EVENT_PACKET, MessagePackageMissingError, rclpy_type)
@@ -59,7 +57,7 @@ from vibes_ros.core.events import empty_events, join_events
 from vibes_ros.core.simulation.names import SCENE_NAMES
 from vibes_ros.nodes import graph
 from vibes_ros.nodes.common import (
-    diagnostics, DRIVER_QOS, EVENT_QOS, LATCHED_QOS, STATE_QOS, spin_node)
+    diagnostics, DRIVER_QOS, EVENT_QOS, LATCHED_QOS, STATE_QOS, spin_node, warn_missing)
 from vibes_ros.nodes.parameters import ParameterSet, Spec
 
 NODE_NAME = 'vibes_ingest'
@@ -206,10 +204,8 @@ class IngestNode(Node):
                 missing, restarted = self._gaps.see(seq)
                 if missing:
                     self.counters['sequence_gaps'] = self._gaps.missing
-                    self.get_logger().warning(
-                        f'{missing} packets missing before seq {seq} of '
-                        f'{self.params.config["topic"]} ({self._gaps.missing} so far)',
-                        throttle_duration_sec=2.0)
+                    warn_missing(self, self.params.config['topic'], seq, missing,
+                                 self._gaps.missing)
                 if restarted:
                     # A restarted driver: its evt3 state starts over, and so does ours.
                     self._flush(stamp_ns_of(record))
@@ -224,7 +220,7 @@ class IngestNode(Node):
                                       throttle_duration_sec=2.0)
             return
         self._emit(result.events, self._stream.width, self._stream.height,
-                   stamp_ns=stamp_ns_of(record), payload=_forwardable(record))
+                   stamp_ns=stamp_ns_of(record), payload=evt3_payload(record))
 
     # -- file and simulator sources ----------------------------------------------------------
 
@@ -265,7 +261,7 @@ class IngestNode(Node):
             reader = EventBagReader(config['path'], topics, config['resolution'])
             for chunk in reader:
                 # Bytes of one evt3 topic pass on; interleaved streams would mix their states.
-                payload = _forwardable(chunk.record) if len(reader.streams) == 1 else None
+                payload = evt3_payload(chunk.record) if len(reader.streams) == 1 else None
                 yield chunk.result.events, chunk.width, chunk.height, None, payload
         else:
             for chunk, width, height in self._simulated_chunks():
@@ -479,12 +475,10 @@ class IngestNode(Node):
         width, height = self._size
         events = batch[0] if len(batch) == 1 else join_events(batch)
         if payloads:
-            payload = (np.frombuffer(payloads[0], np.uint8) if len(payloads) == 1 else
-                       np.concatenate([np.frombuffer(data, np.uint8) for data in payloads]))
             packet = events_to_packet(
-                payload, encoding='evt3', width=width, height=height, stamp_ns=stamp_ns,
-                seq=self._seq, time_base_ns=self._time_base_ns, frame_id=config['frame_id'],
-                record=True)
+                joined_payloads(payloads), encoding='evt3', width=width, height=height,
+                stamp_ns=stamp_ns, seq=self._seq, time_base_ns=self._time_base_ns,
+                frame_id=config['frame_id'], record=True)
         else:
             if self._writer is None:
                 self._writer = PacketWriter(width, height, 'evt3', config['frame_id'])
@@ -539,13 +533,6 @@ class IngestNode(Node):
             # The thread sees the stop between chunks; inside one (a first Numba compile takes
             # seconds) it is a daemon that a signalled process need not wait for.
             self._thread.join(timeout=5.0 if self.context.ok() else 0.5)
-
-
-def _forwardable(record):
-    """Return (payload, time base ns) of an evt3 EventPacket record to pass on, else None."""
-    if getattr(record, 'encoding', None) != 'evt3':
-        return None
-    return record.events, int(record.time_base)
 
 
 def _make_stream(msgtype):

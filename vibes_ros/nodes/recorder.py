@@ -28,7 +28,7 @@ from msg_adapters.event_packet import cdr_to_packet, PacketError, SequenceGaps
 from msg_adapters.typestore import (
     EVENT_PACKET, get_typestore, MessagePackageMissingError, rclpy_type)
 from vibes_ros.nodes import graph
-from vibes_ros.nodes.common import diagnostics, spin_node, STATE_QOS
+from vibes_ros.nodes.common import diagnostics, spin_node, STATE_QOS, warn_missing
 from vibes_ros.nodes.parameters import ParameterSet, Spec
 
 NODE_NAME = 'vibes_recorder'
@@ -80,9 +80,8 @@ class RecorderNode(Node):
         #: Topic -> True once subscribed, False when it cannot be recorded.
         self._recording = {}
         self._inputs = []
-        #: Messages written per topic; messages missing (by seq) per EventPacket topic.
+        #: Messages written per topic; the seq of each EventPacket topic.
         self.counts = {}
-        self.sequence_gaps = {}
         self._gaps = {}
         self._depth = config['queue_depth']
         self._diag_pub = self.create_publisher(DiagnosticArray, graph.DIAGNOSTICS, STATE_QOS)
@@ -123,7 +122,6 @@ class RecorderNode(Node):
         self.counts[topic] = 0
         if msgtype == EVENT_PACKET:
             self._gaps[topic] = SequenceGaps()
-            self.sequence_gaps[topic] = 0
         self._inputs.append(self.create_subscription(
             message_class, topic, lambda data, topic=topic: self._write(topic, data), qos,
             raw=True))
@@ -149,16 +147,19 @@ class RecorderNode(Node):
             return
         missing, _ = gaps.see(seq)
         if missing:
-            self.sequence_gaps[topic] = gaps.missing
-            self.get_logger().warning(f'{missing} messages missing before seq {seq} on {topic} '
-                                      f'({gaps.missing} so far)', throttle_duration_sec=2.0)
+            warn_missing(self, topic, seq, missing, gaps.missing)
+
+    @property
+    def sequence_gaps(self):
+        """Return the messages missing (by seq) per EventPacket topic."""
+        return {topic: gaps.missing for topic, gaps in self._gaps.items()}
 
     def _publish_diagnostics(self):
         """Publish the messages written and the sequence gaps per topic."""
         values = {f'messages {topic}': count for topic, count in self.counts.items()}
-        values.update({f'sequence_gaps {topic}': gaps
-                       for topic, gaps in self.sequence_gaps.items()})
-        missing = sum(self.sequence_gaps.values())
+        gaps = self.sequence_gaps
+        values.update({f'sequence_gaps {topic}': missing for topic, missing in gaps.items()})
+        missing = sum(gaps.values())
         self._diag_pub.publish(diagnostics(self, values, 'missing messages' if missing else 'ok',
                                            warn=bool(missing)))
 
