@@ -14,10 +14,14 @@ The test suite runs every target for a bounded number of examples (test/test_fuz
 """
 
 import dataclasses
+import faulthandler
 import functools
+import os
 import pathlib
 import random
+import sys
 import tempfile
+import threading
 import time
 import warnings
 
@@ -834,6 +838,72 @@ TARGETS = {target.name: target for target in (
 
 #: Examples per hypothesis run of a campaign (each run draws from a fresh seed).
 CAMPAIGN_BATCH = 100
+#: Seconds one input may take before the campaign counts it as a hang (default).
+INPUT_TIMEOUT_S = 30.0
+#: Exit status of a campaign stopped by a hang.
+HANG_EXIT = 3
+
+
+class HangWatchdog:
+    """Ends the process when one input runs past its timeout, naming the input.
+
+    A hang never returns to hypothesis, so it is caught from a thread of its own: it prints
+    the target, the input and every thread's stack to stderr and exits with HANG_EXIT.
+    faulthandler backs it up at twice the timeout for a hang that holds the interpreter.
+    """
+
+    def __init__(self, timeout_s):
+        """Watch inputs for ``timeout_s`` each."""
+        self.timeout_s = timeout_s
+        self._input = None
+        self._wake = threading.Event()
+        self._lock = threading.Lock()
+        threading.Thread(target=self._watch, name='fuzz-watchdog', daemon=True).start()
+
+    def begin(self, target, case):
+        """Start timing ``case`` of ``target``."""
+        with self._lock:
+            self._input = (target, case, time.monotonic() + self.timeout_s)
+        faulthandler.dump_traceback_later(2.0 * self.timeout_s, exit=True, file=_stderr_file())
+        self._wake.set()
+
+    def end(self):
+        """Stop timing the current input."""
+        faulthandler.cancel_dump_traceback_later()
+        with self._lock:
+            self._input = None
+
+    def _watch(self):
+        while True:
+            with self._lock:
+                current = self._input
+            if current is None:
+                self._wake.wait()
+                self._wake.clear()
+                continue
+            target, case, deadline = current
+            if time.monotonic() < deadline:
+                time.sleep(min(0.1, self.timeout_s))
+                continue
+            with self._lock:
+                hung = self._input is current
+            if hung:
+                print(f'[fuzz] {target}: an input ran past {self.timeout_s:g} s (a hang): '
+                      f'{case!r}', file=sys.stderr, flush=True)
+                faulthandler.dump_traceback(_stderr_file(), all_threads=True)
+                os._exit(HANG_EXIT)
+
+
+def _stderr_file():
+    """Return stderr, or the process's own where it was replaced by one without a descriptor.
+
+    faulthandler writes to a file descriptor, which a captured stderr (pytest) lacks.
+    """
+    try:
+        sys.stderr.fileno()
+        return sys.stderr
+    except (AttributeError, OSError, ValueError):
+        return sys.__stderr__
 
 
 @dataclasses.dataclass
@@ -855,11 +925,12 @@ def _failure_key(error):
     return f'{type(error).__name__}: {first[:200]}'
 
 
-def run_target(target, seconds, progress=None, rng=None):
+def run_target(target, seconds, progress=None, rng=None, watchdog=None):
     """Run ``target`` through hypothesis for ``seconds``; return its :class:`TargetReport`.
 
     Each run draws :data:`CAMPAIGN_BATCH` examples from a fresh seed and stops at the first
-    failure (shrunk to a small example); the next run starts anew.
+    failure (shrunk to a small example); the next run starts anew. ``watchdog``: a
+    :class:`HangWatchdog` that times every input.
     """
     rng = rng or random.Random()
     report = TargetReport(target.name)
@@ -870,9 +941,13 @@ def run_target(target, seconds, progress=None, rng=None):
     def probe(case):
         began = time.perf_counter()
         report.inputs += 1
+        if watchdog is not None:
+            watchdog.begin(target.name, case)
         try:
             target.check(case)
         finally:
+            if watchdog is not None:
+                watchdog.end()
             report.slowest_input_s = max(report.slowest_input_s, time.perf_counter() - began)
 
     while time.monotonic() < end:
@@ -894,8 +969,12 @@ def run_target(target, seconds, progress=None, rng=None):
     return report
 
 
-def run_campaign(names, seconds, progress=None, seed=None):
-    """Run the targets ``names`` for ``seconds`` in all, shared equally; return their reports."""
+def run_campaign(names, seconds, progress=None, seed=None, input_timeout_s=INPUT_TIMEOUT_S):
+    """Run the targets ``names`` for ``seconds`` in all, shared equally; return their reports.
+
+    An input that runs past ``input_timeout_s`` ends the process (see :class:`HangWatchdog`).
+    """
     rng = random.Random(seed)
     share = seconds / max(len(names), 1)
-    return [run_target(TARGETS[name], share, progress, rng) for name in names]
+    watchdog = HangWatchdog(input_timeout_s)
+    return [run_target(TARGETS[name], share, progress, rng, watchdog) for name in names]

@@ -2,6 +2,7 @@
 
 import json
 import re
+import subprocess
 import sys
 
 import pytest
@@ -34,6 +35,7 @@ def test_the_table_names_every_target_and_says_nothing_failed(capsys):
 @pytest.mark.parametrize('args, match', [
     (['--target', 'evt9'], "unknown targets \\['evt9'\\]; choose from evt3, evt2"),
     (['--minutes', '0'], '--minutes must be > 0'),
+    (['--input-timeout', '0'], '--input-timeout must be > 0'),
 ])
 def test_bad_arguments_are_clear_errors(capsys, args, match):
     assert main(['fuzz', *args]) == 2
@@ -49,3 +51,28 @@ def test_without_hypothesis_the_command_says_how_to_install_it(
     assert main(['fuzz', '--minutes', '0.01']) == 2
     assert 'vibes fuzz needs hypothesis: pip install hypothesis==6.170.15' in \
         capsys.readouterr().err
+
+
+HANGING_CAMPAIGN = """
+import sys
+from hypothesis import strategies as st
+from vibes_ros import fuzz
+
+def check(case):
+    while case >= 5:   # a hang that keeps the interpreter busy
+        pass
+
+target = fuzz.Target('spin', 'hangs on 5 and above', lambda: st.integers(5, 9), check)
+fuzz.run_target(target, 60.0, watchdog=fuzz.HangWatchdog(0.5))
+print('the campaign ended', file=sys.stderr)
+"""
+
+
+def test_an_input_that_hangs_ends_the_campaign_naming_the_input_and_its_stack():
+    done = subprocess.run([sys.executable, '-c', HANGING_CAMPAIGN], capture_output=True,
+                          text=True, timeout=120)
+    assert done.returncode == 3, done.stderr
+    assert re.search(r'\[fuzz\] spin: an input ran past 0.5 s \(a hang\): [5-9]\n',
+                     done.stderr), done.stderr
+    # every thread's stack, the hung one inside the check
+    assert 'in check' in done.stderr and 'the campaign ended' not in done.stderr

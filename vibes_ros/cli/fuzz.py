@@ -1,12 +1,15 @@
-"""``vibes fuzz [--minutes M] [--target NAME...] [--seed N] [--json]``: a fuzzing campaign.
+"""``vibes fuzz [--minutes M] [--target NAME...] [--seed N] [--input-timeout S] [--json]``.
 
-Runs the targets of :mod:`vibes_ros.fuzz` (the same strategies and properties the test suite
-runs for a few seconds) through hypothesis for ``--minutes`` in all, shared equally, each run
-from a fresh seed. Progress goes to stderr; at the end one line per target says how many inputs
-were tried and which distinct failures were found, with a shrunk failing input each (``--json``:
+A fuzzing campaign: runs the targets of :mod:`vibes_ros.fuzz` (the same strategies and
+properties the test suite runs for a few seconds) through hypothesis for ``--minutes`` in all,
+shared equally, each run from a fresh seed. Progress goes to stderr; at the end one line per
+target says how many inputs were tried and which distinct failures were found, with a shrunk
+failing input each (``--json``:
 ``{target: {inputs, runs, seconds, slowest_input_s, failures: {failure: {count, example}}}}``).
-The exit status is 1 when anything failed. hypothesis is needed (requirements.txt pins it); a
-robot that only runs the nodes does without it.
+The exit status is 1 when anything failed. An input that runs past ``--input-timeout`` is a
+hang: the input and every thread's stack go to stderr and the campaign ends with status 3.
+hypothesis is needed (requirements.txt pins it); a robot that only runs the nodes does without
+it.
 """
 
 import dataclasses
@@ -29,6 +32,9 @@ def configure(parser):
                         help='targets to run (default: all; unknown names list the choices)')
     parser.add_argument('--seed', type=int, default=None,
                         help='seed of the campaign (default: a fresh one)')
+    parser.add_argument('--input-timeout', type=float, default=None, metavar='S',
+                        help='seconds one input may take: a longer one is a hang that ends the '
+                             'campaign with the input and every stack (exit 3; default 30)')
     parser.add_argument('--json', action='store_true', help='print the reports as JSON')
 
 
@@ -68,7 +74,11 @@ def run(args):
         raise CommandError(f'unknown targets {unknown}; choose from {", ".join(fuzz.TARGETS)}')
     if not args.minutes > 0:
         raise CommandError(f'--minutes must be > 0, got {args.minutes}')
-    reports = fuzz.run_campaign(names, 60.0 * args.minutes, _progress_printer(), args.seed)
+    timeout = fuzz.INPUT_TIMEOUT_S if args.input_timeout is None else args.input_timeout
+    if not timeout > 0:
+        raise CommandError(f'--input-timeout must be > 0, got {timeout}')
+    reports = fuzz.run_campaign(names, 60.0 * args.minutes, _progress_printer(), args.seed,
+                                timeout)
     failed = any(report.failures for report in reports)
     if args.json:
         print(json.dumps({report.name: {key: value for key, value in
