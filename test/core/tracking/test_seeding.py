@@ -2,6 +2,7 @@
 
 import numpy as np
 from naive import seeding as naive_seeding
+import pytest
 
 from vibes_ros.core.events import make_events
 from vibes_ros.core.params import HasteParams, SeedingParams
@@ -162,3 +163,25 @@ def test_seeds_fill_the_view_up_to_the_patch_margin():
     margin = 15 // 2 + 2
     assert (seeds.min(axis=0) == margin).all()
     assert seeds[:, 0].max() < 160 - margin and seeds[:, 1].max() < 120 - margin
+
+
+def blob_image(blobs, width=160, height=120, sigma=2.0):
+    """Return an image of Gaussian blobs, ``blobs``: ((x, y), peak) each."""
+    ys, xs = np.mgrid[0:height, 0:width]
+    return sum(peak * np.exp(-((xs - x) ** 2 + (ys - y) ** 2) / (2 * sigma ** 2))
+               for (x, y), peak in blobs)
+
+
+@pytest.mark.parametrize('centre', [(80, 60), (81, 60), (80, 61), (81, 61)])
+def test_a_seed_sits_on_the_centre_of_a_round_blob(centre):
+    # the texture window is centred on its pixel: a symmetric spot's best pixel is its centre
+    assert choose_seeds(blob_image([(centre, 50.0)]), 1, 15, 20, 8, 0.0) == [centre]
+
+
+def test_without_a_grid_the_seeds_are_the_most_textured_first():
+    image = blob_image([((40, 30), 50.0), ((80, 30), 40.0), ((120, 30), 30.0),
+                        ((80, 95), 5.0)])       # a faint spot alone in the bottom half
+    assert choose_seeds(image, 3, 15, 20, 8, 0.0) == [(40, 30), (80, 30), (120, 30)]
+    # two rows of cells: the bottom one gets its tracker before the top one a second
+    two_rows = choose_seeds(image, 3, 15, 20, 8, 0.0, grid=(1, 2))
+    assert two_rows == [(40, 30), (80, 95), (80, 30)]
