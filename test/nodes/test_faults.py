@@ -333,6 +333,43 @@ def test_a_subscriber_far_slower_than_the_publisher_drops_the_oldest_counted(ros
     assert receiver.gaps.missing > 0 and received == sorted(received)
 
 
+#: A disk that takes this long for every bag write (s): 200 messages a second.
+SLOW_WRITE_S = 0.005
+
+
+def test_a_disk_slower_than_the_stream_costs_counted_messages_only(ros, tmp_path):
+    from vibes_ros.nodes.recorder import RecorderNode
+    recorder = ros.add(RecorderNode, output=str(tmp_path / 'bag'), topics=[graph.EVENTS],
+                       discovery_period=0.05, queue_depth=200)
+    talker = EventPacketTalker(ros.plain_node('talker'), graph.EVENTS, WIDTH, HEIGHT, EVENT_QOS)
+    ros.wait_for(lambda: talker.get_subscription_count() >= 1, 10, 'the recorder')
+    write = recorder._writer.write_raw
+
+    def slow_write(*args):
+        time.sleep(SLOW_WRITE_S)   # the bag's disk, not the recorder, is slow
+        write(*args)
+    recorder._writer.write_raw = slow_write
+    rng = np.random.default_rng(5)
+    events = _packet_events(0, rng)[:200]
+    published = 3000
+    for index in range(published):
+        shifted = events.copy()
+        shifted['t'] += index * 1_000_000
+        talker.publish(shifted, index)
+    written_while_publishing = recorder.counts[graph.EVENTS]
+    gaps = recorder._gaps[graph.EVENTS]
+    ros.wait_for(lambda: gaps.last == published - 1, 60, 'the last message written')
+    written = recorder.counts[graph.EVENTS]
+    # what waited for the disk was bounded by the queues, never the whole backlog
+    assert written - written_while_publishing <= 2 * 200
+    missing = recorder.sequence_gaps[graph.EVENTS]
+    recorder.close()
+    seqs = [record.seq for _, _, _, record in iter_messages(tmp_path / 'bag', [graph.EVENTS])]
+    # every message is in the bag or counted missing, and the bag's stream runs in order
+    assert missing > 0 and len(seqs) == written and len(seqs) + missing + seqs[0] == published
+    assert seqs == sorted(set(seqs)) and seqs[-1] == published - 1
+
+
 def test_sensor_clock_wraps_and_jumps_back_the_stream_goes_on(ros):
     from vibes_ros.nodes.common import DRIVER_QOS
     from vibes_ros.nodes.compensator import CompensatorNode
