@@ -106,6 +106,17 @@ def test_band_limits_the_peak_search():
     assert abs(nufft_init.initialise(samples, low_band).omega - 2 * math.pi * 60) > 10
 
 
+@pytest.mark.parametrize('seconds, vibrating', [(0.25, False), (0.4, True)])
+def test_a_line_must_span_three_periods_of_the_window(seconds, vibrating):
+    # 10 Hz: 2.5 periods in 0.25 s (too few to tell from drift), 4 in 0.4 s; the band's
+    # lowest is 4.8 Hz
+    result = nufft_init.initialise(samples_of(2 * math.pi * 10.0, TRACKS, seconds=seconds),
+                                   PARAMS)
+    assert PARAMS.omega_min < 2 * math.pi * 10.0 and result.vibrating == vibrating
+    if vibrating:
+        assert result.omega / (2 * math.pi) == pytest.approx(10.0, abs=0.02)
+
+
 def test_periodogram_matches_direct_summation():
     samples = samples_of(250.0, TRACKS, seconds=0.1, rate=500)
     groups = nufft_init.group_samples(samples, 10)

@@ -31,6 +31,8 @@ ZOOM_PASSES = 3
 HARMONIC_WEIGHT = 0.84
 #: Candidate fundamentals scored: the most prominent lines of the band.
 CANDIDATES = 16
+#: Periods a line must span over the samples to count as a vibration, not drift.
+MIN_PERIODS = 3
 
 
 @dataclasses.dataclass(frozen=True)
@@ -310,11 +312,11 @@ def initialise(samples, params, reference_omega=None, orders=1):
     zero = int(np.argmin(np.abs(omegas)))
     # the spectrum from omega = 0 upwards: grid index i is omega = i step
     line = prominent[:, zero:].max(axis=0)
-    # a line of less than one period over the samples cannot be told from drift (a short
-    # recovery window would otherwise lock onto the scene's slow motion)
+    # a line of fewer than MIN_PERIODS periods over the samples cannot be told from drift (a
+    # short window would otherwise lock onto the scene's slow motion or a motor's ramp)
     span_s = 1e-9 * (max(int(c['t'][-1]) for c in groups.values())
                      - min(int(c['t'][0]) for c in groups.values()))
-    lowest = max(params.omega_min, 2.0 * math.pi / max(span_s, 1e-9))
+    lowest = max(params.omega_min, MIN_PERIODS * 2.0 * math.pi / max(span_s, 1e-9))
     band = np.flatnonzero((omegas[zero:] >= lowest) & (omegas[zero:] <= params.omega_max))
     peaks = band[(line[band] >= line[np.maximum(band - 1, 0)])
                  & (line[band] >= line[np.minimum(band + 1, len(line) - 1)])
