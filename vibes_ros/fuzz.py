@@ -499,6 +499,46 @@ def check_raw_file(case):
                     last_t = int(result.events['t'][-1])
 
 
+#: The real AEDAT 4.0 recording whose bytes seed the aedat target (where present).
+REAL_AEDAT = SHARED_DATA / 'aedat4_dvxplorer' / 'sample.aedat4'
+#: Most bytes of it one input keeps (its header and first packets).
+AEDAT_PREFIX_BYTES = 1 << 16
+
+
+@functools.lru_cache(maxsize=None)
+def real_aedat():
+    """Return the first AEDAT_PREFIX_BYTES of the real AEDAT 4.0 file (empty where absent)."""
+    if not REAL_AEDAT.exists():
+        return b''
+    with open(REAL_AEDAT, 'rb') as stream:
+        return stream.read(AEDAT_PREFIX_BYTES)
+
+
+@st.composite
+def aedat_cases(draw):
+    """Draw AEDAT 4.0 file bytes: the real file cut short and mutated, or random bytes."""
+    real = real_aedat()
+    if real and draw(st.integers(0, 9)):
+        data = real[:draw(st.integers(0, len(real)))]
+        return mutated(data, draw(mutations(6)), 1)
+    return draw(st.sampled_from((b'', b'#!AER-DAT4.0\r\n'))) + draw(st.binary(max_size=512))
+
+
+def check_aedat_file(data):
+    """Open and read an AEDAT 4.0 file: an AedatFileError or valid events, never another."""
+    from vibes_ros.core.codecs.aedat_file import AedatFile, AedatFileError
+    with tempfile.TemporaryDirectory() as folder:
+        path = pathlib.Path(folder) / 'case.aedat4'
+        path.write_bytes(data)
+        try:
+            recording = AedatFile(path)
+            for result in recording.iter_chunks(1 << 12):
+                check_events_valid(result.events, recording.width, recording.height,
+                                   'aedat events')
+        except AedatFileError:
+            return
+
+
 # ----------------------------------------------------------------------------- messages
 
 @dataclasses.dataclass(frozen=True)
@@ -821,6 +861,8 @@ TARGETS = {target.name: target for target in (
     _decoder_target('libcaer_cmp', 'libcaer_cmp decoder: whole and at limits'),
     Target('raw_file', 'Prophesee .raw header reader and its chunked decoding', raw_cases,
            check_raw_file, examples=40),
+    Target('aedat', 'AEDAT 4.0 files (core.codecs.aedat_file)', aedat_cases, check_aedat_file,
+           examples=40),
     Target('event_packet', 'EventPacket streams (msg_adapters.event_packet)', packet_cases,
            check_packet_stream, examples=40),
     Target('dvs', 'dvs EventArray streams (msg_adapters.dvs)', dvs_cases, check_dvs_stream,
