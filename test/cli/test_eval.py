@@ -113,7 +113,7 @@ def test_paper_option_errors(bags, capsys):
 @pytest.mark.slow
 def test_paper_frequency_table_on_a_small_simulation(capsys):
     assert main(['eval', '--paper', '--tables', 'frequency', '--frequencies', '10,12.6',
-                 '--repetitions', '2', '--size', '320x192', '--seconds', '0.15']) == 0
+                 '--repetitions', '2', '--size', '320x192', '--seconds', '0.4']) == 0
     out = capsys.readouterr().out
     assert '| Target (Hz) | Est. (Hz) | Avg. Abs. Error | 3σ | found |' in out
     row = next(line for line in out.splitlines() if line.startswith('| 10.0 |'))

@@ -198,6 +198,21 @@ def test_the_fundamental_is_found_never_one_of_its_harmonics(hz, amplitudes):
     np.testing.assert_allclose(harmonics.amplitudes(coefficients[0]), amplitudes, atol=0.05)
 
 
+@pytest.mark.parametrize('seconds', [0.05, 0.08])
+def test_a_harmonic_does_not_win_while_its_fundamental_is_too_young_to_count(seconds):
+    # 50 Hz and a stronger third harmonic: 2.5 (4) periods of the fundamental
+    omega = 2 * math.pi * 50.0
+    amplitudes = [(2.0, 1.6), (0.0, 0.0), (3.0, 2.4)]
+    samples = harmonic_samples(omega, [plane_of(amplitudes), 0.7 * plane_of(amplitudes)],
+                               seconds=seconds, rate=4000.0)
+    result = nufft_init.initialise(samples, dataclasses.replace(PARAMS, min_samples=20),
+                                   orders=3)
+    if seconds * 50.0 < nufft_init.MIN_PERIODS:
+        assert not result.vibrating and 'may be a harmonic' in result.reason, result.reason
+    else:
+        assert result.vibrating and abs(result.omega - omega) / (2 * math.pi) < 0.1
+
+
 def test_a_pure_sine_is_not_taken_for_the_harmonic_of_a_subharmonic():
     # many chances for a noise line at half the frequency: one track, strong line
     for seed in range(6):

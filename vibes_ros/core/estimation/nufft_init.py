@@ -291,6 +291,19 @@ def explained(chosen, left, omega_min=None):
     return np.clip(1.0 - left.var(axis=0) / np.maximum(total, 1e-300), 0.0, 1.0)
 
 
+def _peaks(line, indices, peak_ratio):
+    """Return the ``indices`` of ``line`` that are local maxima of at least ``peak_ratio``."""
+    return indices[(line[indices] >= line[np.maximum(indices - 1, 0)])
+                   & (line[indices] >= line[np.minimum(indices + 1, len(line) - 1)])
+                   & (line[indices] >= peak_ratio)]
+
+
+def _is_multiple(index, base, orders):
+    """Return whether grid index ``index`` is order 2..``orders`` of ``base`` (as
+    series_scores matches orders: within (k + 2) // 2 grid steps of k base)."""
+    return any(abs(index - k * base) <= (k + 2) // 2 for k in range(2, orders + 1))
+
+
 def initialise(samples, params, reference_omega=None, orders=1):
     """Return the InitResult of a window of centroid samples (SAMPLE_DTYPE), InitParams.
 
@@ -316,11 +329,14 @@ def initialise(samples, params, reference_omega=None, orders=1):
     # short window would otherwise lock onto the scene's slow motion or a motor's ramp)
     span_s = 1e-9 * (max(int(c['t'][-1]) for c in groups.values())
                      - min(int(c['t'][0]) for c in groups.values()))
-    lowest = max(params.omega_min, MIN_PERIODS * 2.0 * math.pi / max(span_s, 1e-9))
+    period_omega = 2.0 * math.pi / max(span_s, 1e-9)
+    lowest = max(params.omega_min, MIN_PERIODS * period_omega)
     band = np.flatnonzero((omegas[zero:] >= lowest) & (omegas[zero:] <= params.omega_max))
-    peaks = band[(line[band] >= line[np.maximum(band - 1, 0)])
-                 & (line[band] >= line[np.minimum(band + 1, len(line) - 1)])
-                 & (line[band] >= params.peak_ratio)]
+    peaks = _peaks(line, band, params.peak_ratio)
+    # lines of one to MIN_PERIODS periods: seen, not yet counted (a fundamental the window
+    # is still too short for, whose harmonics must not win meanwhile)
+    young = _peaks(line, np.flatnonzero((omegas[zero:] >= max(params.omega_min, period_omega))
+                                        & (omegas[zero:] < lowest)), params.peak_ratio)
     reference = 0.0
     t_mid = int(np.mean([int(chosen['t'][len(chosen) // 2]) for chosen in groups.values()]))
     if reference_omega is not None:
@@ -342,6 +358,13 @@ def initialise(samples, params, reference_omega=None, orders=1):
     scores, significant = series_scores(line, peaks, search, params.peak_ratio)
     winner = int(np.argmax(scores))
     index = int(peaks[winner])
+    below = [int(j) for j in young if _is_multiple(index, int(j), search)]
+    if below:
+        return InitResult(False, float(below[0] * step), t_ref, float(line[below[0]]), ids,
+                          np.zeros((len(ids), harmonics.block_size(orders))),
+                          f'the line at {index * step:.1f} rad/s may be a harmonic of one at '
+                          f'{below[0] * step:.1f} rad/s that spans under {MIN_PERIODS} periods',
+                          reference, orders)
     series = [k for k in range(1, search + 1) if significant[winner, k - 1]
               and k * index * step <= omegas[-1]]
     # zoom on both axes where the fundamental stands out there, else on the axis where it
