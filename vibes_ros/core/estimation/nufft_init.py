@@ -9,10 +9,12 @@ candidate fundamental, scored by subharmonic summation (Hermes 1988) of how far 
 first ``init.search_harmonics`` multiples stands above the spectrum's running median; the
 fundamental is the candidate whose harmonic series explains the spectrum, never one of its
 harmonics. Prominence over the local median, not power, keeps the broad spectrum of slow scene
-motion out without rewarding high frequencies. The winner is refined below the bin width
-2 pi / T by zooming with finufft type-3 transforms on the power of its harmonic series and a
-parabola through the three best points; then least squares for every track and axis of
-(a_k, b_k) of orders 1..K, a rest position and a drift, with theta = omega (t - t_ref).
+motion out without rewarding high frequencies. A line counts once it spans MIN_PERIODS periods
+of the samples; while a younger line could be the winner's fundamental, the start waits. The
+winner is refined below the bin width 2 pi / T by zooming with finufft type-3 transforms on the
+power of its harmonic series and a parabola through the three best points; then least squares
+for every track and axis of (a_k, b_k) of orders 1..K, a rest position and a drift, with
+theta = omega (t - t_ref).
 """
 
 import dataclasses
