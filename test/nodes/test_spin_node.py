@@ -12,12 +12,14 @@ from vibes_ros.nodes.common import STUCK_CALLBACK_S
 pytestmark = pytest.mark.ros
 
 #: A node run by spin_node: ``busy`` makes its first callback ignore KeyboardInterrupt for a
-#: minute (as a Numba compile does); its close() takes 3 s, then writes the file named last.
+#: minute (as a Numba compile does), ``raise`` turns the interrupt into a RuntimeError (as
+#: rclpy's bindings do when it lands in a take), ``fail`` raises one without a signal; its
+#: close() takes 3 s, then writes the file named last.
 NODE_SCRIPT = '''
 import pathlib, sys, time
 from rclpy.node import Node
 from vibes_ros.nodes.common import spin_node
-busy, closed = sys.argv[1] == 'busy', pathlib.Path(sys.argv[2])
+mode, closed = sys.argv[1], pathlib.Path(sys.argv[2])
 
 class Node_(Node):
     def __init__(self):
@@ -25,8 +27,15 @@ class Node_(Node):
         self.create_timer(0.1, self.tick)
 
     def tick(self):
-        end = time.monotonic() + (60.0 if busy else 0.0)
+        end = time.monotonic() + (60.0 if mode == 'busy' else 0.0)
         print('spinning', flush=True)
+        if mode == 'fail':
+            raise RuntimeError('a callback failed')
+        if mode == 'raise':
+            try:
+                time.sleep(60.0)
+            except KeyboardInterrupt:
+                raise RuntimeError('Unable to convert call argument')
         while time.monotonic() < end:
             try:
                 while time.monotonic() < end:
@@ -42,18 +51,19 @@ spin_node(Node_)
 '''
 
 
-def _interrupted(tmp_path, mode):
+def _run(tmp_path, mode, interrupt=True):
     """Run the node, SIGINT it once it spins; return (exit code, seconds to exit, closed)."""
     closed = tmp_path / 'closed'
     process = subprocess.Popen([sys.executable, '-c', NODE_SCRIPT, mode, str(closed)],
-                               stdout=subprocess.PIPE, text=True)
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         assert process.stdout.readline().strip() == 'spinning'
         time.sleep(0.5)  # inside the callback's loop
-        process.send_signal(signal.SIGINT)
+        if interrupt:
+            process.send_signal(signal.SIGINT)
         sent = time.monotonic()
         code = process.wait(timeout=90)
-        return code, time.monotonic() - sent, closed.is_file()
+        return code, time.monotonic() - sent, closed.is_file(), process.stderr.read()
     finally:
         if process.poll() is None:
             process.kill()
@@ -61,13 +71,25 @@ def _interrupted(tmp_path, mode):
 
 
 def test_node_stuck_in_a_callback_exits_soon_after_sigint(tmp_path):
-    code, seconds, closed = _interrupted(tmp_path, 'busy')
+    code, seconds, closed, _ = _run(tmp_path, 'busy')
     # launch sends SIGTERM 5 s after its SIGINT; the callback alone would take a minute
     assert code == 0 and seconds < STUCK_CALLBACK_S + 2.5, (code, seconds)
     assert not closed, seconds
 
 
 def test_node_that_left_spinning_finishes_its_cleanup(tmp_path):
-    code, seconds, closed = _interrupted(tmp_path, 'idle')
+    code, seconds, closed, _ = _run(tmp_path, 'idle')
     # close() takes longer than STUCK_CALLBACK_S: the guard leaves it alone
     assert code == 0 and closed and seconds >= 3.0, (code, seconds)
+
+
+def test_an_error_that_the_sigint_raised_is_a_clean_exit(tmp_path):
+    # the error may reach spin_node before rclpy's signal thread has shut the context down
+    # (seen once in the launch test); this run need not hit that moment
+    code, _, closed, stderr = _run(tmp_path, 'raise')
+    assert code == 0 and closed and 'Traceback' not in stderr, stderr
+
+
+def test_an_error_without_a_signal_still_ends_the_node_with_its_traceback(tmp_path):
+    code, _, closed, stderr = _run(tmp_path, 'fail', interrupt=False)
+    assert code != 0 and closed and 'RuntimeError: a callback failed' in stderr, stderr

@@ -4,6 +4,7 @@ import faulthandler
 import gc
 import os
 import threading
+import time
 
 import rclpy
 from rclpy.executors import ExternalShutdownException
@@ -52,6 +53,8 @@ def ns_to_stamp(t_ns, stamp):
 
 #: Seconds a node whose context a signal shut down may stay inside a callback; then it exits.
 STUCK_CALLBACK_S = 2.0
+#: Seconds an error out of spinning may precede the context's shutdown by a signal.
+SHUTDOWN_GRACE_S = 1.0
 
 
 def _exit_when_stuck(context, spun):
@@ -65,6 +68,16 @@ def _exit_when_stuck(context, spun):
             return
     if not spun.wait(STUCK_CALLBACK_S):
         os._exit(0)
+
+
+def _shut_down_within(context, seconds):
+    """Return whether ``context`` is shut down now or within ``seconds``."""
+    deadline = time.monotonic() + seconds
+    while context.ok():
+        if time.monotonic() >= deadline:
+            return False
+        time.sleep(0.01)
+    return True
 
 
 def spin_node(node_class, args=None):
@@ -84,8 +97,9 @@ def spin_node(node_class, args=None):
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except Exception:
-        # A signal that shuts the context down mid-wait can surface as another rclpy error.
-        if rclpy.ok():
+        # A signal that shuts the context down mid-wait can surface as another rclpy error,
+        # even a moment before rclpy's signal thread has shut the context down.
+        if not _shut_down_within(rclpy.get_default_context(), SHUTDOWN_GRACE_S):
             raise
     finally:
         spun.set()
