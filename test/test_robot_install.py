@@ -205,21 +205,13 @@ def _check_graph_parameters(document, timeout):
 def _wait_until_compensated(events, timeout):
     """Wait until the compensator's diagnostics count ``events`` compensated events."""
     import rclpy
-    from diagnostic_msgs.msg import DiagnosticArray
 
-    from vibes_ros.nodes.common import STATE_QOS
-    counts = {}
-
-    def on_diagnostics(message):
-        for status in message.status:
-            if status.name == 'vibes_compensator':
-                counts.update((value.key, value.value) for value in status.values)
-
+    from vibes_ros.nodes.common import watch_diagnostics
     with _test_node() as node:
-        node.create_subscription(DiagnosticArray, graph.DIAGNOSTICS, on_diagnostics, STATE_QOS)
+        latest = watch_diagnostics(node)
         deadline = time.monotonic() + timeout
-        while int(counts.get('events_out', 0)) < events:
-            assert time.monotonic() < deadline, f'{events} ingested, compensator: {counts}'
+        while int(latest.get('vibes_compensator', {}).get('events_out', 0)) < events:
+            assert time.monotonic() < deadline, f'{events} ingested, diagnostics: {latest}'
             rclpy.spin_once(node, timeout_sec=0.2)
 
 

@@ -15,7 +15,7 @@ from msg_adapters.mcap_storage import CHUNK_SIZE
 from nodes.ros_harness import EventPacketTalker, node_process
 from vibes_ros.core.events import make_events
 from vibes_ros.nodes import graph
-from vibes_ros.nodes.common import EVENT_QOS, STATE_QOS
+from vibes_ros.nodes.common import EVENT_QOS, watch_diagnostics
 
 pytestmark = pytest.mark.ros
 
@@ -29,18 +29,6 @@ def _packet_events(index, rng):
     t = np.sort(rng.integers(0, 1_000_000, PACKET_EVENTS)) + index * 1_000_000
     return make_events(rng.integers(0, WIDTH, PACKET_EVENTS), rng.integers(0, HEIGHT,
                        PACKET_EVENTS), rng.integers(0, 2, PACKET_EVENTS), t)
-
-
-def watch_diagnostics(node):
-    """Return ``{node name: {key: value}}``, kept up to date from ``/diagnostics``."""
-    from diagnostic_msgs.msg import DiagnosticArray
-    latest = {}
-
-    def on_diagnostics(message):
-        for status in message.status:
-            latest[status.name] = {value.key: value.value for value in status.values}
-    node.create_subscription(DiagnosticArray, graph.DIAGNOSTICS, on_diagnostics, STATE_QOS)
-    return latest
 
 
 def _written(diagnostics, topic):

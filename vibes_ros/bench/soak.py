@@ -49,24 +49,16 @@ class _Diagnostics:
         import threading
 
         import rclpy
-        from diagnostic_msgs.msg import DiagnosticArray
 
-        from vibes_ros.nodes import graph
-        from vibes_ros.nodes.common import STATE_QOS
+        from vibes_ros.nodes.common import watch_diagnostics
         # this process joins the graph with the graph's transport
         os.environ.update({key: value for key, value in env.items()
                            if key.startswith(('FASTRTPS', 'ROS_'))})
         rclpy.init(args=[])
         self.node = rclpy.create_node('vibes_bench_soak')
-        self.latest = {}
-        self.node.create_subscription(DiagnosticArray, graph.DIAGNOSTICS, self._on_message,
-                                      STATE_QOS)
+        self.latest = watch_diagnostics(self.node)
         self._thread = threading.Thread(target=self._spin, daemon=True)
         self._thread.start()
-
-    def _on_message(self, message):
-        for status in message.status:
-            self.latest[status.name] = {value.key: value.value for value in status.values}
 
     def _spin(self):
         import rclpy

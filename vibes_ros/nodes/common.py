@@ -109,6 +109,20 @@ def spin_node(node_class, args=None):
         rclpy.try_shutdown()
 
 
+def watch_diagnostics(node):
+    """Return ``{node name: {key: value}}`` of ``/diagnostics``, kept up to date on ``node``."""
+    from diagnostic_msgs.msg import DiagnosticArray
+
+    from vibes_ros.nodes import graph
+    latest = {}
+
+    def on_diagnostics(message):
+        for status in message.status:
+            latest[status.name] = {value.key: value.value for value in status.values}
+    node.create_subscription(DiagnosticArray, graph.DIAGNOSTICS, on_diagnostics, STATE_QOS)
+    return latest
+
+
 def diagnostics(node, values, message='ok', warn=False):
     """Return a one-status DiagnosticArray named after ``node`` with ``values`` as key/values."""
     from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
