@@ -132,6 +132,35 @@ def test_batch_s_zero_keeps_one_output_per_input_message(simulated, tmp_path, ca
     assert '--batch-s' in capsys.readouterr().err
 
 
+@pytest.mark.parametrize('mode', ['global', 'nearest'])
+def test_the_compensated_topic_holds_what_the_pipeline_put_out(simulated, tmp_path, mode):
+    """An evt3 input's words are rewritten (one plane), a grid of planes encodes the events:
+    either way the bag decodes to the pipeline's output batch by batch."""
+    from msg_adapters.bags import iter_event_packets
+    from vibes_ros.cli.process import bag_packets, batches, DEFAULT_BATCH_S, DEFAULT_TOPIC
+    from vibes_ros.core.params import load_params
+    from vibes_ros.core.pipeline import VibesPipeline
+    bag, params_path = simulated
+    params_path_mode = tmp_path / 'params.yaml'
+    params_path_mode.write_text(params_path.read_text() + f"""    compensation:
+      amplitude_mode: {mode}
+""")
+    out = tmp_path / 'out'
+    assert main(['process', bag.as_posix(), out.as_posix(), '--params',
+                 params_path_mode.as_posix()]) == 0
+    written = [r.events for _, _, _, r in iter_event_packets(out, '/vibes/compensated')]
+    params = load_params(params_path_mode)
+    compensated = 0
+    with VibesPipeline(params, 160, 120) as pipeline:
+        batched = list(batches(bag_packets(bag, DEFAULT_TOPIC), int(DEFAULT_BATCH_S * 1e9)))
+        assert len(batched) == len(written)
+        for batch, events in zip(batched, written):
+            out_events, _ = pipeline.process(batch[4])
+            np.testing.assert_array_equal(events, out_events)
+            compensated += pipeline.compensating
+    assert compensated > len(written) / 2
+
+
 def test_process_gives_each_track_its_depth_and_writes_the_depth_map(tmp_path, capsys):
     bag = tmp_path / 'planes'
     assert main(['simulate', '--scene', 'side_by_side', '--recording', 'vev', '--seconds', '0.6',

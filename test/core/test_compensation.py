@@ -5,7 +5,7 @@ import pytest
 from naive import compensation as naive
 from naive import estimation as naive_estimation
 
-from vibes_ros.core.compensation import (amplitude_grid, compensate, global_grid,
+from vibes_ros.core.compensation import (amplitude_grid, compensate, EventWarp, global_grid,
                                          interleaved_lut, warped_variance)
 from vibes_ros.core.events import empty_events, make_events
 from vibes_ros.core.undistort import distort_points, undistortion_lut
@@ -69,10 +69,21 @@ def test_warped_variance_matches_its_twin_at_any_reference_time():
                                                 HEIGHT)
         assert warped_variance(events, t_ref, 0.7, 260.0, coefficients, WIDTH,
                                HEIGHT) == pytest.approx(want, rel=1e-9)
-        # a scratch image of the wrong shape is replaced, one of the right shape reused
-        for image in (np.full((HEIGHT, WIDTH), 7.0), np.zeros((3, 3))):
-            assert warped_variance(events, t_ref, 0.7, 260.0, coefficients, WIDTH, HEIGHT,
-                                   image) == pytest.approx(want, rel=1e-9)
+
+
+def test_a_warp_evaluates_many_planes_on_one_window_as_its_twin():
+    """The image, cleared only where events voted, starts every evaluation empty."""
+    events = random_events(3000, 16)
+    plane = np.array([[1.2, -0.4, 0.8, 0.6], [0.3, 0.1, -0.2, 0.05]])
+    warp = EventWarp(events, 9_876_543, 0.7, 260.0, 2, WIDTH, HEIGHT)
+    for trial in (plane, 3.0 * plane, np.zeros((2, 4)), plane, -plane):
+        want = naive_estimation.warped_variance(events, 9_876_543, 0.7, 260.0, trial, WIDTH,
+                                                HEIGHT)
+        assert warp.variance(trial) == pytest.approx(want, rel=1e-9)
+    np.testing.assert_allclose(warp.image(plane), naive_estimation.warped_image(
+        events, 9_876_543, 0.7, 260.0, plane, WIDTH, HEIGHT), atol=1e-9)
+    with pytest.raises(ValueError, match='holds 2 orders'):
+        warp.variance(plane[:1])
 
 
 def test_sharing_a_timestamp_gives_the_per_event_result():

@@ -73,8 +73,8 @@ def plane_displacement(coefficients, theta):
     return dx, dy
 
 
-def warped_variance(events, t_ref_ns, theta_ref, omega, coefficients, width, height):
-    """Return the variance of the bilinear image of events moved back by the plane motion."""
+def warped_image(events, t_ref_ns, theta_ref, omega, coefficients, width, height):
+    """Return the bilinear image of events moved back by the plane motion."""
     theta = theta_ref + omega * (events['t'] - t_ref_ns) * 1e-9
     dx, dy = plane_displacement(coefficients, theta)
     fx = events['x'] - dx
@@ -87,7 +87,13 @@ def warped_variance(events, t_ref_ns, theta_ref, omega, coefficients, width, hei
     for dy, dx, weight in ((0, 0, (1 - wx) * (1 - wy)), (0, 1, wx * (1 - wy)),
                            (1, 0, (1 - wx) * wy), (1, 1, wx * wy)):
         np.add.at(image, (y0 + dy, x0 + dx), weight)
-    return float(image.var())
+    return image
+
+
+def warped_variance(events, t_ref_ns, theta_ref, omega, coefficients, width, height):
+    """Return the variance of the bilinear image of events moved back by the plane motion."""
+    return float(warped_image(events, t_ref_ns, theta_ref, omega, coefficients, width,
+                              height).var())
 
 
 def detrended(t_ns, x, y, omega_min=None):

@@ -28,7 +28,11 @@ Consecutive input messages are gathered into batches of at least ``--batch-s`` o
 grow as messages shrink; each batch's outputs carry the stamp of its first message.
 /vibes/events holds the input as the ingest node publishes it: the bytes of an evt3 bag topic as
 they came (gathered per batch), other inputs encoded to evt3; each event topic's ``seq`` counts
-its messages from 0.
+its messages from 0. /vibes/compensated of an evt3 input is its words rewritten with the
+integer shift per microsecond the pipeline applied (core/compensation_evt3.py: one global plane
+and no undistortion table, as the compensator node does), never decoded and encoded again;
+otherwise the pipeline's compensated events encoded to evt3. Both decode to the pipeline's
+output.
 
 /vibes/motion, /vibes/harmonics and /vibes/tracks use the tracker node's layout
 (vibes_ros/nodes/motion_messages): twist.linear = (a_x, b_x, a_y), twist.angular = (b_y, theta,
@@ -342,8 +346,8 @@ def process(input_path, output_path, params, packets, total, progress=True,
             batch_s=DEFAULT_BATCH_S, imu=None, depth_path=None):
     """Run the pipeline over ``packets`` in batches of ``batch_s`` into the bag ``output_path``.
 
-    Reading and decoding run ahead on one worker thread, encoding and writing behind on
-    another; return the summary.
+    Reading and decoding run ahead on one worker thread, rewriting or encoding and writing
+    behind on another; return the summary.
 
     ``imu`` (IMU_DTYPE samples of the input, if any) is copied to /vibes/imu in time order;
     ``depth_path``: where to write the depth map of the last ``depth.window_s`` of events
@@ -355,6 +359,7 @@ def process(input_path, output_path, params, packets, total, progress=True,
     from msg_adapters.pointcloud import camera_info
     from msg_adapters.typestore import CAMERA_INFO, EVENT_PACKET, get_typestore, make_header
     from vibes_ros.cli.progress import progress_bar
+    from vibes_ros.core.compensation_evt3 import Evt3Shifter
     from vibes_ros.core.estimation.depth_map import DepthMapper
     from vibes_ros.core.events import event_buffer, join_events
     from vibes_ros.core.pipeline import VibesPipeline
@@ -362,8 +367,7 @@ def process(input_path, output_path, params, packets, total, progress=True,
     from vibes_ros.nodes.graph import COMPENSATED, DEPTH, HARMONICS, IMU, MOTION, TRACKS
 
     types = get_typestore().types
-    pipeline = writer = input_writer = buffer = mapper = None
-    input_seq = 0
+    pipeline = writer = input_writer = shifter = buffer = mapper = None
     next_tracks = None
     elapsed = 0.0
     bar = progress_bar(total=total, unit='msg', disable=None if progress else True,
@@ -374,21 +378,31 @@ def process(input_path, output_path, params, packets, total, progress=True,
         for sample in samples:
             bag.write(IMU, int(sample['t']), imu_message(sample, FRAME_ID, record=True))
 
-    def write_input(bag, t_ns, stamp_ns, events, payload, seq):
+    def evt3_record(stream_writer, data, time_base_ns, stamp_ns):
+        packet = events_to_packet(
+            data, encoding='evt3', width=stream_writer.width, height=stream_writer.height,
+            stamp_ns=stamp_ns, seq=stream_writer.seq, time_base_ns=time_base_ns,
+            frame_id=FRAME_ID, record=True)
+        stream_writer.seq += 1
+        return packet
+
+    def write_input(bag, t_ns, stamp_ns, events, payload):
         if payload is None:
-            input_writer.seq = seq
             packet = input_writer.pack(events, stamp_ns, record=True)
         else:
             # The evt3 bytes as they came, not decoded and encoded again.
-            packet = events_to_packet(
-                payload[0], encoding='evt3', width=input_writer.width,
-                height=input_writer.height, stamp_ns=stamp_ns, seq=seq,
-                time_base_ns=payload[1], frame_id=FRAME_ID, record=True)
+            packet = evt3_record(input_writer, payload[0], payload[1], stamp_ns)
         bag.write(graph.EVENTS, t_ns, packet)
 
-    def write(bag, t_ns, stamp_ns, events, records, imu_samples):
+    def write(bag, t_ns, stamp_ns, events, payload, shift, records, imu_samples):
         write_imu(bag, imu_samples)
-        bag.write(COMPENSATED, t_ns, writer.pack(events, stamp_ns, record=True))
+        if shift is None:
+            packet = writer.pack(events, stamp_ns, record=True)
+        else:
+            # The input's words rewritten: the events the pipeline put out, never encoded.
+            packet = evt3_record(writer, shifter.shift(payload[0], payload[1], *shift),
+                                 payload[1], stamp_ns)
+        bag.write(COMPENSATED, t_ns, packet)
         for topic, record in records:
             bag.write(topic, t_ns, record)
 
@@ -413,12 +427,11 @@ def process(input_path, output_path, params, packets, total, progress=True,
                                   if depth_path is not None else None)
                         writer = PacketWriter(width, height, 'evt3', FRAME_ID)
                         input_writer = PacketWriter(width, height, 'evt3', FRAME_ID)
+                        shifter = Evt3Shifter(width, height)
                         bag.write(graph.CAMERA_INFO, t_ns,
                                   camera_info(width, height, stamp_ns, FRAME_ID, record=True))
                         next_tracks = t_ns
-                    writes.submit(write_input, bag, t_ns, stamp_ns, events, payload,
-                                  input_seq)
-                    input_seq += 1
+                    writes.submit(write_input, bag, t_ns, stamp_ns, events, payload)
                     started = time.perf_counter()
                     buffer = event_buffer(len(events), buffer)
                     out, _ = pipeline.process(events, buffer)
@@ -438,9 +451,11 @@ def process(input_path, output_path, params, packets, total, progress=True,
                         # the IMU samples up to this batch, in time order before it
                         end = int(imu['t'].searchsorted(t_ns, 'right'))
                         imu_samples, next_imu = imu[next_imu:end], end
-                    # ``out`` lies in the reused buffer: the writer gets its own copy
-                    writes.submit(write, bag, t_ns, stamp_ns, join_events([out]), records,
-                                  imu_samples)
+                    shift = pipeline.emitted_shift if payload is not None else None
+                    # ``out`` lies in the reused buffer: the encoder gets its own copy
+                    writes.submit(write, bag, t_ns, stamp_ns,
+                                  join_events([out]) if shift is None else None, payload, shift,
+                                  records, imu_samples)
                     last = (t_ns, stamp_ns)
                     bar.update(messages)
                 if imu is not None and next_imu < len(imu):

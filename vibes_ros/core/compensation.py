@@ -216,73 +216,36 @@ def compensate(events, t_ref_ns, theta_ref, omega, grid, width, height, cell=1,
     return out[:count], len(events) - count
 
 
-@kernel(fast=True)
-def _warped_variance_kernel(xs, ys, ts, t_ref, theta_ref, omega, coefficients, width, height,
-                            image):
-    image[:, :] = 0.0
+@kernel
+def _event_basis_kernel(ts, t_ref, theta_ref, omega, basis):
+    """Fill row i of ``basis`` (N, 2K) with sin(k theta), cos(k theta) at event i's time."""
     last_t = ts[0] - 1 if ts.shape[0] else np.int64(0)   # unlike any first time
-    dx = 0.0
-    dy = 0.0
-    for i in range(xs.shape[0]):
+    for i in range(ts.shape[0]):
         if ts[i] != last_t:
-            theta = theta_ref + omega * ((ts[i] - t_ref) * 1e-9)
-            dx, dy = _displacement_kernel(coefficients, np.sin(theta), np.cos(theta))
+            _basis_kernel(theta_ref + omega * ((ts[i] - t_ref) * 1e-9), basis[i])
             last_t = ts[i]
-        fx = xs[i] - dx
-        fy = ys[i] - dy
-        x0 = int(np.floor(fx))
-        y0 = int(np.floor(fy))
-        if x0 < 0 or y0 < 0 or x0 + 1 >= width or y0 + 1 >= height:
-            continue
-        wx = fx - x0
-        wy = fy - y0
-        # bilinear votes keep the sharpness a smooth function of the coefficients
-        image[y0, x0] += (1.0 - wx) * (1.0 - wy)
-        image[y0, x0 + 1] += wx * (1.0 - wy)
-        image[y0 + 1, x0] += (1.0 - wx) * wy
-        image[y0 + 1, x0 + 1] += wx * wy
-    total = 0.0
-    total2 = 0.0
-    for row in range(height):
-        for col in range(width):
-            total += image[row, col]
-            total2 += image[row, col] * image[row, col]
-    n = width * height
-    return total2 / n - (total / n) ** 2
-
-
-def warped_variance(events, t_ref_ns, theta_ref, omega, coefficients, width, height,
-                    image=None):
-    """Return the variance of the bilinear image of ``events`` moved by the given plane motion.
-
-    ``coefficients``: (K, 4) rows a_x, b_x, a_y, b_y per order ((a_x, b_x, a_y, b_y) of one
-    sine); sharper (higher) when they match the events' motion.
-    """
-    if image is None or image.shape != (height, width):
-        image = np.zeros((height, width), np.float64)
-    coefficients = np.ascontiguousarray(coefficients, np.float64).reshape(-1, PLANE_COLUMNS)
-    return float(_warped_variance_kernel(
-        events['x'], events['y'], events['t'], np.int64(t_ref_ns), float(theta_ref),
-        float(omega), coefficients, int(width), int(height), image))
+        else:
+            basis[i] = basis[i - 1]
 
 
 @kernel(fast=True)
-def _warp_kernel(xs, ys, ts, t_ref, theta_ref, omega, coefficients, scale, image, positions):
-    """Vote the events moved back by the plane into ``image`` (bilinear, pixels x ``scale``).
+def _vote_kernel(xs, ys, basis, coefficients, scale, image, positions):
+    """Vote the events moved back by the (K, 4) plane into ``image`` (bilinear, x ``scale``).
 
-    ``positions`` (N, 2) receives where each event lands in the image (-1 when it left it:
-    a flag fastmath keeps, where it may drop NaN tests).
+    ``basis`` (N, 2K): sin(k theta), cos(k theta) at each event's time (_event_basis_kernel).
+
+    ``positions`` (N, 2) receives where each event lands in the image (-1 when it left it: a
+    flag fastmath keeps, where it may drop NaN tests). Returns the votes that landed (each
+    event's four weights sum to 1).
     """
     height, width = image.shape
-    image[:, :] = 0.0
-    last_t = ts[0] - 1 if ts.shape[0] else np.int64(0)   # unlike any first time
-    dx = 0.0
-    dy = 0.0
+    landed = 0.0
     for i in range(xs.shape[0]):
-        if ts[i] != last_t:
-            theta = theta_ref + omega * ((ts[i] - t_ref) * 1e-9)
-            dx, dy = _displacement_kernel(coefficients, np.sin(theta), np.cos(theta))
-            last_t = ts[i]
+        dx = 0.0
+        dy = 0.0
+        for k in range(coefficients.shape[0]):
+            dx += coefficients[k, 0] * basis[i, 2 * k] + coefficients[k, 1] * basis[i, 2 * k + 1]
+            dy += coefficients[k, 2] * basis[i, 2 * k] + coefficients[k, 3] * basis[i, 2 * k + 1]
         fx = (xs[i] - dx) * scale
         fy = (ys[i] - dy) * scale
         x0 = int(np.floor(fx))
@@ -294,23 +257,44 @@ def _warp_kernel(xs, ys, ts, t_ref, theta_ref, omega, coefficients, scale, image
         positions[i, 1] = fy
         wx = fx - x0
         wy = fy - y0
+        # bilinear votes keep the sharpness a smooth function of the coefficients
         image[y0, x0] += (1.0 - wx) * (1.0 - wy)
         image[y0, x0 + 1] += wx * (1.0 - wy)
         image[y0 + 1, x0] += (1.0 - wx) * wy
         image[y0 + 1, x0 + 1] += wx * wy
+        landed += 1.0
+    return landed
 
 
 @kernel(fast=True)
-def _warp_gradient_kernel(ts, t_ref, theta_ref, omega, orders, scale, positions, residual,
-                          basis, gradient):
-    """Accumulate d(sum_pixels residual * image) / d(coefficients) into ``gradient`` (K, 4).
+def _clear_kernel(positions, image):
+    """Return the sum of squares of ``image`` and leave it zero, visiting voted pixels only."""
+    total2 = 0.0
+    for i in range(positions.shape[0]):
+        fx = positions[i, 0]
+        if fx < 0.0:
+            continue
+        x0 = int(np.floor(fx))
+        y0 = int(np.floor(positions[i, 1]))
+        for row in range(y0, y0 + 2):
+            for col in range(x0, x0 + 2):
+                value = image[row, col]
+                total2 += value * value
+                image[row, col] = 0.0
+    return total2
+
+
+@kernel(fast=True)
+def _vote_gradient_kernel(positions, basis, scale, image, gradient):
+    """Accumulate d(sum_pixels image * votes) / d(coefficients) into ``gradient`` (K, 4).
 
     An event moved by -d lands at (fx, fy) = scale (x - d); its bilinear votes change with fx
-    and fy, and d fx / d a_kx = -scale sin(k theta), d fx / d b_kx = -scale cos(k theta).
+    and fy, and d fx / d a_kx = -scale sin(k theta), d fx / d b_kx = -scale cos(k theta). A
+    constant added to the image changes nothing (each event's votes sum to 1), so the image
+    stands for its deviation from the mean.
     """
     gradient[:, :] = 0.0
-    last_t = ts[0] - 1 if ts.shape[0] else np.int64(0)   # unlike any first time
-    for i in range(ts.shape[0]):
+    for i in range(positions.shape[0]):
         fx = positions[i, 0]
         if fx < 0.0:
             continue
@@ -319,61 +303,89 @@ def _warp_gradient_kernel(ts, t_ref, theta_ref, omega, orders, scale, positions,
         y0 = int(np.floor(fy))
         wx = fx - x0
         wy = fy - y0
-        r00 = residual[y0, x0]
-        r01 = residual[y0, x0 + 1]
-        r10 = residual[y0 + 1, x0]
-        r11 = residual[y0 + 1, x0 + 1]
-        # derivatives of sum residual * votes by the landing position
+        r00 = image[y0, x0]
+        r01 = image[y0, x0 + 1]
+        r10 = image[y0 + 1, x0]
+        r11 = image[y0 + 1, x0 + 1]
+        # derivatives of sum image * votes by the landing position
         gx = scale * ((1.0 - wy) * (r01 - r00) + wy * (r11 - r10))
         gy = scale * ((1.0 - wx) * (r10 - r00) + wx * (r11 - r01))
-        if ts[i] != last_t:
-            _basis_kernel(theta_ref + omega * ((ts[i] - t_ref) * 1e-9), basis)
-            last_t = ts[i]
-        for k in range(orders):
-            gradient[k, 0] -= gx * basis[2 * k]
-            gradient[k, 1] -= gx * basis[2 * k + 1]
-            gradient[k, 2] -= gy * basis[2 * k]
-            gradient[k, 3] -= gy * basis[2 * k + 1]
+        for k in range(gradient.shape[0]):
+            gradient[k, 0] -= gx * basis[i, 2 * k]
+            gradient[k, 1] -= gx * basis[i, 2 * k + 1]
+            gradient[k, 2] -= gy * basis[i, 2 * k]
+            gradient[k, 3] -= gy * basis[i, 2 * k + 1]
 
 
-def warped_image(events, t_ref_ns, theta_ref, omega, plane, width, height, work=None):
-    """Return (image, positions): the bilinear image of ``events`` moved back by the plane.
+class EventWarp:
+    """Events moved back by trial planes, for searches that try many planes on one window.
 
-    ``work``: the (image, positions) of an earlier call, reused as buffers (or None).
+    With phase and frequency fixed, sin(k theta) and cos(k theta) at every event's time are
+    computed once (``basis``); a trial plane then costs one small product and one bilinear vote
+    per event, and the image is cleared where events voted instead of over every pixel, so an
+    evaluation costs the events', not the sensor's, size.
     """
-    plane = np.ascontiguousarray(plane, np.float64).reshape(-1, PLANE_COLUMNS)
-    image, positions = work if work is not None else (None, None)
-    if image is None or image.shape != (height, width):
-        image = np.zeros((height, width))
-    if positions is None or len(positions) < len(events):
-        positions = np.zeros((len(events), 2))
-    _warp_kernel(events['x'], events['y'], events['t'], np.int64(t_ref_ns), float(theta_ref),
-                 float(omega), plane, 1.0, image, positions)
-    return image, positions
+
+    def __init__(self, events, t_ref_ns, theta_ref, omega, orders, width, height):
+        """Hold ``events`` under the phase theta_ref + omega (t - t_ref) for K = ``orders``."""
+        self.xs, self.ys = events['x'], events['y']
+        self.width, self.height = int(width), int(height)
+        self.basis = np.empty((len(events), 2 * orders))
+        _event_basis_kernel(events['t'], np.int64(t_ref_ns), float(theta_ref), float(omega),
+                            self.basis)
+        self._positions = np.empty((len(events), 2))
+        self._images = {}
+
+    def _plane(self, plane):
+        plane = np.ascontiguousarray(plane, np.float64).reshape(-1, PLANE_COLUMNS)
+        if 2 * len(plane) != self.basis.shape[1]:
+            raise ValueError(f'the warp holds {self.basis.shape[1] // 2} orders, the plane '
+                             f'{len(plane)}')
+        return plane
+
+    def _zero_image(self, scale):
+        shape = (max(int(self.height * scale), 2), max(int(self.width * scale), 2))
+        if scale not in self._images:
+            self._images[scale] = np.zeros(shape)
+        return self._images[scale]
+
+    def variance(self, plane, scale=1.0):
+        """Return the variance of the bilinear image of the events moved back by ``plane``."""
+        return self.variance_and_gradient(plane, scale, gradient=False)[0]
+
+    def variance_and_gradient(self, plane, scale=1.0, gradient=True):
+        """Return (variance of the image of the moved events, its (K, 4) gradient by the plane).
+
+        The image has ``scale`` times the sensor's resolution (0.5: pixels twice as large, a
+        wider basin for a search); ``gradient=False`` leaves the gradient out (None).
+        """
+        image = self._zero_image(scale)
+        landed = _vote_kernel(self.xs, self.ys, self.basis, self._plane(plane), float(scale),
+                              image, self._positions)
+        derivative = None
+        if gradient:
+            derivative = np.empty((self.basis.shape[1] // 2, PLANE_COLUMNS))
+            _vote_gradient_kernel(self._positions, self.basis, float(scale), image, derivative)
+            # d var / d image = 2 (image - mean) / pixels
+            derivative *= 2.0 / image.size
+        mean = landed / image.size
+        return _clear_kernel(self._positions, image) / image.size - mean * mean, derivative
+
+    def image(self, plane):
+        """Return a new image of the events moved back by ``plane`` (bilinear, sensor size)."""
+        image = np.zeros((self.height, self.width))
+        _vote_kernel(self.xs, self.ys, self.basis, self._plane(plane), 1.0, image,
+                     self._positions)
+        return image
 
 
-def sharpness_and_gradient(events, t_ref_ns, theta_ref, omega, plane, width, height,
-                           scale=1.0, work=None):
-    """Return (variance of the image of warped events, its gradient by the (K, 4) plane).
+def warped_variance(events, t_ref_ns, theta_ref, omega, coefficients, width, height):
+    """Return the variance of the bilinear image of ``events`` moved by the given plane motion.
 
-    The image is the bilinear vote of ``events`` moved back by the plane's displacement, at
-    ``scale`` times the sensor's resolution (0.5: pixels twice as large, a wider basin for a
-    search); ``work`` = {scale: (image, positions)} buffers to reuse.
+    ``coefficients``: (K, 4) rows a_x, b_x, a_y, b_y per order ((a_x, b_x, a_y, b_y) of one
+    sine); sharper (higher) when they match the events' motion. A search over many planes
+    keeps one EventWarp instead.
     """
-    plane = np.ascontiguousarray(plane, np.float64).reshape(-1, PLANE_COLUMNS)
-    orders = len(plane)
-    shape = (max(int(height * scale), 2), max(int(width * scale), 2))
-    work = {} if work is None else work
-    image, positions = work.get(scale, (None, None))
-    if image is None or image.shape != shape or len(positions) < len(events):
-        image, positions = work[scale] = (np.zeros(shape), np.zeros((len(events), 2)))
-    _warp_kernel(events['x'], events['y'], events['t'], np.int64(t_ref_ns), float(theta_ref),
-                 float(omega), plane, float(scale), image, positions)
-    residual = image - image.mean()
-    variance = float((residual ** 2).mean())
-    gradient = np.zeros((orders, PLANE_COLUMNS))
-    # d var / d image = 2 (image - mean) / pixels
-    _warp_gradient_kernel(events['t'], np.int64(t_ref_ns), float(theta_ref), float(omega),
-                          orders, float(scale), positions, residual, np.zeros(2 * orders),
-                          gradient)
-    return variance, gradient * (2.0 / image.size)
+    coefficients = np.asarray(coefficients, np.float64).reshape(-1, PLANE_COLUMNS)
+    return EventWarp(events, t_ref_ns, theta_ref, omega, len(coefficients), width,
+                     height).variance(coefficients)

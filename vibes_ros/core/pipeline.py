@@ -282,6 +282,8 @@ class VibesPipeline:
         #: (t_ref ns, theta_ref, omega, grid, cell).
         self._compensated_frame = False
         self._applied = None
+        #: The compensation the last output went out with (None: passed through unchanged).
+        self._emitted_with = None
         self._buffer = None
         #: Count variance of the input and of the output since the last check, the usual
         #: ratio of the two and how many checks in a row fell short of it.
@@ -376,6 +378,7 @@ class VibesPipeline:
         else:
             output = events
         emitted = output if self.compensating else events
+        self._emitted_with = None if emitted is events else self._applied
         if emitted is events:
             stats.events_passed_through = len(events)
             stats.events_dropped = 0
@@ -804,6 +807,22 @@ class VibesPipeline:
     def compensating(self):
         """Return whether the packets ``process`` returns are compensated (off probation)."""
         return self.state == ACTIVE and not self._on_probation
+
+    @property
+    def emitted_shift(self):
+        """Return (t_ref ns, theta_ref, omega, (K, 4) plane) of the last ``process`` output.
+
+        A zero plane where it passed through unchanged. With it, compensation_evt3.Evt3Shifter
+        turns the packet's EVT 3.0 words into the output's without decoding them. None, for
+        every packet of the run, where the compensation is not one integer shift per
+        microsecond (an undistortion table, or a grid of planes).
+        """
+        if self._lut is not None or self.params.compensation.amplitude_mode != 'global':
+            return None
+        if self._emitted_with is None:
+            return 0, 0.0, 0.0, np.zeros((1, 4))
+        t_ref, theta_ref, omega, grid, _ = self._emitted_with
+        return t_ref, theta_ref, omega, grid[0, 0]
 
     @property
     def estimate(self):

@@ -78,19 +78,20 @@ def test_each_track_is_refined_on_its_own_depth():
 
 
 def test_sharpness_gradient_is_the_derivative_of_the_sharpness(events):
-    from vibes_ros.core.compensation import sharpness_and_gradient
+    from vibes_ros.core.compensation import EventWarp
     plane = np.array([[1.8, 1.1, -0.9, 1.3], [0.2, -0.1, 0.1, 0.05]])
+    warp = EventWarp(events, 0, 0.0, 300.0, 2, 80, 64)
     for scale in (1.0, 0.5):
-        variance, gradient = sharpness_and_gradient(events, 0, 0.0, 300.0, plane, 80, 64, scale)
+        variance, gradient = warp.variance_and_gradient(plane, scale)
         for index in np.ndindex(plane.shape):
             step = np.zeros_like(plane)
             step[index] = 1e-5
-            up = sharpness_and_gradient(events, 0, 0.0, 300.0, plane + step, 80, 64, scale)[0]
-            down = sharpness_and_gradient(events, 0, 0.0, 300.0, plane - step, 80, 64, scale)[0]
+            up = warp.variance(plane + step, scale)
+            down = warp.variance(plane - step, scale)
             assert gradient[index] == pytest.approx((up - down) / 2e-5, rel=2e-3, abs=0.05)
     # the sensor-scale image is the plain warped image of the refinement
-    assert sharpness_and_gradient(events, 0, 0.0, 300.0, plane[:1], 80, 64)[0] == pytest.approx(
-        naive.warped_variance(events, 0, 0.0, 300.0, plane[:1], 80, 64), rel=1e-9)
+    assert warp.variance_and_gradient(plane)[0] == pytest.approx(
+        naive.warped_variance(events, 0, 0.0, 300.0, plane, 80, 64), rel=1e-9)
 
 
 @pytest.mark.parametrize('start', [0.5, 0.1])

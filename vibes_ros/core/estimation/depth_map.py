@@ -28,7 +28,7 @@ from concurrent.futures.process import BrokenProcessPool
 
 import numpy as np
 
-from vibes_ros.core.compensation import warped_image
+from vibes_ros.core.compensation import EventWarp
 from vibes_ros.core.events import empty_events
 from vibes_ros.core.estimation.refine import parabola_vertex
 from vibes_ros.core.processes import exit_with_parent
@@ -82,20 +82,17 @@ def tile_statistics(image, tile):
 def tile_scales(events, t_ref_ns, theta_ref, omega, plane, width, height, tile,
                 scales=DEPTH_SCALES):
     """Return (scale, confidence) per tile, the scale over ``plane``'s (not normalised)."""
-    plane = np.asarray(plane, np.float64)
+    plane = np.asarray(plane, np.float64).reshape(-1, 4)
     rows, cols = height // tile, width // tile
     found = np.full((rows, cols), np.nan)
     confidence = np.zeros((rows, cols))
     if len(events) == 0 or not np.any(plane) or rows == 0 or cols == 0:
         return found, confidence
-    own, _ = tile_statistics(warped_image(events, t_ref_ns, theta_ref, omega, 0.0 * plane,
-                                          width, height)[0], tile)
-    work = None
+    warp = EventWarp(events, t_ref_ns, theta_ref, omega, len(plane), width, height)
+    own, _ = tile_statistics(warp.image(0.0 * plane), tile)
     means, curves = [], []
     for scale in scales:
-        work = warped_image(events, t_ref_ns, theta_ref, omega, scale * plane, width, height,
-                            work)
-        mean, variance = tile_statistics(work[0], tile)
+        mean, variance = tile_statistics(warp.image(scale * plane), tile)
         means.append(mean)
         curves.append(np.where(mean > 0.0, variance / np.maximum(mean, 1e-300), 0.0))
     means, curves = np.stack(means), np.stack(curves)             # (S, rows, cols)
@@ -290,7 +287,7 @@ def _start_executor():
 def _warm_up():
     """Compile (or load) the warp kernel in the worker."""
     events = empty_events(1)
-    warped_image(events, 0, 0.0, 1.0, np.zeros((1, 4)), 4, 4)
+    EventWarp(events, 0, 0.0, 1.0, 1, 4, 4).image(np.zeros((1, 4)))
 
 
 def _start_worker():

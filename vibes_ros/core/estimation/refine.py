@@ -22,7 +22,7 @@ import math
 
 import numpy as np
 
-from vibes_ros.core.compensation import sharpness_and_gradient, warped_variance
+from vibes_ros.core.compensation import EventWarp
 from vibes_ros.core.estimation import harmonics
 
 #: Image resolution over the sensor's at each stage of the ascent: wide basin first.
@@ -48,12 +48,10 @@ def sharpen_plane(events, t_ref_ns, theta_ref, omega, plane, width, height,
     plane = np.asarray(plane, np.float64).reshape(-1, harmonics.PLANE_COLUMNS)
     if len(events) == 0:
         return plane, 1.0
-    work = {}
+    warp = EventWarp(events, t_ref_ns, theta_ref, omega, len(plane), width, height)
 
     def negative(values, scale):
-        variance, gradient = sharpness_and_gradient(events, t_ref_ns, theta_ref, omega,
-                                                    values.reshape(plane.shape), width,
-                                                    height, scale, work)
+        variance, gradient = warp.variance_and_gradient(values.reshape(plane.shape), scale)
         return -variance, -gradient.ravel()
 
     before = -negative(plane.ravel(), 1.0)[0]
@@ -123,19 +121,16 @@ def refine_plane(events, t_ref_ns, theta_ref, omega, coefficients, width, height
     """Return the PlaneCorrection that makes ``events`` sharpest (see the module docstring)."""
     if len(events) == 0 or not np.any(coefficients):
         return PlaneCorrection()
-    image = np.zeros((height, width), np.float64)
+    warp = EventWarp(events, t_ref_ns, theta_ref, omega, len(coefficients), width, height)
     scales = 1.0 + np.linspace(-max_scale_error, max_scale_error, steps)
     phases = np.linspace(-max_phase_error, max_phase_error, steps)
-    sharpness = np.array([[warped_variance(events, t_ref_ns, theta_ref, omega,
-                                           PlaneCorrection(s, d).apply(coefficients), width,
-                                           height, image) for d in phases] for s in scales])
+    sharpness = np.array([[warp.variance(PlaneCorrection(s, d).apply(coefficients))
+                           for d in phases] for s in scales])
     row, col = np.unravel_index(int(np.argmax(sharpness)), sharpness.shape)
     scale = float(parabola_vertex(sharpness[:, col], scales))
     phase = float(parabola_vertex(sharpness[row, :], phases))
     before = sharpness[steps // 2, steps // 2]
-    after = warped_variance(events, t_ref_ns, theta_ref, omega,
-                            PlaneCorrection(scale, phase).apply(coefficients), width, height,
-                            image)
+    after = warp.variance(PlaneCorrection(scale, phase).apply(coefficients))
     inside = 0 < row < steps - 1 and 0 < col < steps - 1
     return PlaneCorrection(scale, phase, after / before if before > 0 else 1.0, inside)
 
