@@ -395,7 +395,11 @@ def test_sensor_clock_wraps_and_jumps_back_the_stream_goes_on(ros):
 
 
 def _track_segments(ros, segments):
-    """Feed the tracker ``segments`` of chunks in turn; return it and its state after each."""
+    """Feed the tracker ``segments`` of chunks in turn; return it and its state after each.
+
+    A segment may be a function of the tracker node that returns the chunks, called once the
+    segments before it were taken.
+    """
     from sensor_msgs.msg import CameraInfo
 
     from msg_adapters.pointcloud import camera_info
@@ -411,6 +415,7 @@ def _track_segments(ros, segments):
     states = []
     sent = 0
     for chunks in segments:
+        chunks = chunks(tracker) if callable(chunks) else chunks
         for events in chunks:
             talker.publish(events, int(events['t'][-1]))
             time.sleep(0.005)
@@ -434,6 +439,40 @@ def test_scene_replaced_by_another_the_estimate_goes_on(ros, vibrating_stream):
     # 1 s of the checkerboard, then another scene (the logo) at the same vibration
     logo, truth = _looped('vev', 3, 1_000_000_000, scene='logo')
     tracker, states = _track_segments(ros, [vibrating_stream[0][:100], logo])
+    assert states == ['tracking', 'tracking'], states
+    assert tracker.pipeline.estimate.t_ns > 2_000_000_000
+    assert tracker.pipeline.estimate.frequency_hz == pytest.approx(truth.frequency_hz,
+                                                                   abs=SETTLING_HZ)
+
+
+def test_every_tracker_lost_to_a_new_scene_the_estimate_goes_on(ros, vibrating_stream):
+    """1 s of the checkerboard, then the logo with no event near any tracker: each tracker
+    falls silent, is released and seeded anew on the new scene's texture."""
+    from vibes_ros.core.tracking.haste import FREE
+    logo, truth = _looped('vev', 3, 1_000_000_000, scene='logo')
+    before = {}
+
+    def dark_where_tracked(tracker):
+        trackers = tracker.pipeline.trackers
+        started = np.flatnonzero(trackers.status != FREE)
+        before.update({int(k): (int(trackers.cx[k]), int(trackers.cy[k])) for k in started})
+        assert len(before) >= 4
+        chunks = []
+        for events in logo:
+            near = np.zeros(len(events), bool)
+            for x, y in before.values():
+                near |= ((np.abs(events['x'].astype(np.int64) - x) <= 24)
+                         & (np.abs(events['y'].astype(np.int64) - y) <= 24))
+            chunks.append(events[~near])
+        return chunks
+
+    tracker, states = _track_segments(ros, [vibrating_stream[0][:100], dark_where_tracked])
+    trackers = tracker.pipeline.trackers
+    # every tracker of the first scene was released: none tracks where it did
+    for k, (x, y) in before.items():
+        assert trackers.status[k] == FREE or max(abs(int(trackers.cx[k]) - x),
+                                                 abs(int(trackers.cy[k]) - y)) > 24, k
+    assert np.count_nonzero(trackers.status != FREE) >= 4
     assert states == ['tracking', 'tracking'], states
     assert tracker.pipeline.estimate.t_ns > 2_000_000_000
     assert tracker.pipeline.estimate.frequency_hz == pytest.approx(truth.frequency_hz,
