@@ -61,7 +61,9 @@ TARGETS = {
     'vibes_ros/core/tracking/seeding.py': Target(('test/core/tracking/test_seeding.py',)),
     'vibes_ros/core/compensation.py': Target((
         'test/core/test_compensation.py',
-        'test/core/estimation/test_refine.py::test_warped_variance_matches_its_twin')),
+        'test/core/estimation/test_refine.py::test_warped_variance_matches_its_twin',
+        'test/core/estimation/test_refine.py::'
+        'test_sharpness_gradient_is_the_derivative_of_the_sharpness')),
     'vibes_ros/core/codecs/__init__.py': Target(('test/core/codecs/test_codec_registry.py',)),
     'vibes_ros/core/codecs/base.py': Target(('test/core/codecs/test_codec_registry.py',
                                              'test/core/codecs/test_mono_codec.py',
