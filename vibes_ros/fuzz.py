@@ -10,15 +10,21 @@ Its ``check(case)`` raises :class:`PropertyFailure` when a property does not hol
 exception than the ones the module under test documents is a failure too.
 
 The test suite runs every target for a bounded number of examples (test/test_fuzz_targets.py) and
-``vibes fuzz`` runs them for minutes (:func:`run_campaign`), both through hypothesis.
+``vibes fuzz`` runs them for minutes (:func:`run_campaign`), both through hypothesis. With
+atheris installed, ``vibes fuzz --engine atheris`` drives the same strategies by libFuzzer's
+coverage-guided byte mutation instead (:func:`run_atheris_target`: hypothesis turns each byte
+string into an input, one child process per target).
 """
 
 import dataclasses
 import faulthandler
 import functools
+import math
 import os
 import pathlib
 import random
+import re
+import subprocess
 import sys
 import tempfile
 import threading
@@ -1020,3 +1026,107 @@ def run_campaign(names, seconds, progress=None, seed=None, input_timeout_s=INPUT
     share = seconds / max(len(names), 1)
     watchdog = HangWatchdog(input_timeout_s)
     return [run_target(TARGETS[name], share, progress, rng, watchdog) for name in names]
+
+
+# ----------------------------------------------------------------------------- atheris
+
+#: Exit status of a child that found a failing input (libFuzzer's -error_exitcode).
+ATHERIS_FAILED = 77
+#: Exit status of a child stopped by an input past its timeout (libFuzzer's -timeout_exitcode).
+ATHERIS_HANG = 70
+#: Lines of the uncaught exception kept as the failure's example.
+ATHERIS_EXAMPLE_LINES = 40
+
+
+def atheris_child(target, seconds, timeout_s, folder):
+    """Fuzz ``target`` with atheris in this process for ``seconds``; never returns.
+
+    hypothesis maps each libFuzzer byte string onto the target's strategy
+    (``fuzz_one_input``), so coverage-guided mutation explores the same inputs; a failing
+    input is written to ``folder`` and ends the process with ATHERIS_FAILED, one past
+    ``timeout_s`` with ATHERIS_HANG.
+    """
+    import atheris
+
+    @hypothesis.settings(database=None, deadline=None,
+                         suppress_health_check=list(hypothesis.HealthCheck))
+    @hypothesis.given(target.strategy())
+    def probe(case):
+        target.check(case)
+
+    _instrument(atheris)
+    atheris.Setup([sys.argv[0], f'-max_total_time={max(int(seconds), 1)}',
+                   f'-timeout={max(math.ceil(timeout_s), 1)}', '-print_final_stats=1',
+                   f'-error_exitcode={ATHERIS_FAILED}', f'-timeout_exitcode={ATHERIS_HANG}',
+                   f'-artifact_prefix={folder}{os.sep}', '-rss_limit_mb=8192'],
+                  probe.hypothesis.fuzz_one_input)
+    atheris.Fuzz()
+
+
+#: Packages whose Python code atheris instruments for coverage (the readers and their libraries).
+INSTRUMENTED = ('vibes_ros', 'msg_adapters', 'rosbags', 'mcap', 'mcap_ros2', 'ruamel', 'yaml')
+
+
+def _instrument(atheris):
+    """Instrument the Python functions of INSTRUMENTED for coverage, Numba kernels excepted.
+
+    Numba compiles a kernel from its Python function's bytecode, which instrumentation would
+    change into calls Numba cannot compile; the kernels run compiled, as they do in use.
+    """
+    import gc
+    import types
+
+    from numba.core.dispatcher import Dispatcher
+    objects = gc.get_objects()
+    kernels = {id(obj.py_func) for obj in objects if isinstance(obj, Dispatcher)}
+    for obj in objects:
+        if (isinstance(obj, types.FunctionType) and id(obj) not in kernels
+                and (obj.__module__ or '').split('.')[0] in INSTRUMENTED):
+            atheris.instrument_func(obj)
+
+
+def atheris_report(name, returncode, output, seconds):
+    """Return the TargetReport of an atheris child's exit status and output."""
+    report = TargetReport(name, runs=1, seconds=seconds)
+    executed = re.search(r'stat::number_of_executed_units: *(\d+)', output)
+    slowest = re.search(r'stat::slowest_unit_time_sec: *(\d+)', output)
+    report.inputs = int(executed.group(1)) if executed else 0
+    report.slowest_input_s = float(slowest.group(1)) if slowest else 0.0
+    if returncode == 0:
+        return report
+    if returncode == ATHERIS_HANG:
+        key = f'hang: an input ran past its timeout ({name})'
+    else:
+        # the traceback ends at its first unindented line: the exception
+        lines = output.splitlines()
+        start = next((i for i, line in enumerate(lines)
+                      if line.startswith('Traceback (most recent call last):')), None)
+        end = next((i for i in range(start + 1, len(lines))
+                    if lines[i] and not lines[i].startswith(' ')), None) if start is not None \
+            else None
+        key = lines[end][:200] if end is not None else f'exit status {returncode}'
+        if end is not None:
+            output = '\n'.join(lines[max(start, end + 1 - ATHERIS_EXAMPLE_LINES):end + 1])
+    report.failures[key] = {'count': 1, 'example': output[-4000:]}
+    return report
+
+
+def run_atheris_target(name, seconds, input_timeout_s=INPUT_TIMEOUT_S):
+    """Run the registered target ``name`` under atheris in a child process; return its report."""
+    with tempfile.TemporaryDirectory(prefix='vibes-atheris-') as folder:
+        started = time.monotonic()
+        done = subprocess.run(
+            [sys.executable, '-m', 'vibes_ros.fuzz', name, str(seconds), str(input_timeout_s),
+             folder], capture_output=True, text=True, errors='replace',
+            timeout=seconds + 4 * input_timeout_s + 120)
+        report = atheris_report(name, done.returncode, done.stdout + done.stderr,
+                                time.monotonic() - started)
+        for artifact in pathlib.Path(folder).iterdir():
+            # the failing byte string itself is gone with the folder: keep its bytes in the report
+            for entry in report.failures.values():
+                entry['example'] += f'\n{artifact.name}: {artifact.read_bytes()[:512]!r}'
+    return report
+
+
+if __name__ == '__main__':
+    atheris_child(TARGETS[sys.argv[1]], float(sys.argv[2]), float(sys.argv[3]), sys.argv[4])

@@ -76,3 +76,53 @@ def test_an_input_that_hangs_ends_the_campaign_naming_the_input_and_its_stack():
                      done.stderr), done.stderr
     # every thread's stack, the hung one inside the check
     assert 'in check' in done.stderr and 'the campaign ended' not in done.stderr
+
+
+def test_atheris_drives_a_target_and_counts_its_inputs(capsys):
+    pytest.importorskip('atheris', reason='atheris installs on x86-64 only (requirements.txt)')
+    status = main(['fuzz', '--engine', 'atheris', '--minutes', '0.05', '--target', 'pointcloud',
+                   '--json'])
+    captured = capsys.readouterr()
+    report = json.loads(captured.out)['pointcloud']
+    assert status == 0 and report['runs'] == 1 and report['failures'] == {}
+    assert report['inputs'] > 100
+    assert '[fuzz] pointcloud: atheris for 3 s' in captured.err
+
+
+ATHERIS_CHILD = """
+import sys
+from hypothesis import strategies as st
+from vibes_ros import fuzz
+
+def check(case):
+    if case[:2] == b'ok' and len(case) > 3:
+        raise fuzz.PropertyFailure(f'a long ok: {case!r}')
+    while case[:2] == b'no' and len(case) > 3:   # a hang that keeps the interpreter busy
+        pass
+
+wanted = sys.argv[1]
+target = fuzz.Target('bytes', 'fails on long ok, hangs on long no',
+                     lambda: st.binary().map(lambda b: wanted.encode() + b), check)
+fuzz.atheris_child(target, 30.0, 1.0, sys.argv[2])
+"""
+
+
+@pytest.mark.parametrize('prefix, status', [('ok', 'failed'), ('no', 'hang')])
+def test_atheris_reports_a_failing_or_hanging_input(tmp_path, prefix, status):
+    pytest.importorskip('atheris', reason='atheris installs on x86-64 only (requirements.txt)')
+    from vibes_ros import fuzz
+    done = subprocess.run([sys.executable, '-c', ATHERIS_CHILD, prefix, str(tmp_path)],
+                          capture_output=True, text=True, timeout=120)
+    report = fuzz.atheris_report('bytes', done.returncode, done.stdout + done.stderr, 1.0)
+    assert report.inputs >= 1 and len(report.failures) == 1, done.stderr[-2000:]
+    (failure, entry), = report.failures.items()
+    if status == 'failed':
+        assert done.returncode == fuzz.ATHERIS_FAILED
+        assert re.match(r"(vibes_ros\.fuzz\.)?PropertyFailure: a long ok: b'ok..", failure), \
+            failure
+        assert 'in check' in entry['example']
+    else:
+        assert done.returncode == fuzz.ATHERIS_HANG
+        assert failure == 'hang: an input ran past its timeout (bytes)'
+    # the input that failed is kept as libFuzzer's artifact
+    assert len(list(tmp_path.iterdir())) == 1

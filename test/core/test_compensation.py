@@ -313,3 +313,25 @@ def test_undistortion_table_inverts_radtan_and_feeds_the_kernel():
                 WIDTH, HEIGHT, lut=(lut_x, lut_y))
     with pytest.raises(ValueError, match='5 coefficients'):
         undistortion_lut(WIDTH, HEIGHT, fx, fx, cx, cy, (0.1, 0.2))
+
+
+def test_no_tracks_give_a_zero_grid_of_every_order():
+    for coefficients, orders in ((np.zeros((0, 3, 4)), 3), (np.zeros((0, 4)), 1)):
+        grid = amplitude_grid(np.zeros((0, 2)), coefficients, WIDTH, HEIGHT, 8, 'nearest')
+        assert grid.shape == (1, 1, orders, 4) and not grid.any()
+
+
+@pytest.mark.parametrize('shape', [(1, 1, 0, 4), (1, 1, 2, 3), (1, 1, 3), (4,)])
+def test_a_grid_of_the_wrong_shape_is_a_clear_error(shape):
+    with pytest.raises(ValueError, match='amplitude grid must have shape'):
+        compensate(random_events(10), 0, 0.0, 1.0, np.zeros(shape), WIDTH, HEIGHT)
+
+
+def test_warped_variance_takes_every_order_of_the_plane():
+    events = random_events(3000, 21)
+    plane = np.array([[1.2, -0.4, 0.8, 0.6], [0.4, 0.3, -0.5, 0.2]])
+    want = naive_estimation.warped_variance(events, 0, 0.3, 240.0, plane, WIDTH, HEIGHT)
+    assert warped_variance(events, 0, 0.3, 240.0, plane, WIDTH, HEIGHT) == pytest.approx(
+        want, rel=1e-9)
+    assert want != pytest.approx(naive_estimation.warped_variance(
+        events, 0, 0.3, 240.0, plane[:1], WIDTH, HEIGHT), rel=1e-3)

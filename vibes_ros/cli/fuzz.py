@@ -1,8 +1,12 @@
-"""``vibes fuzz [--minutes M] [--target NAME...] [--seed N] [--input-timeout S] [--json]``.
+"""``vibes fuzz [--minutes M] [--target NAME...] [--engine E] [--seed N] [--input-timeout S]
+[--json]``.
 
 A fuzzing campaign: runs the targets of :mod:`vibes_ros.fuzz` (the same strategies and
 properties the test suite runs for a few seconds) through hypothesis for ``--minutes`` in all,
-shared equally, each run from a fresh seed. Progress goes to stderr; at the end one line per
+shared equally, each run from a fresh seed. ``--engine atheris`` (where atheris installs:
+requirements.txt pins it on x86-64) lets libFuzzer's coverage-guided mutation drive the same
+strategies, one child process per target, which stops at its first failing input (``--seed``
+does not apply). Progress goes to stderr; at the end one line per
 target says how many inputs were tried and which distinct failures were found, with a shrunk
 failing input each (``--json``:
 ``{target: {inputs, runs, seconds, slowest_input_s, failures: {failure: {count, example}}}}``).
@@ -35,6 +39,9 @@ def configure(parser):
     parser.add_argument('--input-timeout', type=float, default=None, metavar='S',
                         help='seconds one input may take: a longer one is a hang that ends the '
                              'campaign with the input and every stack (exit 3; default 30)')
+    parser.add_argument('--engine', choices=('hypothesis', 'atheris'), default='hypothesis',
+                        help='what drives the inputs (default hypothesis; atheris: '
+                             'coverage-guided libFuzzer mutation, one child per target)')
     parser.add_argument('--json', action='store_true', help='print the reports as JSON')
 
 
@@ -65,6 +72,23 @@ def _progress_printer():
     return show
 
 
+def _atheris_campaign(fuzz, names, seconds, timeout):
+    """Return the reports of ``names`` run under atheris for ``seconds`` in all."""
+    import importlib.util
+    if importlib.util.find_spec('atheris') is None:
+        raise CommandError('vibes fuzz --engine atheris needs atheris: pip install '
+                           'atheris==3.0.0 (pinned in requirements.txt, x86-64 wheels)')
+    share = seconds / len(names)
+    reports = []
+    for name in names:
+        print(f'[fuzz] {name}: atheris for {share:.0f} s', file=sys.stderr, flush=True)
+        reports.append(fuzz.run_atheris_target(name, share, timeout))
+        report = reports[-1]
+        print(f'[fuzz] {name}: {report.inputs} inputs, {len(report.failures)} distinct '
+              f'failures', file=sys.stderr, flush=True)
+    return reports
+
+
 def run(args):
     """Run ``vibes fuzz``."""
     fuzz = _load()
@@ -77,8 +101,11 @@ def run(args):
     timeout = fuzz.INPUT_TIMEOUT_S if args.input_timeout is None else args.input_timeout
     if not timeout > 0:
         raise CommandError(f'--input-timeout must be > 0, got {timeout}')
-    reports = fuzz.run_campaign(names, 60.0 * args.minutes, _progress_printer(), args.seed,
-                                timeout)
+    if args.engine == 'atheris':
+        reports = _atheris_campaign(fuzz, names, 60.0 * args.minutes, timeout)
+    else:
+        reports = fuzz.run_campaign(names, 60.0 * args.minutes, _progress_printer(), args.seed,
+                                    timeout)
     failed = any(report.failures for report in reports)
     if args.json:
         print(json.dumps({report.name: {key: value for key, value in
