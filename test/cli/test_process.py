@@ -276,3 +276,27 @@ def test_a_processed_bag_has_the_topics_and_types_the_graph_records(simulated, t
     # `vibes eval` takes the compensated stream of such a bag unless told otherwise
     assert _event_topic(out, None)[0] == graph.COMPENSATED
     assert _event_topic(out, graph.EVENTS)[0] == graph.EVENTS
+
+
+def test_an_evt3_raw_file_goes_on_as_its_bytes(evt3_trigger_bag, tmp_path, capsys):
+    """A real 1280x720 EVT 3.0 recording written as a .raw: its words pass on undecoded."""
+    from msg_adapters.bags import iter_event_packets
+    from vibes_ros.core.codecs.raw_file import write_raw_file
+    from vibes_ros.core.events import join_events
+    from vibes_ros.core.recordings import open_recording
+    payload = b''.join(bytes(r.events) for _, _, _, r in iter_messages(
+        evt3_trigger_bag, ['/event_camera/events']))
+    raw = tmp_path / 'trigger.raw'
+    write_raw_file(raw, payload, 1280, 720)
+    out = tmp_path / 'out'
+    assert main(['process', str(raw), str(out), '--json']) == 0
+    summary = json.loads(capsys.readouterr().out)
+    forwarded = [r for _, _, _, r in iter_messages(out, ['/vibes/events'])]
+    assert len(forwarded) > 1 and b''.join(bytes(r.events) for r in forwarded) == payload
+    assert [r.seq for r in forwarded] == list(range(len(forwarded)))
+    # no vibration in this recording: the rewritten words decode to the file's events
+    decoded = join_events([result.events for result in open_recording(raw).iter_chunks()])
+    compensated = join_events([r.events for _, _, _, r in iter_event_packets(
+        out, '/vibes/compensated')])
+    assert summary['frequency_hz'] is None and len(decoded) == summary['events_in'] == 82_469
+    np.testing.assert_array_equal(compensated, decoded)

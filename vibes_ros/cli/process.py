@@ -26,13 +26,13 @@ topic                          type                                        when
 Consecutive input messages are gathered into batches of at least ``--batch-s`` of event time
 (5 ms; 0: one batch per message) before the pipeline sees them, so the cost per event does not
 grow as messages shrink; each batch's outputs carry the stamp of its first message.
-/vibes/events holds the input as the ingest node publishes it: the bytes of an evt3 bag topic as
-they came (gathered per batch), other inputs encoded to evt3; each event topic's ``seq`` counts
-its messages from 0. /vibes/compensated of an evt3 input is its words rewritten with the
-integer shift per microsecond the pipeline applied (core/compensation_evt3.py: one global plane
-and no undistortion table, as the compensator node does), never decoded and encoded again;
-otherwise the pipeline's compensated events encoded to evt3. Both decode to the pipeline's
-output.
+/vibes/events holds the input as the ingest node publishes it: the bytes of an evt3 bag topic or
+an EVT 3.0 .raw file as they came (gathered per batch), other inputs encoded to evt3; each event
+topic's ``seq`` counts its messages from 0. /vibes/compensated of an evt3 input is its words
+rewritten with the integer shift per microsecond the pipeline applied
+(core/compensation_evt3.py: one global plane and no undistortion table, as the compensator
+node does), never decoded and encoded again; otherwise the pipeline's compensated events
+encoded to evt3. Both decode to the pipeline's output.
 
 /vibes/motion, /vibes/harmonics and /vibes/tracks use the tracker node's layout
 (vibes_ros/nodes/motion_messages): twist.linear = (a_x, b_x, a_y), twist.angular = (b_y, theta,
@@ -40,8 +40,10 @@ omega), stamp = the time theta refers to; the harmonics cloud carries FLOAT64 or
 a_y, b_y, amplitude_x, amplitude_y, phase_x, phase_y of the orders 2..K with the motion's stamp;
 tracks carry FLOAT32 id, x, y, amplitude_x, amplitude_y, phase_x, phase_y, quality_x, quality_y,
 relative_depth, relative_depth_std.
-A .raw or .aedat4 input is cut into 1 ms packets stamped with their first event's time. Until the
-estimator has initialised (and while the camera is still) events pass through unchanged.
+An EVT 3.0 .raw input goes on as its bytes are, in pieces of 64 KiB of words (batched as bag
+messages are); an EVT 2.0 .raw or an .aedat4 input is cut into 1 ms packets, each stamped with
+its first event's time. Until the estimator has initialised (and while the camera is still)
+events pass through unchanged.
 
 ``--depth-map OUT.png`` writes the dense relative-depth map of the last ``depth.window_s`` of
 events under the final estimate (estimation/depth_map.py): a colour map with its scale bar, and
@@ -72,6 +74,8 @@ DEFAULT_BATCH_S = 0.005
 FRAME_ID = 'event_camera'
 TRACKS_PERIOD_NS = 50_000_000
 RAW_CHUNK_BYTES = 1 << 20
+#: Bytes of an EVT 3.0 file's words per piece passed on as they are (whole 16-bit words).
+RAW_PIECE_BYTES = 1 << 16
 RAW_PACKET_NS = 1_000_000
 
 
@@ -142,9 +146,22 @@ def bag_packets(path, topic, resolution=None):
 
 
 def file_packets(recording):
-    """Yield (t, t, width, height, events, None) per 1 ms of a recording file (open_recording)."""
+    """Yield (t, t, width, height, events, payload) per piece of a recording (open_recording).
+
+    An EVT 3.0 file goes on in pieces of RAW_PIECE_BYTES of its words as they are, ``payload``
+    (bytes, time base 0) beside the events they decode to, each stamped with its first event's
+    time (the last stamp where it holds none); other files in 1 ms packets of their decoded
+    events (payload None).
+    """
     import numpy as np
 
+    if recording.encoding == 'evt3':
+        stamp = 0
+        for data, result in recording.iter_payload_chunks(RAW_PIECE_BYTES):
+            if len(result.events):
+                stamp = int(result.events['t'][0])
+            yield stamp, stamp, recording.width, recording.height, result.events, (data, 0)
+        return
     for result in recording.iter_chunks(RAW_CHUNK_BYTES):
         events = result.events
         if len(events) == 0:
