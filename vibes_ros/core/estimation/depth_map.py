@@ -84,15 +84,27 @@ def tile_scales(events, t_ref_ns, theta_ref, omega, plane, width, height, tile,
     """Return (scale, confidence) per tile, the scale over ``plane``'s (not normalised)."""
     plane = np.asarray(plane, np.float64).reshape(-1, 4)
     rows, cols = height // tile, width // tile
-    found = np.full((rows, cols), np.nan)
-    confidence = np.zeros((rows, cols))
     if len(events) == 0 or not np.any(plane) or rows == 0 or cols == 0:
-        return found, confidence
+        return np.full((rows, cols), np.nan), np.zeros((rows, cols))
+    return scales_of_images(scale_images(events, t_ref_ns, theta_ref, omega, plane, width,
+                                         height, scales), tile, scales)
+
+
+def scale_images(events, t_ref_ns, theta_ref, omega, plane, width, height,
+                 scales=DEPTH_SCALES):
+    """Return the images of ``events`` moved back by 0 and by each of ``scales`` x ``plane``."""
     warp = EventWarp(events, t_ref_ns, theta_ref, omega, len(plane), width, height)
-    own, _ = tile_statistics(warp.image(0.0 * plane), tile)
+    return [warp.image(scale * plane) for scale in (0.0, *scales)]
+
+
+def scales_of_images(images, tile, scales=DEPTH_SCALES):
+    """Return (scale, confidence) per tile of :func:`scale_images`' images (module docstring)."""
+    own, _ = tile_statistics(images[0], tile)
+    found = np.full(own.shape, np.nan)
+    confidence = np.zeros(own.shape)
     means, curves = [], []
-    for scale in scales:
-        mean, variance = tile_statistics(warp.image(scale * plane), tile)
+    for image in images[1:]:
+        mean, variance = tile_statistics(image, tile)
         means.append(mean)
         curves.append(np.where(mean > 0.0, variance / np.maximum(mean, 1e-300), 0.0))
     means, curves = np.stack(means), np.stack(curves)             # (S, rows, cols)
@@ -133,6 +145,7 @@ def track_scales(events, t_ref_ns, theta_ref, omega, plane, tracks, width, heigh
     difference of the scales of the window's two halves in time (two independent estimates).
     Tracks whose square is not confident are left out. ``tracks``: (id, x, y) each.
     """
+    plane = np.asarray(plane, np.float64).reshape(-1, 4)
     out = {}
     half = side // 2
     for k, x, y in tracks:
@@ -144,10 +157,14 @@ def track_scales(events, t_ref_ns, theta_ref, omega, plane, tracks, width, heigh
         local = events[inside]
         local['x'] -= x0
         local['y'] -= y0
+        if len(local) < 2 or not np.any(plane):
+            continue
+        # the whole window's images are the sums of its two halves'
+        halves = [scale_images(part, t_ref_ns, theta_ref, omega, plane, side, side)
+                  for part in (local[:len(local) // 2], local[len(local) // 2:])]
         found = []
-        for part in (local, local[:len(local) // 2], local[len(local) // 2:]):
-            scale, confidence = tile_scales(part, t_ref_ns, theta_ref, omega, plane, side, side,
-                                            side)
+        for images in ([a + b for a, b in zip(*halves)], *halves):
+            scale, confidence = scales_of_images(images, side)
             found.append(scale[0, 0] if confidence[0, 0] >= CONFIDENT else math.nan)
         if all(math.isfinite(value) for value in found):
             out[int(k)] = (float(found[0]), 0.5 * abs(found[1] - found[2]))
