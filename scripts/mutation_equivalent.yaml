@@ -23,15 +23,6 @@ vibes_ros/core/compensation.py:
     after: 'last_t = ts[0] - 1 if ts.shape[0] else np.int64( 1)'
     reason: without events the loop never reads it.
   - function: _compensate_kernel
-    before: 's = 0.0'
-    after: 's = 1.0'
-    reason: overwritten by the first event before any use (it always computes its
-      displacement).
-  - function: _compensate_kernel
-    before: 'c = 0.0'
-    after: 'c = 1.0'
-    reason: overwritten by the first event before any use.
-  - function: _compensate_kernel
     before: 'dx = 0.0'
     after: 'dx = 1.0'
     reason: overwritten by the first event before any use.
@@ -72,10 +63,6 @@ vibes_ros/core/compensation.py:
     after: 'shift_y = np.int64( 1)'
     reason: overwritten by the first event before any use.
   - function: amplitude_grid
-    before: 'coefficients = np.asarray(coefficients, np.float64).reshape(-1, 4)'
-    after: 'coefficients = np.asarray(coefficients, np.float64).reshape(- 2, 4)'
-    reason: numpy takes any negative size as the one to infer.
-  - function: amplitude_grid
     before: 'centres = np.stack([(cx + 0.5) * cell, (cy + 0.5) * cell], axis=-1).reshape(-1, 1, 2)'
     after: 'centres = np.stack([(cx + 0.5) * cell, (cy + 0.5) * cell], axis=-1).reshape(- 2, 1, 2)'
     reason: numpy takes any negative size as the one to infer.
@@ -97,10 +84,61 @@ vibes_ros/core/compensation.py:
     after: 'if grid.shape[: 3] == (1, 1) and undistort_lut is None and share_timestamps:'
     reason: never true, so a one-cell grid takes the general kernel, which gives the same
       events more slowly.
-  - function: _warped_variance_kernel
-    before: 'image[:, :] = 0.0'
-    after: 'image[:, :] = 1.0'
-    reason: a variance does not change when every pixel is offset by the same value.
+  - function: _compensate_kernel
+    before: 'basis = np.zeros(2 * orders)'
+    after: 'basis = np.zeros( 3 * orders)'
+    reason: a longer scratch basis, of which the kernel reads only the first 2K entries.
+  - function: global_grid
+    before: 'values = coefficients[0] if len(coefficients) == 1 else coefficients'
+    after: 'values = coefficients[0] if len(coefficients) == 2 else coefficients'
+    reason: its callers pass one (K, 4) array or four numbers, and a tuple holding one array
+      reshapes to the same grid as the array.
+  - function: global_grid
+    before: 'return np.asarray(values, np.float64).reshape(1, 1, -1, PLANE_COLUMNS)'
+    after: 'return np.asarray(values, np.float64).reshape(1, 1, - 2, PLANE_COLUMNS)'
+    reason: numpy reads any negative size as the one size to infer, so -2 as -1.
+  - function: amplitude_grid
+    before: 'coefficients = coefficients.reshape(len(coefficients), -1, PLANE_COLUMNS)'
+    after: 'coefficients = coefficients.reshape(len(coefficients), - 2, PLANE_COLUMNS)'
+    reason: numpy reads any negative size as the one size to infer, so -2 as -1.
+  - function: amplitude_grid
+    before: 'flat = coefficients.reshape(len(coefficients), -1)'
+    after: 'flat = coefficients.reshape(len(coefficients), - 2)'
+    reason: numpy reads any negative size as the one size to infer, so -2 as -1.
+  - function: _event_basis_kernel
+    before: 'last_t = ts[0] - 1 if ts.shape[0] else np.int64(0)   # unlike any first time'
+    after: 'last_t = ts[0] - 2 if ts.shape[0] else np.int64(0)   # unlike any first time'
+    reason: any start value other than the first event's time makes the first event compute
+      its basis.
+  - function: _event_basis_kernel
+    before: 'last_t = ts[0] - 1 if ts.shape[0] else np.int64(0)   # unlike any first time'
+    after: 'last_t = ts[0] + 1 if ts.shape[0] else np.int64(0)   # unlike any first time'
+    reason: any start value other than the first event's time makes the first event compute
+      its basis.
+  - function: _event_basis_kernel
+    before: 'last_t = ts[0] - 1 if ts.shape[0] else np.int64(0)   # unlike any first time'
+    after: 'last_t = ts[0] - 1 if ts.shape[0] else np.int64( 1)   # unlike any first time'
+    reason: without events the loop never reads it.
+  - function: _vote_kernel
+    before: 'positions[i, 0] = -1.0'
+    after: 'positions[i, 0] = - 2.0'
+    reason: the flag is read as any value under 0.
+  - function: __init__
+    before: 'self._positions = np.empty((len(events), 2))'
+    after: 'self._positions = np.empty((len(events), 3))'
+    reason: a third column that no kernel reads.
+  - function: _plane
+    before: 'plane = np.ascontiguousarray(plane, np.float64).reshape(-1, PLANE_COLUMNS)'
+    after: 'plane = np.ascontiguousarray(plane, np.float64).reshape(- 2, PLANE_COLUMNS)'
+    reason: numpy reads any negative size as the one size to infer, so -2 as -1.
+  - function: variance
+    before: 'return self.variance_and_gradient(plane, scale, gradient=False)[0]'
+    after: 'return self.variance_and_gradient(plane, scale, gradient=True)[0]'
+    reason: the gradient is computed and dropped, the variance is the same.
+  - function: warped_variance
+    before: 'coefficients = np.asarray(coefficients, np.float64).reshape(-1, PLANE_COLUMNS)'
+    after: 'coefficients = np.asarray(coefficients, np.float64).reshape(- 2, PLANE_COLUMNS)'
+    reason: numpy reads any negative size as the one size to infer, so -2 as -1.
 vibes_ros/core/tracking/haste.py:
   - function: <module>
     before: 'TRACKING = 2'
