@@ -82,8 +82,25 @@ def test_a_warp_evaluates_many_planes_on_one_window_as_its_twin():
         assert warp.variance(trial) == pytest.approx(want, rel=1e-9)
     np.testing.assert_allclose(warp.image(plane), naive_estimation.warped_image(
         events, 9_876_543, 0.7, 260.0, plane, WIDTH, HEIGHT), atol=1e-9)
+    # at half the resolution; a 5 x 5 sensor's image keeps 2 x 2 pixels
+    want = naive_estimation.warped_image(events, 9_876_543, 0.7, 260.0, plane, WIDTH, HEIGHT,
+                                         0.5).var()
+    assert warp.variance(plane, 0.5) == pytest.approx(want, rel=1e-9)
+    tiny = events[(events['x'] < 5) & (events['y'] < 5)]
+    want = naive_estimation.warped_image(tiny, 0, 0.7, 260.0, 0.1 * plane, 5, 5, 0.5)
+    assert want.shape == (2, 2) and want.any()
+    assert EventWarp(tiny, 0, 0.7, 260.0, 2, 5, 5).variance(0.1 * plane, 0.5) == pytest.approx(
+        want.var(), rel=1e-9)
     with pytest.raises(ValueError, match='holds 2 orders'):
         warp.variance(plane[:1])
+
+
+def test_the_first_event_gets_its_own_basis_however_close_the_next():
+    events = random_events(200, 5)
+    events['t'][1] = events['t'][0] + 1          # 1 ns apart: a distinct time all the same
+    plane = np.array([[1.2, -0.4, 0.8, 0.6]])
+    assert EventWarp(events, 0, 0.7, 260.0, 1, WIDTH, HEIGHT).variance(plane) == pytest.approx(
+        naive_estimation.warped_variance(events, 0, 0.7, 260.0, plane, WIDTH, HEIGHT), rel=1e-9)
 
 
 def test_sharing_a_timestamp_gives_the_per_event_result():

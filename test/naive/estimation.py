@@ -73,12 +73,16 @@ def plane_displacement(coefficients, theta):
     return dx, dy
 
 
-def warped_image(events, t_ref_ns, theta_ref, omega, coefficients, width, height):
-    """Return the bilinear image of events moved back by the plane motion."""
+def warped_image(events, t_ref_ns, theta_ref, omega, coefficients, width, height, scale=1.0):
+    """Return the bilinear image of events moved back by the plane motion.
+
+    ``scale``: the image's pixels per sensor pixel (at least 2 x 2 pixels).
+    """
     theta = theta_ref + omega * (events['t'] - t_ref_ns) * 1e-9
     dx, dy = plane_displacement(coefficients, theta)
-    fx = events['x'] - dx
-    fy = events['y'] - dy
+    fx = (events['x'] - dx) * scale
+    fy = (events['y'] - dy) * scale
+    width, height = max(int(width * scale), 2), max(int(height * scale), 2)
     x0, y0 = np.floor(fx).astype(np.int64), np.floor(fy).astype(np.int64)
     keep = (x0 >= 0) & (y0 >= 0) & (x0 + 1 < width) & (y0 + 1 < height)
     x0, y0 = x0[keep], y0[keep]

@@ -92,6 +92,17 @@ def test_sharpness_gradient_is_the_derivative_of_the_sharpness(events):
     # the sensor-scale image is the plain warped image of the refinement
     assert warp.variance_and_gradient(plane)[0] == pytest.approx(
         naive.warped_variance(events, 0, 0.0, 300.0, plane, 80, 64), rel=1e-9)
+    # after a plane that kept every event on the image, one that moves some off it: those
+    # events leave the gradient, not where they landed before
+    shifted = plane.copy()
+    shifted[0] *= 6.0
+    assert naive.warped_image(events, 0, 0.0, 300.0, shifted, 80, 64).sum() < len(events) - 50
+    variance, gradient = warp.variance_and_gradient(shifted)
+    for index in np.ndindex(plane.shape):
+        step = np.zeros_like(plane)
+        step[index] = 1e-5
+        slope = (warp.variance(shifted + step) - warp.variance(shifted - step)) / 2e-5
+        assert gradient[index] == pytest.approx(slope, rel=2e-3, abs=0.05)
 
 
 @pytest.mark.parametrize('start', [0.5, 0.1])
