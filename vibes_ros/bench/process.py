@@ -4,12 +4,15 @@ A simulated vibrating recording is written as a driver's bag (EventPacket evt3, 
 and run through ``vibes process`` end to end: reading, decoding, the pipeline, encoding and
 writing every output topic. In the same run the pipeline alone goes over the same 1 ms packets
 in memory (``vibes bench pipeline``'s figure); the ratio is what the bag around it costs. Both
-are timed after a warm-up run.
+are timed after a warm-up run, each the best of TIMED_RUNS: the refinement runs on a worker
+that shares the cores with the timed thread, so a single timing varies up to 2x.
 """
 
 import time
 
 HELP = 'vibes process bag -> bag (Mev/s, 1 ms messages) beside the in-memory pipeline'
+#: Timed runs of each path; the fastest counts.
+TIMED_RUNS = 2
 
 
 def configure(parser):
@@ -59,18 +62,21 @@ def run(args):
         with tempfile.TemporaryDirectory(prefix='vibes-bench-process-') as folder:
             source = pathlib.Path(folder) / 'driver'
             write_driver_bag(source, packets, width, height)
-            in_memory, _, _, _ = time_pipeline(params, width, height, packets)
+            in_memory = min(time_pipeline(params, width, height, packets)[0]
+                            for _ in range(TIMED_RUNS))
+            end_to_end = []
             # The first run compiles what the bag path adds (its kernels see read-only views).
-            for run_index in range(2):
+            for run_index in range(1 + TIMED_RUNS):
                 start = time.perf_counter()
                 process(source, pathlib.Path(folder) / f'processed{run_index}', params,
                         bag_packets(source, DEFAULT_TOPIC), len(packets), progress=False)
-                end_to_end = time.perf_counter() - start
+                end_to_end.append(time.perf_counter() - start)
+            end_to_end = min(end_to_end[1:])
         ratio = in_memory / end_to_end
         print(f'vibes process, {args.scene} {width}x{height}, {count:,} events in '
               f'{len(packets)} messages of 1 ms: bag -> bag {count / end_to_end / 1e6:.1f} Mev/s,'
-              f' the pipeline in memory {count / in_memory / 1e6:.1f} Mev/s in the same run: '
-              f'{ratio:.2f} of it (floor 0.7)')
+              f' the pipeline in memory {count / in_memory / 1e6:.1f} Mev/s in the same run '
+              f'(each the best of {TIMED_RUNS}): {ratio:.2f} of it (floor 0.7)')
         figures[f'process_{width}x{height}_1ms'] = Figure(
             count / end_to_end / 1e6, 'Mev/s', 'pipeline in memory', count / in_memory / 1e6)
     return figures
