@@ -250,6 +250,10 @@ class PacketWriter:
         payload = self.encoder.encode(events)
         # Encoders of per-packet bases (mono, libcaer) state the packet's own.
         time_base_ns = (self.time_base_ns or 0) + getattr(self.encoder, 'time_base_ns', 0)
+        return self.wrap(payload, stamp_ns, time_base_ns, record=record)
+
+    def wrap(self, payload, stamp_ns, time_base_ns, *, record=False):
+        """Return already encoded ``payload`` bytes as the stream's next EventPacket."""
         packet = events_to_packet(
             payload, encoding=self.encoding, width=self.width, height=self.height,
             stamp_ns=stamp_ns, seq=self.seq, time_base_ns=time_base_ns, frame_id=self.frame_id,

@@ -1097,18 +1097,24 @@ def atheris_report(name, returncode, output, seconds):
     if returncode == ATHERIS_HANG:
         key = f'hang: an input ran past its timeout ({name})'
     else:
-        # the traceback ends at its first unindented line: the exception
-        lines = output.splitlines()
-        start = next((i for i, line in enumerate(lines)
-                      if line.startswith('Traceback (most recent call last):')), None)
-        end = next((i for i in range(start + 1, len(lines))
-                    if lines[i] and not lines[i].startswith(' ')), None) if start is not None \
-            else None
-        key = lines[end][:200] if end is not None else f'exit status {returncode}'
-        if end is not None:
-            output = '\n'.join(lines[max(start, end + 1 - ATHERIS_EXAMPLE_LINES):end + 1])
+        traceback = _first_traceback(output.splitlines())
+        key = traceback[-1][:200] if traceback else f'exit status {returncode}'
+        if traceback:
+            output = '\n'.join(traceback[-ATHERIS_EXAMPLE_LINES:])
     report.failures[key] = {'count': 1, 'example': output[-4000:]}
     return report
+
+
+def _first_traceback(lines):
+    """Return the lines of the first Python traceback in ``lines``, up to its exception line
+    (the first unindented one), or [] when there is none."""
+    for start, line in enumerate(lines):
+        if line.startswith('Traceback (most recent call last):'):
+            for end in range(start + 1, len(lines)):
+                if lines[end] and not lines[end].startswith(' '):
+                    return lines[start:end + 1]
+            return []
+    return []
 
 
 def run_atheris_target(name, seconds, input_timeout_s=INPUT_TIMEOUT_S):

@@ -371,7 +371,7 @@ def process(input_path, output_path, params, packets, total, progress=True,
     (a PNG and the .npy beside it), under the final estimate.
     """
     from msg_adapters.bags import BagWriter
-    from msg_adapters.event_packet import events_to_packet, PacketWriter
+    from msg_adapters.event_packet import PacketWriter
     from msg_adapters.imu import IMU as IMU_TYPE, imu_message
     from msg_adapters.pointcloud import camera_info
     from msg_adapters.typestore import CAMERA_INFO, EVENT_PACKET, get_typestore, make_header
@@ -395,20 +395,12 @@ def process(input_path, output_path, params, packets, total, progress=True,
         for sample in samples:
             bag.write(IMU, int(sample['t']), imu_message(sample, FRAME_ID, record=True))
 
-    def evt3_record(stream_writer, data, time_base_ns, stamp_ns):
-        packet = events_to_packet(
-            data, encoding='evt3', width=stream_writer.width, height=stream_writer.height,
-            stamp_ns=stamp_ns, seq=stream_writer.seq, time_base_ns=time_base_ns,
-            frame_id=FRAME_ID, record=True)
-        stream_writer.seq += 1
-        return packet
-
     def write_input(bag, t_ns, stamp_ns, events, payload):
         if payload is None:
             packet = input_writer.pack(events, stamp_ns, record=True)
         else:
             # The evt3 bytes as they came, not decoded and encoded again.
-            packet = evt3_record(input_writer, payload[0], payload[1], stamp_ns)
+            packet = input_writer.wrap(payload[0], stamp_ns, payload[1], record=True)
         bag.write(graph.EVENTS, t_ns, packet)
 
     def write(bag, t_ns, stamp_ns, events, payload, shift, records, imu_samples):
@@ -417,8 +409,8 @@ def process(input_path, output_path, params, packets, total, progress=True,
             packet = writer.pack(events, stamp_ns, record=True)
         else:
             # The input's words rewritten: the events the pipeline put out, never encoded.
-            packet = evt3_record(writer, shifter.shift(payload[0], payload[1], *shift),
-                                 payload[1], stamp_ns)
+            packet = writer.wrap(shifter.shift(payload[0], payload[1], *shift), stamp_ns,
+                                 payload[1], record=True)
         bag.write(COMPENSATED, t_ns, packet)
         for topic, record in records:
             bag.write(topic, t_ns, record)

@@ -344,9 +344,9 @@ class EventWarp:
         return plane
 
     def _zero_image(self, scale):
-        shape = (max(int(self.height * scale), 2), max(int(self.width * scale), 2))
         if scale not in self._images:
-            self._images[scale] = np.zeros(shape)
+            self._images[scale] = np.zeros((max(int(self.height * scale), 2),
+                                            max(int(self.width * scale), 2)))
         return self._images[scale]
 
     def variance(self, plane, scale=1.0):

@@ -147,6 +147,8 @@ def track_scales(events, t_ref_ns, theta_ref, omega, plane, tracks, width, heigh
     """
     plane = np.asarray(plane, np.float64).reshape(-1, 4)
     out = {}
+    if not np.any(plane):
+        return out
     half = side // 2
     for k, x, y in tracks:
         x0, y0 = int(round(x)) - half, int(round(y)) - half
@@ -157,7 +159,7 @@ def track_scales(events, t_ref_ns, theta_ref, omega, plane, tracks, width, heigh
         local = events[inside]
         local['x'] -= x0
         local['y'] -= y0
-        if len(local) < 2 or not np.any(plane):
+        if len(local) < 2:
             continue
         # the whole window's images are the sums of its two halves'
         halves = [scale_images(part, t_ref_ns, theta_ref, omega, plane, side, side)
