@@ -7,6 +7,9 @@ import numpy as np
 import pytest
 
 from vibes_ros.cli.main import main
+from vibes_ros.core.estimation import traces
+from vibes_ros.core.params import default_config_path, load_params
+from vibes_ros.core.tracking.haste import SAMPLE_DTYPE
 
 
 def run_fit(capsys, *args):
@@ -18,8 +21,10 @@ def run_fit(capsys, *args):
 def test_the_real_trace_pair_gives_its_fundamental_and_harmonics(shared_data, capsys):
     folder = shared_data / 'vibes_centroids'
     status, result = run_fit(capsys, folder / 'centroids_x_pattern.txt',
-                             folder / 'centroids_y_pattern.txt', '--harmonics', '4')
+                             folder / 'centroids_y_pattern.txt')
     assert status == 0
+    # the fit chooses four orders: the 4th takes 32 % off x's rms, the 5th under 1 %
+    assert result['orders'] == 4
     # the folder's README: 64.90 Hz, orders 1-4 x 2.39 / 11.58 / 2.46 / 6.19 px,
     # y 1.89 / 26.66 / 2.73 / 1.41 px; the strongest line 129.79 Hz is the second harmonic
     assert result['frequency_hz'] == pytest.approx(64.90, abs=0.01)
@@ -56,6 +61,7 @@ def test_a_csv_of_several_tracks_gives_the_plane_and_every_track(tmp_path, capsy
     write_csv(traces, 37.5, [(1.0, 100.0, 50.0), (1.0, 200.0, 60.0), (0.5, 150.0, 90.0)])
     status, result = run_fit(capsys, traces)
     assert status == 0
+    assert result['orders'] == 3
     assert result['frequency_hz'] == pytest.approx(37.5, abs=0.005)
     np.testing.assert_allclose(result['amplitude_px'], [1.5, 1.0], atol=0.03)
     np.testing.assert_allclose([h['amplitude_px'] for h in result['harmonics']],
@@ -69,6 +75,23 @@ def test_a_csv_of_several_tracks_gives_the_plane_and_every_track(tmp_path, capsy
     write_csv(plain, 37.5, [(1.0, 100.0, 50.0)], header=False)
     status, again = run_fit(capsys, plain)
     assert status == 0 and again['frequency_hz'] == pytest.approx(37.5, abs=0.005)
+
+
+def test_the_orders_chosen_reach_a_strong_order_above_a_faint_one():
+    rng = np.random.default_rng(4)
+    samples = np.zeros(600, SAMPLE_DTYPE)
+    samples['t'] = np.sort(rng.uniform(0.0, 0.6, 600)) * 1e9
+    theta = 2 * math.pi * 52.0 * samples['t'] * 1e-9
+    noise = rng.normal(0.0, 0.05, (2, 600))
+    samples['x'] = 3.0 * np.sin(theta) + 0.02 * np.sin(3 * theta) + 1.2 * np.cos(4 * theta)
+    samples['x'] += 80.0 + noise[0]
+    samples['y'] = 40.0 + 2.0 * np.cos(theta) + noise[1]
+    assert traces.choose_orders({0: samples}, 2 * math.pi * 52.0, 0, 30.0) == 4
+    samples['x'] = 80.0 + 3.0 * np.sin(theta) + noise[0]
+    assert traces.choose_orders({0: samples}, 2 * math.pi * 52.0, 0, 30.0) == 1
+    # and the command's fit follows it
+    fit = traces.fit_traces(samples, load_params(default_config_path()).init)
+    assert fit.plane.shape == (1, 4) and fit.omega == pytest.approx(2 * math.pi * 52.0, rel=1e-4)
 
 
 def test_bad_traces_are_clear_errors(tmp_path, capsys):

@@ -8,7 +8,8 @@ The fit runs the pipeline's harmonic-aware start on the whole trace (the fundame
 frequency whose harmonic series explains the spectrum), then least squares per track of K
 harmonics of that fundamental beside the track's slow drift, fused into one plane as the
 pipeline fuses its tracks. For comparison it also reports what one sine leaves: at the
-fundamental, and at the strongest line (what a pure-sine estimator would lock to).
+fundamental, and at the strongest line (what a pure-sine estimator would lock to). With no K
+given, the fit chooses it (:func:`choose_orders`).
 """
 
 import dataclasses
@@ -20,6 +21,12 @@ import numpy as np
 from vibes_ros.core.estimation import harmonics, nufft_init
 from vibes_ros.core.estimation.fusion import fuse
 from vibes_ros.core.tracking.haste import SAMPLE_DTYPE
+
+
+#: An order joins the chosen model when it takes at least this share off the rms left.
+ORDER_GAIN = 0.05
+#: The most orders the chosen model holds.
+MAX_ORDERS = 8
 
 
 class TraceError(ValueError):
@@ -122,12 +129,36 @@ def _rms(chosen, omega, orders, t_ref_ns, omega_min):
     return block, tuple(np.sqrt((left ** 2).mean(axis=0))), tuple(share)
 
 
-def fit_traces(samples, init_params, orders):
-    """Return the TraceFit of ``samples`` (SAMPLE_DTYPE) with K = ``orders`` harmonics."""
+def choose_orders(groups, omega, t_ref_ns, omega_min, max_orders=MAX_ORDERS):
+    """Return the highest K <= ``max_orders`` whose order takes ORDER_GAIN off the rms left.
+
+    The rms is pooled over every track and both axes; every order is tried, so a weak order
+    below a strong one (a 4th harmonic over a faint 3rd) does not end the search.
+    """
+    left = []
+    for orders in range(max_orders + 1):
+        squares = [np.square(nufft_init.fit_track(chosen, omega, 0.0, t_ref_ns, orders,
+                                                  omega_min)[1]).sum()
+                   for chosen in groups.values()]
+        left.append(math.sqrt(sum(squares)))
+    gaining = [k for k in range(1, max_orders + 1) if left[k] <= (1.0 - ORDER_GAIN) * left[k - 1]]
+    return max(gaining, default=1)
+
+
+def fit_traces(samples, init_params, orders=None):
+    """Return the TraceFit of ``samples`` (SAMPLE_DTYPE) with K = ``orders`` harmonics.
+
+    ``orders`` None: K is chosen (:func:`choose_orders`) at the fundamental that a start with
+    ``MAX_ORDERS`` finds, and the start runs again with that K.
+    """
     params = dataclasses.replace(init_params, min_samples=min(init_params.min_samples, 16))
-    start = nufft_init.initialise(samples, params, orders=orders)
     groups = nufft_init.group_samples(samples, params.min_samples)
     t_ref = int(samples['t'].min()) if len(samples) else 0
+    start = nufft_init.initialise(samples, params, orders=orders or MAX_ORDERS)
+    if orders is None:
+        orders = (choose_orders(groups, start.omega, t_ref, params.omega_min)
+                  if start.vibrating else 1)
+        start = nufft_init.initialise(samples, params, orders=orders)
     strongest, strongest_residual = _strongest_sine(groups, params, t_ref)
     if not start.vibrating:
         empty = np.zeros((orders, harmonics.PLANE_COLUMNS))
@@ -181,6 +212,7 @@ def summary(fit):
         'harmonics': [{'order': k + 1, 'amplitude_px': amplitudes[k].tolist(),
                        'phase_rad': phases[k].tolist()}
                       for k in range(1, len(fit.plane))] if fit.vibrating else [],
+        'orders': len(fit.plane),
         't_ref_s': fit.t_ref_ns * 1e-9,
         'samples': fit.samples,
         'residual_px': list(fit.residual_px),
