@@ -1117,14 +1117,27 @@ def _first_traceback(lines):
     return []
 
 
-def run_atheris_target(name, seconds, input_timeout_s=INPUT_TIMEOUT_S):
-    """Run the registered target ``name`` under atheris in a child process; return its report."""
+def run_atheris_target(name, seconds, input_timeout_s=INPUT_TIMEOUT_S, limit_s=None):
+    """Run the registered target ``name`` under atheris in a child process; return its report.
+
+    A child still running after ``limit_s`` (default: the campaign's seconds, four input
+    timeouts and two minutes to start) is stopped and reported as a failure of the target.
+    """
+    limit_s = seconds + 4 * input_timeout_s + 120 if limit_s is None else limit_s
     with tempfile.TemporaryDirectory(prefix='vibes-atheris-') as folder:
         started = time.monotonic()
-        done = subprocess.run(
-            [sys.executable, '-m', 'vibes_ros.fuzz', name, str(seconds), str(input_timeout_s),
-             folder], capture_output=True, text=True, errors='replace',
-            timeout=seconds + 4 * input_timeout_s + 120)
+        try:
+            done = subprocess.run(
+                [sys.executable, '-m', 'vibes_ros.fuzz', name, str(seconds),
+                 str(input_timeout_s), folder], capture_output=True, text=True,
+                errors='replace', timeout=limit_s)
+        except subprocess.TimeoutExpired as expired:
+            report = TargetReport(name, runs=1, seconds=time.monotonic() - started)
+            output = ''.join(part if isinstance(part, str) else part.decode(errors='replace')
+                             for part in (expired.stdout, expired.stderr) if part)
+            report.failures[f'the atheris child ran past {limit_s:g} s ({name})'] = {
+                'count': 1, 'example': output[-4000:]}
+            return report
         report = atheris_report(name, done.returncode, done.stdout + done.stderr,
                                 time.monotonic() - started)
         for artifact in pathlib.Path(folder).iterdir():

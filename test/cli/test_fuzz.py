@@ -107,6 +107,14 @@ fuzz.atheris_child(target, 30.0, 1.0, sys.argv[2])
 """
 
 
+def test_an_atheris_child_past_its_time_limit_is_a_reported_failure():
+    pytest.importorskip('atheris', reason='atheris installs on x86-64 only (requirements.txt)')
+    from vibes_ros import fuzz
+    report = fuzz.run_atheris_target('raw_file', 30.0, limit_s=0.5)
+    assert list(report.failures) == ['the atheris child ran past 0.5 s (raw_file)']
+    assert report.seconds < 30.0
+
+
 @pytest.mark.parametrize('prefix, status', [('ok', 'failed'), ('no', 'hang')])
 def test_atheris_reports_a_failing_or_hanging_input(tmp_path, prefix, status):
     pytest.importorskip('atheris', reason='atheris installs on x86-64 only (requirements.txt)')

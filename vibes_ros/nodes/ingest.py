@@ -46,7 +46,7 @@ from std_msgs.msg import Float32, Float64MultiArray
 
 from msg_adapters.bags import BagError, deserialize, EventBagReader
 from msg_adapters.event_packet import (
-    events_to_packet, evt3_payload, joined_payloads, PacketError, packet_to_cdr, PacketStream,
+    evt3_payload, joined_payloads, PacketError, packet_to_cdr, PacketStream,
     PacketWriter, SequenceGaps, stamp_ns_of)
 from msg_adapters.pointcloud import camera_info
 from msg_adapters.typestore import (
@@ -474,15 +474,13 @@ class IngestNode(Node):
         config = self.params.config
         width, height = self._size
         events = batch[0] if len(batch) == 1 else join_events(batch)
+        if self._writer is None:
+            self._writer = PacketWriter(width, height, 'evt3', config['frame_id'])
+        self._writer.seq = self._seq        # one seq over passed-on bytes and encoded events
         if payloads:
-            packet = events_to_packet(
-                joined_payloads(payloads), encoding='evt3', width=width, height=height,
-                stamp_ns=stamp_ns, seq=self._seq, time_base_ns=self._time_base_ns,
-                frame_id=config['frame_id'], record=True)
+            packet = self._writer.wrap(joined_payloads(payloads), stamp_ns, self._time_base_ns,
+                                       record=True)
         else:
-            if self._writer is None:
-                self._writer = PacketWriter(width, height, 'evt3', config['frame_id'])
-            self._writer.seq = self._seq
             packet = self._encoded(self._writer, events, stamp_ns)
             if packet is None:
                 return
