@@ -11,7 +11,8 @@ another frequency. For each case the pipeline runs over the vibrating recording 
   each harmonic order the model holds (px);
 - sharpness: the mean 10 ms count variance of the output stream (compensated while tracking,
   passed through otherwise) over that of the oracle stream (the true motion, harmonics
-  included, removed), from when the pipeline first compensated to the end;
+  included, removed), from when the pipeline first compensated to the end (over the whole
+  recording where it never did);
 - after a motor step: the same ratio from 0.3 s after the step, and the lowest ratio of output
   to raw vibrating stream of any window in between.
 
@@ -146,8 +147,9 @@ def evaluate_case(simulated, params):
            'tracks_rejected': totals.tracks_rejected}
     variance = output.finish()
     if estimate is None or first_active is None:
+        # the output is the vibrating stream passed through: judged as it is, from t = 0
         row['error'] = 'never compensated'
-        row['variance_ratio'] = 0.0
+        row['variance_ratio'] = float(variance.mean() / simulated.oracle_variance.mean())
         return row
     start = first_active // WINDOW_NS + 1
     oracle = simulated.oracle_variance
