@@ -139,6 +139,13 @@ vibes_ros/core/compensation.py:
     before: 'coefficients = np.asarray(coefficients, np.float64).reshape(-1, PLANE_COLUMNS)'
     after: 'coefficients = np.asarray(coefficients, np.float64).reshape(- 2, PLANE_COLUMNS)'
     reason: numpy reads any negative size as the one size to infer, so -2 as -1.
+  - function: _vote_gradient_kernel
+    before: 'if fx < 0.0:'
+    after: 'if fx <= 0.0:'
+    reason: "not equivalent in principle: besides the off-image flag (-1) it also skips an
+      event that lands exactly on column 0.0 (an event of column 0 under the zero plane), where
+      the vote sits on the image's edge and a step of the plane either way moves it off the
+      image or not, so no finite difference pins the slope there; listed with this reason."
 vibes_ros/core/tracking/haste.py:
   - function: <module>
     before: 'TRACKING = 2'

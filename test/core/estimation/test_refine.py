@@ -102,7 +102,8 @@ def test_sharpness_gradient_is_the_derivative_of_the_sharpness(events):
         step = np.zeros_like(plane)
         step[index] = 1e-5
         slope = (warp.variance(shifted + step) - warp.variance(shifted - step)) / 2e-5
-        assert gradient[index] == pytest.approx(slope, rel=2e-3, abs=0.05)
+        # no event lies near a pixel edge here: the difference is exact to 1e-7
+        assert gradient[index] == pytest.approx(slope, rel=1e-6, abs=1e-5)
 
 
 @pytest.mark.parametrize('start', [0.5, 0.1])
