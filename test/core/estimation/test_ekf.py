@@ -196,3 +196,38 @@ def test_a_plane_measurement_is_the_textbook_update_of_the_weighted_plane():
     # a measurement far more certain than the filter moves the weighted plane most of the way
     assert (np.abs(H @ filt.x - z.ravel()).max()
             < 0.25 * np.abs(H @ x - z.ravel()).max())
+
+
+def test_a_start_sets_the_phase_origin_and_the_prior_and_a_fresh_filter_reports_nothing():
+    filt = ekf.SharedPhaseEkf(2, PARAMS)
+    assert filt.last_nis == 0.0 and filt.last_gated == 0 and filt.rejected == 0
+    filt.start(300.0, 5_000_000, [0, 1], blocks_of(TRACKS, PARAMS.harmonics))
+    assert filt.x[0] == 0.0 and filt.omega == 300.0 and filt.theta_at(5_000_000) == 0.0
+    assert filt.P[0, 0] == PARAMS.p0_theta and filt.P[1, 1] == PARAMS.p0_omega
+    assert filt.P[0, 1] == 0.0 and filt.P[1, 0] == 0.0 and filt.P[1, 2] == 0.0
+
+
+def test_a_sample_on_the_prediction_adds_no_innovation():
+    filt = ekf.SharedPhaseEkf(1, PARAMS)
+    filt.start(300.0, 1_000, [0], blocks_of(TRACKS[:1], PARAMS.harmonics))
+    before = filt.x.copy()
+    sample = np.zeros(1, SAMPLE_DTYPE)
+    sample['t'] = 1_000                             # no time passes: the prior is the state
+    sample['x'] = ekf.measurement(filt.x, 0, 0, PARAMS.harmonics)[0]
+    sample['y'] = ekf.measurement(filt.x, 0, 1, PARAMS.harmonics)[0]
+    assert filt.filter(sample) == 2                 # both axes used, none gated
+    assert filt.last_nis == 0.0 and filt.track_nis[0] == 0.0 and filt.last_gated == 0
+    np.testing.assert_allclose(filt.x, before, atol=1e-12)
+
+
+def test_restarting_a_track_forgets_what_the_filter_learnt_of_it():
+    filt = ekf.SharedPhaseEkf(2, PARAMS)
+    filt.start(300.0, 0, [0, 1], blocks_of(TRACKS, PARAMS.harmonics))
+    filt.filter(synthetic_samples(300.0, TRACKS, 0.05))
+    j = ekf.track_index(1, 0, PARAMS.harmonics)
+    size = harmonics.block_size(PARAMS.harmonics)
+    assert np.abs(filt.P[j:j + size, :j]).max() > 0.0         # correlated with theta, track 0
+    filt.reset_track(1, blocks_of(TRACKS[1:], PARAMS.harmonics)[0])
+    assert not filt.P[j:j + size, :j].any() and not filt.P[:j, j:j + size].any()
+    np.testing.assert_array_equal(filt.P[j:j + size, j:j + size], filt._p0_block())
+    assert filt.track_nis[1] == 0.0 and filt.track_used[1] == 0
