@@ -146,6 +146,32 @@ vibes_ros/core/compensation.py:
       event that lands exactly on column 0.0 (an event of column 0 under the zero plane), where
       the vote sits on the image's edge and a step of the plane either way moves it off the
       image or not, so no finite difference pins the slope there; listed with this reason."
+vibes_ros/core/estimation/ekf.py:
+  - function: _update_kernel
+    before: 'if y * y > gate * gate * S:                 # outlier: the tracker slipped, skip it'
+    after: 'if y * y >= gate * gate * S:                 # outlier: the tracker slipped, skip it'
+    reason: an innovation exactly on the gate, in floating point; no sample lands there.
+  - function: _update_kernel
+    before: 'return -1.0'
+    after: 'return - 2.0'
+    reason: the caller reads the gated flag as any value under 0.
+  - function: __init__
+    before: 'self.t_ns = 0'
+    after: 'self.t_ns = 1'
+    reason: start() sets the time; before it no track is active, so filter() updates nothing.
+  - function: __init__
+    before: 'self._basis = np.zeros(2 * self.orders)'
+    after: 'self._basis = np.zeros( 3 * self.orders)'
+    reason: a larger scratch basis; the update reads only its first 2K values, which the
+      recurrence writes the same.
+  - function: start
+    before: 'self.x[0], self.x[1] = 0.0, omega'
+    after: 'self.x[ 1], self.x[1] = 0.0, omega'
+    reason: the state was just zeroed, so theta is 0 without the assignment.
+  - function: filter
+    before: 'slot_of_id = np.where(self.active, np.arange(self.capacity), -1).astype(np.int64)'
+    after: 'slot_of_id = np.where(self.active, np.arange(self.capacity), - 2).astype(np.int64)'
+    reason: the kernel reads an inactive slot as any value under 0.
 vibes_ros/core/tracking/haste.py:
   - function: <module>
     before: 'TRACKING = 2'

@@ -171,6 +171,11 @@ def test_moving_a_rest_position_makes_it_uncertain_and_leaves_the_rest():
     _, variance = filt.block_variances()
     c_x = harmonics.axis_size(PARAMS.harmonics) - 1
     assert variance[1, c_x] == PARAMS.p0_c
+    # uncorrelated with everything else again
+    j = ekf.track_index(1, 0, PARAMS.harmonics) + c_x
+    row = filt.P[j].copy()
+    row[j] = 0.0
+    assert not row.any() and not np.delete(filt.P[:, j], j).any()
 
 
 def test_a_plane_measurement_is_the_textbook_update_of_the_weighted_plane():
@@ -218,6 +223,12 @@ def test_a_sample_on_the_prediction_adds_no_innovation():
     assert filt.filter(sample) == 2                 # both axes used, none gated
     assert filt.last_nis == 0.0 and filt.track_nis[0] == 0.0 and filt.last_gated == 0
     np.testing.assert_allclose(filt.x, before, atol=1e-12)
+    # one axis far off (gated), the other a little off: the mean is over the one update
+    sample['x'] += 50.0
+    sample['y'] += 0.2
+    filt.reset_counters()
+    assert filt.filter(sample) == 1 and filt.last_gated == 1
+    assert filt.last_nis == filt.track_nis[0] > 0.0
 
 
 def test_restarting_a_track_forgets_what_the_filter_learnt_of_it():
@@ -231,3 +242,33 @@ def test_restarting_a_track_forgets_what_the_filter_learnt_of_it():
     assert not filt.P[j:j + size, :j].any() and not filt.P[:j, j:j + size].any()
     np.testing.assert_array_equal(filt.P[j:j + size, j:j + size], filt._p0_block())
     assert filt.track_nis[1] == 0.0 and filt.track_used[1] == 0
+
+
+def test_the_phase_runs_on_from_the_last_update_at_omega():
+    filt = ekf.SharedPhaseEkf(2, PARAMS)
+    filt.start(300.0, 0, [0, 1], blocks_of(TRACKS, PARAMS.harmonics))
+    filt.filter(synthetic_samples(300.0, TRACKS, 0.05))
+    assert filt.theta_at(filt.t_ns) == filt.x[0]
+    later = filt.t_ns + 2_500_000
+    assert filt.theta_at(later) == pytest.approx(filt.x[0] + filt.omega * 2.5e-3, abs=1e-12)
+    assert filt.theta_at(filt.t_ns - 1_000_000) == pytest.approx(filt.x[0] - filt.omega * 1e-3,
+                                                                 abs=1e-12)
+
+
+def test_counters_report_the_mean_innovation_and_reset_and_dropped_tracks_stay_out():
+    filt = ekf.SharedPhaseEkf(2, PARAMS)
+    filt.start(300.0, 0, [0, 1], blocks_of(TRACKS, PARAMS.harmonics))
+    samples = synthetic_samples(300.0, TRACKS, 0.05)
+    samples['x'][::30] += 25.0
+    used = filt.filter(samples)
+    assert used == filt.track_used.sum() and filt.last_gated == filt.track_rejected.sum() > 0
+    assert filt.last_nis == pytest.approx(filt.track_nis.sum() / used, rel=1e-12)
+    assert filt.filter(samples[:0]) == 0 and filt.last_gated == 0
+    filt.reset_counters()
+    assert not filt.track_nis.any() and not filt.track_used.any()
+    assert not filt.track_rejected.any()
+    filt.drop_track(1)
+    assert not filt.active[1]
+    later = synthetic_samples(300.0, TRACKS, 0.1)
+    filt.filter(later[later['t'] > filt.t_ns])
+    assert filt.track_used[1] == 0 and filt.track_used[0] > 0

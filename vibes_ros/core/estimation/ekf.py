@@ -26,7 +26,7 @@ from vibes_ros.core.numba_config import kernel
 TRACK_BASE = 2
 
 
-def track_index(track, axis, orders=1):
+def track_index(track, axis, orders):
     """Return the state index of ``a_1`` of ``track`` on ``axis`` (0 = x, 1 = y)."""
     return TRACK_BASE + block_size(orders) * track + axis_size(orders) * axis
 
@@ -49,7 +49,7 @@ def update(x, P, z, R, H, h):
     return x, P
 
 
-def measurement(x, track, axis, orders=1):
+def measurement(x, track, axis, orders):
     """Return (h, H) of the measurement of ``track`` on ``axis`` at state x (dense H)."""
     j = track_index(track, axis, orders)
     H = np.zeros(len(x))
