@@ -109,8 +109,10 @@ def vibrating_stream():
     return _looped('vev', 6)
 
 
-#: Hz the estimate may be off 1.8 s after the stream came back (the filter is still settling).
-SETTLING_HZ = 0.1
+#: Hz the estimate may be off 1.8 s after the stream came back (the filter is still settling;
+#: the scene-change test read 0.01-0.03 Hz alone, 0.10 once in a full run on the loaded machine,
+#: where messages reach the tracker in other batches).
+SETTLING_HZ = 0.15
 
 
 def _tracking_after(tracker, t_ns):
