@@ -149,7 +149,7 @@ def fit_traces(samples, init_params, orders=None):
     """Return the TraceFit of ``samples`` (SAMPLE_DTYPE) with K = ``orders`` harmonics.
 
     ``orders`` None: K is chosen (:func:`choose_orders`) at the fundamental that a start with
-    ``MAX_ORDERS`` finds, and the start runs again with that K.
+    ``MAX_ORDERS`` finds (the start's frequency does not depend on its K, only its fit does).
     """
     params = dataclasses.replace(init_params, min_samples=min(init_params.min_samples, 16))
     groups = nufft_init.group_samples(samples, params.min_samples)
@@ -158,7 +158,6 @@ def fit_traces(samples, init_params, orders=None):
     if orders is None:
         orders = (choose_orders(groups, start.omega, t_ref, params.omega_min)
                   if start.vibrating else 1)
-        start = nufft_init.initialise(samples, params, orders=orders)
     strongest, strongest_residual = _strongest_sine(groups, params, t_ref)
     if not start.vibrating:
         empty = np.zeros((orders, harmonics.PLANE_COLUMNS))
