@@ -74,7 +74,7 @@ TARGETS = {
     'vibes_ros/core/codecs/raw_file.py': Target(('test/core/codecs/test_raw_file.py',)),
     'vibes_ros/core/estimation/ekf.py': Target(('test/core/estimation/test_ekf.py',)),
     'vibes_ros/core/estimation/nufft_init.py': Target(
-        ('test/core/estimation/test_nufft_init.py',)),
+        ('test/core/estimation/test_nufft_steps.py', 'test/core/estimation/test_nufft_init.py')),
     'vibes_ros/core/estimation/refine.py': Target(('test/core/estimation/test_refine.py',)),
     'vibes_ros/core/estimation/depth.py': Target(
         ('test/core/estimation/test_depth_frequency.py',)),

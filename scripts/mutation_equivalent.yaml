@@ -252,3 +252,140 @@ vibes_ros/core/tracking/haste.py:
     before: 'if q >= 0:'
     after: 'if q >= 1:'
     reason: the same as q > 0 there.
+vibes_ros/core/estimation/nufft_init.py:
+  - function: detrended
+    before: t_s = (chosen['t'] - chosen['t'][0]) * 1e-9
+    after: t_s = (chosen['t'] - chosen['t'][ 1]) * 1e-9
+    reason: 't_s from the second sample instead of the first is a constant shift: the centred line fit
+      and the +-pi/omega_min windows (differences of t_s) are unchanged.'
+  - function: detrended
+    before: design = np.stack([np.ones_like(t_s), t_s - t_s.mean()], axis=1)
+    after: design = np.stack([np.ones_like(t_s), t_s + t_s.mean()], axis=1)
+    reason: 'columns 1 and t_s + mean span the same space as 1 and t_s - mean: the least-squares residual
+      is the same (t_s spans one window, so conditioning is fine).'
+  - function: band_power
+    before: spectrum = finufft.nufft1d3(t_s, values, np.asarray(omegas, np.float64), isign=-1,
+    after: spectrum = finufft.nufft1d3(t_s, values, np.asarray(omegas, np.float64), isign=- 2,
+    reason: finufft uses only the sign of isign; -2 is -1.
+  - function: band_power
+    before: spectrum = finufft.nufft1d3(t_s, values, np.asarray(omegas, np.float64), isign=-1,
+    after: spectrum = finufft.nufft1d3(t_s, values, np.asarray(omegas, np.float64), isign=1,
+    reason: the values are real (x, y as complex), so F(+omega) = conj F(-omega) and |F|^2 is the same
+      with either sign.
+  - function: band_power
+    before: eps=1e-12, nthreads=1)
+    after: eps=1e-12, nthreads= 2)
+    reason: nthreads 2 instead of 1 gives the same sums to rounding (eps 1e-12).
+  - function: periodogram
+    before: scaled = (2.0 * math.pi * (chosen['t'] - t0) * 1e-9 / span_s - math.pi) / oversample
+    after: scaled = (2.0 * math.pi * (chosen['t'] - t0) * 1e-9 / span_s + math.pi) / oversample
+    reason: + pi instead of - pi shifts every scaled time by 2 pi / oversample, a phase factor per mode
+      that |F|^2 drops; finufft 2.5 folds points outside [-3pi, 3pi).
+  - function: periodogram
+    before: spectrum = finufft.nufft1d1(scaled, values, n_modes, isign=-1, eps=params.eps, nthreads=1)
+    after: spectrum = finufft.nufft1d1(scaled, values, n_modes, isign=- 2, eps=params.eps, nthreads=1)
+    reason: finufft uses only the sign of isign; -2 is -1.
+  - function: periodogram
+    before: spectrum = finufft.nufft1d1(scaled, values, n_modes, isign=-1, eps=params.eps, nthreads=1)
+    after: spectrum = finufft.nufft1d1(scaled, values, n_modes, isign=-1, eps=params.eps, nthreads=
+      2)
+    reason: nthreads 2 instead of 1 gives the same sums to rounding.
+  - function: periodogram
+    before: spectrum = finufft.nufft1d1(scaled, values, n_modes, isign=-1, eps=params.eps, nthreads=1)
+    after: spectrum = finufft.nufft1d1(scaled, values, n_modes, isign=1, eps=params.eps, nthreads=1)
+    reason: the values are real, so |sum c_j exp(+i k x_j)| = |sum c_j exp(-i k x_j)|.
+  - function: periodogram
+    before: modes = np.arange(-(n_modes // 2), n_modes - n_modes // 2)
+    after: modes = np.arange(-(n_modes / 2), n_modes - n_modes // 2)
+    reason: n_modes = 2 k_max + 2 is always even, so n_modes / 2 == n_modes // 2 and the float arange
+      holds the same values.
+  - function: periodogram
+    before: modes = np.arange(-(n_modes // 2), n_modes - n_modes // 2)
+    after: modes = np.arange(-(n_modes // 2), n_modes - n_modes / 2)
+    reason: n_modes is always even, so n_modes - n_modes / 2 == n_modes - n_modes // 2.
+  - function: series_scores
+    before: break
+    after: continue
+    reason: once k i - (k + 2) // 2 >= len(line) it stays so for every larger k (non-decreasing in k
+      for i >= 1; never true for i = 0), so continue skips the same orders.
+  - function: refine_peak
+    before: grid = omega + step * np.linspace(-1.0, 1.0, ZOOM_POINTS)
+    after: grid = omega - step * np.linspace(-1.0, 1.0, ZOOM_POINTS)
+    reason: omega - step * linspace(-1, 1) is the same symmetric grid in reverse order; step then comes
+      out negative, and the parabola's offset 0.5 step (l - r) / d is unchanged under reversal; the
+      next pass restores the order (same points, same vertex).
+  - function: refine_peak
+    before: 'if denominator < 0.0:'
+    after: 'if denominator < 1.0:'
+    reason: best is the first argmax and lies inside, so left < centre >= right and the denominator
+      is negative; it is never in [0, 1), so < 1.0 takes the same branches.
+  - function: refine_peak
+    before: 'if denominator < 0.0:'
+    after: 'if denominator <= 0.0:'
+    reason: at an interior first argmax left < centre >= right, so the denominator is strictly negative;
+      it is never 0, so <= 0.0 takes the same branches.
+  - function: explained
+    before: _, drift_only = fit_track(chosen, 0.0, 0.0, int(chosen['t'][0]), 0, omega_min)
+    after: _, drift_only = fit_track(chosen, 1.0, 0.0, int(chosen['t'][0]), 0, omega_min)
+    reason: with orders 0 the harmonic basis has no columns, so omega never enters the drift-only design;
+      only its residuals are used.
+  - function: explained
+    before: _, drift_only = fit_track(chosen, 0.0, 0.0, int(chosen['t'][0]), 0, omega_min)
+    after: _, drift_only = fit_track(chosen, 0.0, 1.0, int(chosen['t'][0]), 0, omega_min)
+    reason: with orders 0 the harmonic basis has no columns, so theta_ref never enters the drift-only
+      design.
+  - function: explained
+    before: _, drift_only = fit_track(chosen, 0.0, 0.0, int(chosen['t'][0]), 0, omega_min)
+    after: _, drift_only = fit_track(chosen, 0.0, 0.0, int(chosen['t'][ 1]), 0, omega_min)
+    reason: t_ref_ns only sets the phase of the (absent, orders 0) harmonics and the rest position of
+      the block, which explained discards; the residuals are unchanged.
+  - function: explained
+    before: _, drift_only = fit_track(chosen, 0.0, 0.0, int(chosen['t'][0]), 0, omega_min)
+    after: _, drift_only = fit_track(chosen, 0.0, 0.0, int(chosen['t'][0]), 1, omega_min)
+    reason: at omega 0 and theta_ref 0 order 1 adds sin(0) = 0 and cos(0) = 1 columns, both in the span
+      of the drift's constant column; lstsq's projection and residuals are the same.
+  - function: explained
+    before: return np.clip(1.0 - left.var(axis=0) / np.maximum(total, 1e-300), 0.0, 1.0)
+    after: return np.clip(1.0 - left.var(axis=0) / np.maximum(total, 1e-300), 0.0, 2.0)
+    reason: a variance is never negative, so 1 - var / total never exceeds 1 and the upper clip at 1
+      or 2 gives the same value.
+  - function: _is_multiple
+    before: return any(abs(index - k * base) <= (k + 2) // 2 for k in range(2, orders + 1))
+    after: return any(abs(index - k * base) <= (k + 2) / 2 for k in range(2, orders + 1))
+    reason: index and base are integer grid indices (initialise passes int()), so the distance is an
+      integer and <= (k + 2) / 2 holds exactly when <= (k + 2) // 2 does.
+  - function: initialise
+    before: and k * index * step <= omegas[-1]]
+    after: and k * index * step <= omegas[- 2]]
+    reason: the grid's top is ceil(search omega_max / step) + 2 steps, so omegas[-2] is still above
+      search * omega_max >= k * index * step for every band index and k <= search.
+  - function: initialise
+    before: and k * index * step <= omegas[-1]]
+    after: and k / index * step <= omegas[-1]]
+    reason: band indices are >= 1, so k / index * step <= search * step, far below the grid's top; the
+      condition stays true as in the original (where it is always true, see above).
+  - function: initialise
+    before: and k * index * step <= omegas[-1]]
+    after: and k * index * step < omegas[-1]]
+    reason: k * index * step <= search * omega_max lies at least two grid steps below omegas[-1], so
+      equality never occurs.
+  - function: initialise
+    before: row = 2 if prominent[2, zero + index] >= params.peak_ratio else int(
+    after: row = 2 if prominent[2, zero - index] >= params.peak_ratio else int(
+    reason: x and y are real, so the power (and its running median) at -omega equals that at omega to
+      finufft's eps; zero - index >= 0 as the band lies inside the grid's half.
+  - function: initialise
+    before: np.argmax(prominent[:2, zero + index]))
+    after: 'np.argmax(prominent[: 3, zero + index]))'
+    reason: this branch runs only when row 2 < peak_ratio <= line[index] = max of the rows, so row 2
+      is never the argmax of the three rows.
+  - function: initialise
+    before: np.argmax(prominent[:2, zero + index]))
+    after: np.argmax(prominent[:2, zero - index]))
+    reason: real x and y give the same power at -omega and omega to finufft's eps; the argmax of the
+      x and y rows is unchanged (zero - index >= 0).
+  - function: initialise
+    before: t_mid = int(np.mean([int(chosen['t'][len(chosen) // 2]) for chosen in groups.values()]))
+    after: t_mid = int(np.mean([int(chosen['t'][len(chosen) // 3]) for chosen in groups.values()]))
+    reason: t_mid is only the time origin of phases in band_power, refine_peak and refine_fit; powers
+      and least-squares residuals are invariant to it, omega changes by rounding only.

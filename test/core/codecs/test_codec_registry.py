@@ -24,11 +24,14 @@ def test_every_encoding_written_round_trips(encoding):
     np.testing.assert_array_equal(decoded, events)
 
 
-@pytest.mark.parametrize('encoding', ['', None, 'EVT3', 'evt21', 'aedat'])
-def test_unknown_or_empty_encoding_names_the_supported_ones(encoding):
+@pytest.mark.parametrize('encoding, what', [
+    ('', 'an empty encoding'), (None, 'an empty encoding'), ('EVT3', "unknown encoding 'EVT3'"),
+    ('evt21', "unknown encoding 'evt21'"), ('aedat', "unknown encoding 'aedat'")])
+def test_unknown_or_empty_encoding_names_the_supported_ones(encoding, what):
     for factory in (get_decoder, get_encoder):
-        with pytest.raises(UnknownEncodingError, match='supported encodings: evt3, evt2, mono'):
+        with pytest.raises(UnknownEncodingError) as raised:
             factory(encoding, 1280, 720)
+        assert str(raised.value).startswith(f'{what}; supported encodings: evt3, evt2, mono')
 
 
 def test_every_supported_encoding_decodes_and_the_read_only_one_says_so():

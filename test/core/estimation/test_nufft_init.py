@@ -2,6 +2,7 @@
 
 import dataclasses
 import math
+import re
 
 import numpy as np
 import pytest
@@ -272,3 +273,269 @@ def test_the_real_rigs_trace_pair_gives_its_fundamental(shared_data):
     result = nufft_init.initialise(samples, InitParams(), orders=4)
     # the README's two analyses: 64.90 Hz; the strongest line, 129.79 Hz, is its second
     assert result.omega / (2 * math.pi) == pytest.approx(64.90, abs=0.02)
+
+
+def regular_samples(omega, tracks=2, seconds=0.3, rate=2000.0, noise=0.1, seed=0):
+    """Samples on a regular grid spanning exactly ``seconds`` (the NUFFT grid step is then
+    2 pi / (seconds modes_per_bin)) of x = 2 sin + cos + 100, y = 1.5 sin - 0.5 cos + 50."""
+    rng = np.random.default_rng(seed)
+    count = int(round(seconds * rate)) + 1
+    parts = []
+    for k in range(tracks):
+        part = np.zeros(count, SAMPLE_DTYPE)
+        part['id'] = k
+        part['t'] = 5_000_000_000 + np.round(np.arange(count) / rate * 1e9).astype(np.int64)
+        theta = omega * (part['t'] - 5_000_000_000) * 1e-9
+        part['x'] = 2.0 * np.sin(theta) + np.cos(theta) + 100.0 + rng.normal(0, noise, count)
+        part['y'] = 1.5 * np.sin(theta) - 0.5 * np.cos(theta) + 50.0 + rng.normal(0, noise, count)
+        parts.append(part)
+    samples = np.concatenate(parts)
+    return samples[np.argsort(samples['t'], kind='stable')]
+
+
+#: The grid step of regular_samples' 0.3 s (300 000 000 ns) with PARAMS' four modes per bin.
+STEP = 2.0 * math.pi / (300_000_000 * 1e-9 * PARAMS.modes_per_bin)
+
+
+def test_fit_track_is_the_least_squares_of_the_harmonics_and_a_line():
+    samples = harmonic_samples(2 * math.pi * 47.0, [plane_of([(1.0, 0.5), (0.3, 0.2)])])
+    t_ns, values = samples['t'], np.stack([samples['x'], samples['y']], axis=1)
+    omega, theta_ref, t_ref = 2 * math.pi * 47.01, 0.4, int(t_ns[-1]) - 10_000_000
+    theta = theta_ref + omega * (t_ns - t_ref) * 1e-9
+    tau = (t_ns - t_ns[0]) / (t_ns[-1] - t_ns[0])
+    for orders in (1, 2):
+        columns = [f(k * theta) for k in range(1, orders + 1) for f in (np.sin, np.cos)]
+        design = np.stack(columns + [np.ones_like(tau), tau], axis=1)
+        solution, *_ = np.linalg.lstsq(design, values, rcond=None)
+        # the rest position c is the drift line's value at t_ref
+        rest = solution[-2] + solution[-1] * (t_ref - t_ns[0]) / (t_ns[-1] - t_ns[0])
+        want = np.concatenate([solution[:-2, 0], [rest[0]], solution[:-2, 1], [rest[1]]])
+        block, left = nufft_init.fit_track(samples, omega, theta_ref, t_ref, orders)
+        np.testing.assert_allclose(block, want, atol=1e-9)
+        np.testing.assert_allclose(left, values - design @ solution, atol=1e-9)
+        if orders == 1:
+            # one order unless told: the layout a_1, b_1, c per axis
+            np.testing.assert_allclose(nufft_init.fit_track(samples, omega, theta_ref, t_ref)[0],
+                                       want, atol=1e-9)
+            np.testing.assert_allclose(
+                nufft_init.fit_coefficients(samples, omega, theta_ref, t_ref), want, atol=1e-9)
+
+
+def test_explained_share_is_one_less_the_residual_over_the_motion_beside_drift():
+    # sub-pixel motion: its variance (0.125 px^2) is below one
+    samples = samples_of(300.0, [(0.5, 0.0, 10.0, 0.0, 0.3, 20.0)], noise=0.02)
+    t_s = (samples['t'] - samples['t'][0]) * 1e-9
+    values = np.stack([samples['x'], samples['y']], axis=1)
+    design = np.stack([np.ones_like(t_s), t_s], axis=1)
+    solution, *_ = np.linalg.lstsq(design, values, rcond=None)
+    beside_drift = values - design @ solution
+    left = beside_drift * [0.5, 0.2]                # a quarter and 4 % of the variance left
+    np.testing.assert_allclose(nufft_init.explained(samples, left), [0.75, 0.96], atol=1e-12)
+    # a fit worse than the drift alone explains nothing, a perfect one everything
+    np.testing.assert_allclose(nufft_init.explained(samples, 2.0 * beside_drift), [0.0, 0.0])
+    np.testing.assert_allclose(nufft_init.explained(samples, 0.0 * beside_drift), [1.0, 1.0])
+
+
+def test_peaks_are_local_maxima_of_at_least_the_ratio_ties_included():
+    line = np.array([20.0, 15.0, 0.0, 10.0, 20.0, 15.0, 0.0, 10.0, 10.0, 0.0, 8.0, 0.0,
+                     15.0, 20.0])
+    everything = np.arange(len(line))
+    # 0 and 13 at the ends, the plateau 7-8 both, 10 exactly at the ratio; not 1, 3, 5, 12
+    np.testing.assert_array_equal(nufft_init._peaks(line, everything, 8.0),
+                                  [0, 4, 7, 8, 10, 13])
+    # only the given indices are candidates, their neighbours still count
+    np.testing.assert_array_equal(nufft_init._peaks(line, np.array([1, 3, 5, 12]), 1.0), [])
+    np.testing.assert_array_equal(nufft_init._peaks(line, np.array([8, 13]), 8.0), [8, 13])
+
+
+def test_is_multiple_matches_orders_two_up_within_their_reach():
+    # base 10, orders 2..4: within 2 of 20, 2 of 30 and 3 of 40 (series_scores' reach)
+    want = set(range(18, 23)) | set(range(28, 33)) | set(range(37, 44))
+    got = {i for i in range(0, 60) if nufft_init._is_multiple(i, 10, 4)}
+    assert got == want
+    assert not any(nufft_init._is_multiple(i, 10, 1) for i in range(0, 60))
+
+
+def test_a_start_without_enough_samples_reports_nothing():
+    result = nufft_init.initialise(samples_of(300.0, TRACKS)[:20], PARAMS, orders=2)
+    assert not result.vibrating and result.reason == 'no track has 50 samples'
+    assert (result.omega, result.t_ref_ns, result.peak_ratio) == (0.0, 0, 0.0)
+    assert result.track_ids.shape == (0,) and result.orders == 2
+    # no track blocks: 10 values per track of two orders (2 x (2 K + 1))
+    assert result.coefficients.shape == (0, 10)
+
+
+def test_a_start_is_referenced_to_the_windows_latest_sample():
+    samples = samples_of(2 * math.pi * 47.0, TRACKS)
+    result = nufft_init.initialise(samples, PARAMS)
+    assert result.vibrating and result.t_ref_ns == int(samples['t'].max())
+    # no reference frequency given, none measured
+    assert result.reference_prominence == 0.0
+
+
+def test_a_start_refused_by_the_ratio_reports_the_bands_strongest_line():
+    samples = regular_samples(36 * STEP)
+    accepted = nufft_init.initialise(samples, PARAMS)
+    refused = nufft_init.initialise(samples, dataclasses.replace(PARAMS, peak_ratio=1e30))
+    assert accepted.vibrating and not refused.vibrating
+    assert refused.omega == pytest.approx(36 * STEP, rel=1e-12)
+    # the same line, the same prominence
+    assert refused.peak_ratio == accepted.peak_ratio
+    assert refused.reason == f'no dominant peak (ratio {accepted.peak_ratio:.1f})'
+    assert refused.coefficients.shape == (2, 6)
+
+
+@pytest.mark.parametrize('edge', ['omega_min', 'omega_max'])
+def test_the_band_includes_its_edges(edge):
+    # a line exactly on the grid point that the band starts or ends at
+    samples = regular_samples(36 * STEP)
+    band = dataclasses.replace(PARAMS, peak_ratio=1e30, **{edge: 36 * STEP})
+    assert nufft_init.initialise(samples, band).omega == pytest.approx(36 * STEP, rel=1e-12)
+
+
+def test_the_band_starts_at_a_line_of_exactly_three_periods():
+    # 0.3 s: three periods are grid point 12 (62.8 rad/s, above omega_min 30)
+    samples = regular_samples(12 * STEP)
+    refused = nufft_init.initialise(samples, dataclasses.replace(PARAMS, peak_ratio=1e30))
+    assert refused.omega == pytest.approx(12 * STEP, rel=1e-12)
+
+
+def test_a_window_too_short_for_the_band_has_no_line_to_report():
+    # 0.05 s: three periods are 377 rad/s, above the band's top
+    samples = regular_samples(300.0, seconds=0.05)
+    result = nufft_init.initialise(samples, dataclasses.replace(PARAMS, omega_max=200.0,
+                                                                min_samples=20))
+    assert not result.vibrating
+    assert (result.omega, result.peak_ratio) == (0.0, 0.0)
+    assert result.reason == 'no dominant peak (ratio 0.0)'
+
+
+def test_a_line_among_many_weak_ones_is_still_a_candidate():
+    # a ratio of one lets every local maximum in (about 60, more than the 16 candidates)
+    samples = regular_samples(2 * math.pi * 47.0, tracks=1, noise=0.3)
+    result = nufft_init.initialise(samples, dataclasses.replace(PARAMS, peak_ratio=1.0))
+    assert result.vibrating and abs(result.omega - 2 * math.pi * 47.0) < 0.5
+
+
+def test_a_line_refined_out_of_the_band_is_refused():
+    # the grid point nearest to the line is the band's top, the line lies above it
+    samples = regular_samples(36.4 * STEP)
+    result = nufft_init.initialise(samples, dataclasses.replace(PARAMS, omega_max=36 * STEP))
+    assert not result.vibrating
+    assert result.omega == pytest.approx(36.4 * STEP, abs=0.05)
+    assert result.reason == f'the line refined out of the band to {result.omega:.1f} rad/s'
+    assert result.coefficients.shape == (2, 6) and not result.coefficients.any()
+
+
+def test_a_motion_of_exactly_the_minimum_amplitude_is_vibration():
+    samples = samples_of(2 * math.pi * 47.0, TRACKS)
+    result = nufft_init.initialise(samples, PARAMS)
+    at_floor = dataclasses.replace(PARAMS, min_amplitude_px=result.motion_px)
+    assert nufft_init.initialise(samples, at_floor).vibrating
+    above = dataclasses.replace(PARAMS, min_amplitude_px=np.nextafter(result.motion_px, 1e9))
+    assert not nufft_init.initialise(samples, above).vibrating
+
+
+def test_a_harmonic_held_back_reports_its_young_fundamental():
+    # as above: 2.5 periods of 50 Hz in 0.05 s, a stronger third harmonic at 150 Hz
+    omega = 2 * math.pi * 50.0
+    amplitudes = [(2.0, 1.6), (0.0, 0.0), (3.0, 2.4)]
+    samples = harmonic_samples(omega, [plane_of(amplitudes), 0.7 * plane_of(amplitudes)],
+                               seconds=0.05, rate=4000.0)
+    result = nufft_init.initialise(samples, dataclasses.replace(PARAMS, min_samples=20),
+                                   orders=3)
+    step = 2 * math.pi / ((int(samples['t'].max()) - int(samples['t'].min())) * 1e-9 * 4)
+    assert not result.vibrating and abs(result.omega - omega) <= step
+    winner, young = (float(v) for v in re.findall(r'([\d.]+) rad/s', result.reason))
+    assert abs(winner - 3 * omega) <= 2 * step and young == round(result.omega, 1)
+
+
+def reference_oracle(samples, params, reference_omega, grid_omega):
+    """Return max over x, y and both of the power at reference_omega over that at grid_omega
+    (direct sums of the detrended samples)."""
+    powers = []
+    for omega in (reference_omega, grid_omega):
+        power = np.zeros(2)
+        for k in np.unique(samples['id']):
+            part = samples[samples['id'] == k]
+            values = naive.detrended(part['t'], part['x'], part['y'], params.omega_min)
+            t_s = (part['t'] - part['t'][0]) * 1e-9
+            power += [naive.direct_periodogram(t_s, row[None], [omega])[0] for row in values]
+        powers.append(np.append(power, power.sum()))
+    return float((powers[0] / powers[1]).max())
+
+
+def test_reference_prominence_at_a_grid_line_is_that_lines_prominence():
+    samples = regular_samples(36 * STEP)
+    refused = nufft_init.initialise(samples, dataclasses.replace(PARAMS, peak_ratio=1e30),
+                                    reference_omega=36 * STEP)
+    assert refused.reference_prominence == pytest.approx(refused.peak_ratio, rel=1e-6)
+
+
+def test_a_reference_above_the_grid_is_judged_by_the_grids_top():
+    # a second line exactly at the grid's top: there the running median is the line's power
+    params = dataclasses.replace(PARAMS, omega_max=300.0)
+    base = regular_samples(36 * STEP)
+    groups = nufft_init.group_samples(base, params.min_samples)
+    top = nufft_init.periodogram(groups, params,
+                                 omega_top=params.search_harmonics * params.omega_max)[0][-1]
+    samples = base.copy()
+    theta = top * (samples['t'] - samples['t'][0]) * 1e-9
+    samples['x'] += 0.5 * np.sin(theta)
+    samples['y'] += 0.3 * np.cos(theta)
+    reference = 1.5 * top
+    result = nufft_init.initialise(samples, params, reference_omega=reference)
+    want = reference_oracle(samples, params, reference, top)
+    assert result.reference_prominence == pytest.approx(want, rel=1e-4)
+
+
+@pytest.mark.parametrize('edge, grid_points, start', [
+    ('omega_min', 37.5, {'omega_min': 36.1 * STEP}), ('omega_max', 37.3, {})])
+def test_a_line_refined_exactly_onto_a_band_edge_counts(edge, grid_points, start):
+    # the edge moved onto the refined line until the start stops moving (the grid's top and
+    # the detrending follow the band): the band is closed at both ends
+    samples = regular_samples(grid_points * STEP)
+    params = dataclasses.replace(PARAMS, **start)
+    result = nufft_init.initialise(samples, params)
+    for _ in range(4):
+        params = dataclasses.replace(params, **{edge: result.omega})
+        result = nufft_init.initialise(samples, params)
+        if result.omega == getattr(params, edge):
+            break
+    assert result.omega == getattr(params, edge) and result.vibrating, result.reason
+
+
+def least_squares_omega(samples, orders, omega_min, guess, width):
+    """Return the omega near ``guess`` of least residual over tracks of harmonics ``orders`` of
+    omega beside a slow drift (a line and cos, sin of pi j tau, pi j / T <= omega_min)."""
+    from scipy.optimize import minimize_scalar
+
+    def residual(omega):
+        total = 0.0
+        for k in np.unique(samples['id']):
+            part = samples[samples['id'] == k]
+            span = (part['t'][-1] - part['t'][0]) * 1e-9
+            tau = (part['t'] - part['t'][0]) * 1e-9 / span
+            j = np.arange(1, int(omega_min * span / math.pi) + 1)
+            theta = omega * part['t'] * 1e-9
+            design = np.hstack([np.ones((len(tau), 1)), tau[:, None],
+                                np.cos(math.pi * np.outer(tau, j)),
+                                np.sin(math.pi * np.outer(tau, j))]
+                               + [np.stack([np.sin(n * theta), np.cos(n * theta)], axis=1)
+                                  for n in orders])
+            values = np.stack([part['x'], part['y']], axis=1)
+            solution, *_ = np.linalg.lstsq(design, values, rcond=None)
+            total += float(((values - design @ solution) ** 2).sum())
+        return total
+
+    found = minimize_scalar(residual, bounds=(guess - width, guess + width), method='bounded',
+                            options={'xatol': 1e-9})
+    return found.x
+
+
+def test_the_start_is_the_least_squares_frequency_of_its_significant_orders():
+    # a pure sine in noise: only order 1 is significant, noise orders do not move the fit
+    samples = regular_samples(2 * math.pi * 47.0, noise=0.5, seed=4)
+    result = nufft_init.initialise(samples, PARAMS)
+    want = least_squares_omega(samples, [1], PARAMS.omega_min, result.omega, 0.5)
+    assert result.vibrating and result.omega == pytest.approx(want, abs=5e-6)
