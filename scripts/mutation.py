@@ -65,9 +65,11 @@ TARGETS = {
         'test/core/estimation/test_refine.py::'
         'test_sharpness_gradient_is_the_derivative_of_the_sharpness')),
     'vibes_ros/core/codecs/__init__.py': Target(('test/core/codecs/test_codec_registry.py',)),
-    'vibes_ros/core/codecs/base.py': Target(('test/core/codecs/test_codec_registry.py',
-                                             'test/core/codecs/test_mono_codec.py',
-                                             'test/core/codecs/test_evt3_codec.py')),
+    'vibes_ros/core/codecs/base.py': Target((
+        'test/core/codecs/test_codec_base.py', 'test/core/codecs/test_codec_registry.py',
+        'test/core/codecs/test_mono_codec.py', 'test/core/codecs/test_evt3_codec.py',
+        'test/core/codecs/test_evt2_codec.py', 'test/core/codecs/test_libcaer_codecs.py',
+        'test/core/codecs/test_aedat_file.py')),
     'vibes_ros/core/codecs/evt3.py': Target(CODEC_TESTS, jit=True),
     'vibes_ros/core/codecs/evt3_words.py': Target(CODEC_TESTS, jit=True),
     'vibes_ros/core/codecs/mono.py': Target(('test/core/codecs/test_mono_codec.py',)),

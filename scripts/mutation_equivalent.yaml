@@ -389,3 +389,29 @@ vibes_ros/core/estimation/nufft_init.py:
     after: t_mid = int(np.mean([int(chosen['t'][len(chosen) // 3]) for chosen in groups.values()]))
     reason: t_mid is only the time origin of phases in band_power, refine_peak and refine_fit; powers
       and least-squares residuals are invariant to it, omega changes by rounding only.
+vibes_ros/core/codecs/raw_file.py:
+  - function: <module>
+    before: DEFAULT_CHUNK_BYTES = 1 << 22
+    after: DEFAULT_CHUNK_BYTES = 2 << 22
+    reason: a read size, documented only as "enough for the decoder to split each chunk over its threads".
+      The events, stats and largest-coordinate guess are the same for any chunk size. Only how many
+      pieces a default iter_chunks() yields changes, and no contract or caller depends on that (bench/decode.py
+      just sums them).
+  - function: <module>
+    before: DEFAULT_CHUNK_BYTES = 1 << 22
+    after: DEFAULT_CHUNK_BYTES = 1 << 23
+    reason: a read size, documented only as "enough for the decoder to split each chunk over its threads".
+      The events, stats and largest-coordinate guess are the same for any chunk size. Only how many
+      pieces a default iter_chunks() yields changes, and no contract or caller depends on that (bench/decode.py
+      just sums them).
+  - function: _parse_header_line
+    before: key, _, value = text[1:].strip().partition(' ')
+    after: key, _, value = text[ 2:].strip().partition(' ')
+    reason: 'every header line starts with ''% '' (the reader stops at any other): its text after the
+      first or the second byte strips to the same.'
+vibes_ros/core/codecs/base.py:
+  - function: WordStreamDecoder
+    before: state_size = 0
+    after: state_size = 1
+    reason: a class default that every concrete subclass (Evt2Decoder, LibcaerDecoder, LibcaerCmpDecoder)
+      overrides; no decoder ever builds its state from it.

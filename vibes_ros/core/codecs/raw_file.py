@@ -192,7 +192,9 @@ class RawFile:
             while True:
                 start = stream.tell()
                 line = stream.readline()
-                if not line.startswith(b'%'):
+                # a header line is '% ' and text (OpenEB's rule): without an end line the
+                # events may begin with the byte '%'
+                if not line.startswith(b'% '):
                     stream.seek(start)
                     break
                 key, value = _parse_header_line(line, self.path)
