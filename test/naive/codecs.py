@@ -306,6 +306,9 @@ class NaiveLibcaerDecoder:
         for start in range(0, len(data) - 7, 8):
             info = int.from_bytes(data[start:start + 4], 'little')
             stamp = int.from_bytes(data[start + 4:start + 8], 'little', signed=True)
+            if stamp < 0:
+                self.counts['invalid'] += 1
+                continue
             wrapped = previous is not None and previous - stamp > 2**30
             raw_t = time_base_ns + ((wraps + wrapped) * 2**31 + stamp) * 1000
             t = max(raw_t, self.last_t)

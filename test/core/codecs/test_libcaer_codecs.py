@@ -67,6 +67,16 @@ def test_libcaer_fixed_packet_with_a_wrap_invalid_and_outside_events():
     assert_same(*decode_both(LibcaerDecoder, NaiveLibcaerDecoder, [data], [1_000]))
 
 
+def test_libcaer_negative_timestamps_are_counted_invalid_never_delivered():
+    # libcaer writes no negative timestamp: such a record is damaged, not an event before zero
+    data = records((1, 2, 1, -1), (3, 4, 0, 50), (5, 6, 1, -(1 << 31)), (7, 8, 0, 60))
+    decoder = LibcaerDecoder(WIDTH, HEIGHT)
+    events = decoder.decode(data, time_base_ns=0).events
+    np.testing.assert_array_equal(events, make_events([3, 7], [4, 8], [0, 0], [50_000, 60_000]))
+    assert (decoder.stats.invalid, decoder.stats.wraps, decoder.stats.backsteps) == (2, 0, 0)
+    assert_same(*decode_both(LibcaerDecoder, NaiveLibcaerDecoder, [data], [0]))
+
+
 def random_records(rng, count):
     """Return random libcaer records: mostly valid, mostly rising times, some wraps."""
     stamps = np.cumsum(rng.integers(-20, 400, count)) + rng.integers(0, 1 << 31)

@@ -6,7 +6,7 @@ y, bits 31..17 x) and an int32 timestamp in microseconds. The event's time is th
 ``time_base`` (ns; the driver adds the high bits of the sensor clock to it) plus the timestamp;
 a timestamp far below the previous one in the same packet is a wrap of the 31-bit clock (as in
 event_camera_codecs, which takes any step back for one; a small step back is held here). The
-decoder drops events marked invalid (``invalid``) or outside the
+decoder drops events marked invalid or with a negative timestamp (``invalid``) or outside the
 sensor (``out_of_range``) and holds times that step back (``backsteps``).
 """
 
@@ -64,6 +64,11 @@ def _decode_libcaer_kernel(records, state, counters, width, height, time_base_ns
         record = records[position]
         data = np.int64(record & np.uint64(0xFFFFFFFF))
         stamp_us = np.int64(np.int32(np.uint32(record >> np.uint64(TIMESTAMP_SHIFT))))
+        if stamp_us < 0:
+            # libcaer never writes a negative timestamp: the record is damaged
+            counters[_INVALID] += 1
+            position += 1
+            continue
         wrapped = previous_us - stamp_us > WRAP_DISTANCE_US
         raw_t = time_base_ns + wrap_ns + wrapped * CLOCK_WRAP_NS + stamp_us * NS_PER_US
         t = max(raw_t, last_t)
