@@ -267,6 +267,29 @@ def test_a_gap_in_the_stream_is_bridged_without_a_false_divergence():
                                  950_000_000, int(recording.events['t'][-1])) > 0.9
 
 
+def test_the_first_refinement_searches_the_events_before_the_start(vev, monkeypatch):
+    # the trackers that started the filter may have missed much of a fast swing: the sharpest
+    # plane is searched at once, on the raw events that led to the start
+    from vibes_ros.core import pipeline as module
+    refine, windows = module._refinement, []
+
+    def recorded(events, *args):
+        windows.append((int(events['t'][0]), int(events['t'][-1])))
+        return refine(events, *args)
+    monkeypatch.setattr(module, '_refinement', recorded)
+    params = dataclasses.replace(PARAMS, init=dataclasses.replace(PARAMS.init, background=False))
+    started_ns = None
+    with VibesPipeline(params, WIDTH, HEIGHT) as pipeline:
+        for packet in packets(vev.events):
+            pipeline.process(packet)
+            if started_ns is None and pipeline.state == ACTIVE:
+                started_ns = int(packet['t'][-1])
+    window_ns = params.init.refine_window_s * 1e9
+    first, last = windows[0]
+    assert started_ns - module.HOUSEKEEPING_NS <= last <= started_ns + module.HOUSEKEEPING_NS
+    assert started_ns - first >= module.REFINE_COVER * window_ns - module.HOUSEKEEPING_NS
+
+
 def test_a_running_refinement_does_not_hold_back_the_recovery(monkeypatch):
     import threading
 

@@ -50,9 +50,10 @@ the largest group of tracks moving alike, each axis weighted by that explained s
 is left; a track whose fit stays under ``seeding.min_quality`` (weak texture, a slipped
 tracker) is released and its spot avoided when it is seeded again.
 
-Contrast maximisation: soon after the filter starts and then every ``init.refine_interval_s``
-a second worker (no start waits behind it) searches every coefficient of the global plane for
-the motion that makes the events of the last ``init.refine_window_s`` sharpest
+Contrast maximisation: as the filter starts (on the events that led to the start) and then
+every ``init.refine_interval_s`` a second worker (no start waits behind it) searches every
+coefficient of the global plane for the motion that makes the events of the last
+``init.refine_window_s`` sharpest
 (estimation/refine.py); a window that a gap in the stream cut short waits to fill. Where it
 differs much from the trackers' plane (trackers that could not follow a fast swing, or that see
 one axis only) it enters the filter as a measurement of the weighted plane (variance
@@ -406,9 +407,9 @@ class VibesPipeline:
                 stats.tracks_rejected += self._judge_tracks()
             self._check_health()
             self._grid_cache = None
-        if self.state == ACTIVE and self.params.init.refine_events:
+        if self.params.init.refine_events:
             self._keep_recent(events)
-            if housekeeping:
+            if housekeeping and self.state == ACTIVE:
                 self._refine()
         if housekeeping:
             self._next_housekeeping_ns = self._now_ns + HOUSEKEEPING_NS
@@ -634,8 +635,9 @@ class VibesPipeline:
     def _start_filter(self, result):
         self._grid_cache = None
         self._filter_started = True
-        # the first refinement waits for a window of events compensated by the new filter
-        self._next_refine_ns = self._now_ns + int(2e9 * self.params.init.refine_window_s)
+        # the first refinement searches the events before the start: the trackers that
+        # started the filter may have missed much of a fast swing
+        self._next_refine_ns = self._now_ns
         self._refine_job = None     # a running one fits the old filter's phase
         self.track_corrections = {}
         self.track_depths = {}
