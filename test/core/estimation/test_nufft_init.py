@@ -539,3 +539,77 @@ def test_the_start_is_the_least_squares_frequency_of_its_significant_orders():
     result = nufft_init.initialise(samples, PARAMS)
     want = least_squares_omega(samples, [1], PARAMS.omega_min, result.omega, 0.5)
     assert result.vibrating and result.omega == pytest.approx(want, abs=5e-6)
+
+
+def hidden_line_arrays(fundamental=20, line_value=5.0, power_value=3.0):
+    """line and power from omega 0 up: a harmonic at 60, a weaker-looking line under it."""
+    line, power = np.ones(100), np.full(100, 0.5)
+    line[60], power[60] = 20.0, 2.0
+    line[fundamental], power[fundamental] = line_value, power_value
+    return line, power
+
+
+@pytest.mark.parametrize('fundamental, line_value, power_value, first, orders, found', [
+    (20, 5.0, 3.0, 12, 4, 20),          # 60 is its third harmonic
+    (21, 5.0, 3.0, 12, 4, 21),          # within a grid step of 60 / 3
+    (22, 5.0, 3.0, 12, 4, None),        # two steps off: no multiple
+    (20, 3.9, 3.0, 12, 4, None),        # under half the peak ratio (8)
+    (20, 5.0, 1.9, 12, 4, None),        # less power than the harmonic: the harmonic is real
+    (20, 5.0, 3.0, 21, 4, None),        # under the band
+    (20, 5.0, 3.0, 12, 2, None),        # order 3 not searched
+    (30, 5.0, 3.0, 12, 2, 30),          # order 2
+])
+def test_a_hidden_fundamental_is_a_line_under_the_winner_with_more_power(
+        fundamental, line_value, power_value, first, orders, found):
+    line, power = hidden_line_arrays(fundamental, line_value, power_value)
+    assert nufft_init._hidden_fundamental(60, line, power, first, orders, 8.0) == found
+
+
+def test_the_lowest_hidden_fundamental_wins():
+    # 15 and 20 both qualify under 60: 60 is the 4th harmonic of 15 (20 its 3rd)
+    line, power = hidden_line_arrays()
+    line[15], power[15] = 5.0, 3.0
+    assert nufft_init._hidden_fundamental(60, line, power, 12, 4, 8.0) == 15
+
+
+def drifting_samples(seed, walk_px, hz=20.0, third=0.8, seconds=0.25, tracks=6, rate=2000.0):
+    """A fundamental with a strong third harmonic on trackers that random-walk (scene motion):
+    the walk's power falls as 1 / f^2, so it hides the fundamental more than the harmonic."""
+    rng = np.random.default_rng(seed)
+    parts = []
+    for k in range(tracks):
+        count = int(seconds * rate)
+        t_ns = 10**9 + np.sort(rng.uniform(0, seconds, count) * 1e9).astype(np.int64)
+        t_s = (t_ns - 10**9) * 1e-9
+        theta = 2 * math.pi * hz * t_s
+        part = np.zeros(count, SAMPLE_DTYPE)
+        part['id'], part['t'] = k, t_ns
+        steps = np.sqrt(np.diff(t_s, prepend=0.0))
+        for a, name in enumerate('xy'):
+            walk = np.cumsum(rng.normal(0, walk_px, count) * steps)
+            part[name] = (50 * k + np.sin(theta + a) + third * np.sin(3 * theta + 0.5) + walk
+                          + rng.normal(0, 0.02, count))
+        parts.append(part)
+    samples = np.concatenate(parts)
+    return samples[np.argsort(samples['t'], kind='stable')]
+
+
+@pytest.mark.parametrize('seed', range(4))
+@pytest.mark.parametrize('walk_px', [12.0, 16.0])
+def test_slow_motion_that_hides_the_fundamental_never_gives_its_harmonic(seed, walk_px):
+    # the fundamental's prominence falls under the peak ratio, its third harmonic's does not:
+    # the start finds the fundamental or waits for a longer window
+    result = nufft_init.initialise(drifting_samples(seed, walk_px), InitParams(min_samples=50),
+                                   orders=3)
+    if result.vibrating:
+        assert result.omega / (2 * math.pi) == pytest.approx(20.0, abs=0.1)
+    else:
+        assert 'may be a harmonic' in result.reason
+
+
+def test_a_fundamental_hidden_by_slow_motion_is_found():
+    for seed, walk_px in ((1, 12.0), (3, 12.0), (1, 16.0)):
+        result = nufft_init.initialise(drifting_samples(seed, walk_px),
+                                       InitParams(min_samples=50), orders=3)
+        assert result.vibrating
+        assert result.omega / (2 * math.pi) == pytest.approx(20.0, abs=0.1)

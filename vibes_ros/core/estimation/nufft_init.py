@@ -35,6 +35,9 @@ HARMONIC_WEIGHT = 0.84
 CANDIDATES = 16
 #: Periods a line must span over the samples to count as a vibration, not drift.
 MIN_PERIODS = 3
+#: Share of the peak ratio down to which a line under a winning candidate may be its
+#: fundamental, hidden by the background that slow scene motion raises at low frequencies.
+HIDDEN_SHARE = 0.5
 
 
 @dataclasses.dataclass(frozen=True)
@@ -306,6 +309,24 @@ def _is_multiple(index, base, orders):
     return any(abs(index - k * base) <= (k + 2) // 2 for k in range(2, orders + 1))
 
 
+def _hidden_fundamental(index, line, power, first, orders, peak_ratio):
+    """Return the grid index of the line that ``index`` is order 2..``orders`` of, where that
+    line holds more power than ``index`` and stands above HIDDEN_SHARE of the peak ratio, or
+    None. The lowest such line (highest order) is the fundamental.
+
+    ``line`` and ``power`` (n,) from omega = 0 up; ``first`` the band's lowest grid index.
+    """
+    for k in range(orders, 1, -1):
+        centre = int(round(index / k))
+        window = np.arange(max(centre - 1, first), centre + 2)
+        if not len(window):
+            continue
+        below = int(window[np.argmax(line[window])])
+        if line[below] >= HIDDEN_SHARE * peak_ratio and power[below] > power[index]:
+            return below
+    return None
+
+
 def initialise(samples, params, reference_omega=None, orders=1):
     """Return the InitResult of a window of centroid samples (SAMPLE_DTYPE), InitParams.
 
@@ -359,7 +380,13 @@ def initialise(samples, params, reference_omega=None, orders=1):
     peaks = peaks[np.argsort(line[peaks])[::-1][:CANDIDATES]]
     scores, significant = series_scores(line, peaks, search, params.peak_ratio)
     winner = int(np.argmax(scores))
-    index = int(peaks[winner])
+    index, score, seen = int(peaks[winner]), float(scores[winner]), significant[winner]
+    hidden = _hidden_fundamental(index, line, spectra[2, zero:], int(band[0]), search,
+                                 params.peak_ratio)
+    if hidden is not None:
+        index = hidden
+        (score,), (seen,) = series_scores(line, [hidden], search, params.peak_ratio)
+        seen[0] = True      # the fundamental under the ratio, its harmonic above it
     below = [int(j) for j in young if _is_multiple(index, int(j), search)]
     if below:
         return InitResult(False, float(below[0] * step), t_ref, float(line[below[0]]), ids,
@@ -367,7 +394,7 @@ def initialise(samples, params, reference_omega=None, orders=1):
                           f'the line at {index * step:.1f} rad/s may be a harmonic of one at '
                           f'{below[0] * step:.1f} rad/s that spans under {MIN_PERIODS} periods',
                           reference, orders)
-    series = [k for k in range(1, search + 1) if significant[winner, k - 1]
+    series = [k for k in range(1, search + 1) if seen[k - 1]
               and k * index * step <= omegas[-1]]
     # zoom on both axes where the fundamental stands out there, else on the axis where it
     # does: a line on one axis is not drowned by the other axis's noise
@@ -387,7 +414,7 @@ def initialise(samples, params, reference_omega=None, orders=1):
                        for k, (_, left) in zip(ids, fits)])
     result = InitResult(True, omega, t_ref, float(line[index]), ids, coefficients,
                         reference_prominence=reference, orders=orders,
-                        harmonic_score=float(scores[winner]), shares=shares)
+                        harmonic_score=score, shares=shares)
     if result.motion_px < params.min_amplitude_px:
         return dataclasses.replace(result, vibrating=False,
                                    reason=f'amplitude below {params.min_amplitude_px} px')
