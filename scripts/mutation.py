@@ -9,7 +9,8 @@ with the reason, in scripts/mutation_equivalent.yaml and counted apart. ``--json
 ``{module: {killed, survived, equivalent, score}}`` with score = killed / (killed + survived).
 
 Work happens in copies of the tree (one per job, under a temporary folder), never in the
-checkout. The mutated module's Numba kernels run as plain Python (NUMBA_DISABLE_JIT) unless the
+checkout (with ``../shared`` linked beside them where it exists, as the tests expect). The
+mutated module's Numba kernels run as plain Python (NUMBA_DISABLE_JIT) unless the
 module's covering tests need compiled speed: a kernel recompiled for every mutant would cost
 more than the tests. cosmic-ray's session database of each module is kept in
 vibes_out/mutation/ (``cr-report FILE`` reads it).
@@ -44,6 +45,7 @@ import yaml
 ROOT = pathlib.Path(__file__).resolve().parent.parent
 EQUIVALENT_FILE = ROOT / 'scripts' / 'mutation_equivalent.yaml'
 SESSIONS = ROOT / 'vibes_out' / 'mutation'
+SHARED = ROOT.parent / 'shared'
 
 
 @dataclasses.dataclass(frozen=True)
@@ -73,6 +75,10 @@ TARGETS = {
     'vibes_ros/core/codecs/evt3.py': Target(CODEC_TESTS, jit=True),
     'vibes_ros/core/codecs/evt3_words.py': Target(CODEC_TESTS, jit=True),
     'vibes_ros/core/codecs/mono.py': Target(('test/core/codecs/test_mono_codec.py',)),
+    'vibes_ros/core/codecs/evt2.py': Target(('test/core/codecs/test_evt2_codec.py',)),
+    'vibes_ros/core/codecs/libcaer.py': Target(('test/core/codecs/test_libcaer_codecs.py',)),
+    'vibes_ros/core/codecs/libcaer_cmp.py': Target(('test/core/codecs/test_libcaer_codecs.py',)),
+    'vibes_ros/core/codecs/aedat_file.py': Target(('test/core/codecs/test_aedat_file.py',)),
     'vibes_ros/core/codecs/raw_file.py': Target(('test/core/codecs/test_raw_file.py',)),
     'vibes_ros/core/estimation/ekf.py': Target(('test/core/estimation/test_ekf.py',)),
     'vibes_ros/core/estimation/nufft_init.py': Target(
@@ -359,6 +365,9 @@ def main(argv=None):
         trees = [pathlib.Path(scratch) / f'tree{index}' for index in range(jobs)]
         for tree in trees:
             copy_tree(tree)
+        # the tests read the real recordings beside the project, so beside each copy too
+        if SHARED.is_dir():
+            (pathlib.Path(scratch) / 'shared').symlink_to(SHARED)
         for module in modules:
             module_started = time.monotonic()
             outcomes = run_module(module, TARGETS[module], trees, jobs, args, show_progress)
