@@ -415,3 +415,25 @@ vibes_ros/core/codecs/base.py:
     after: state_size = 1
     reason: a class default that every concrete subclass (Evt2Decoder, LibcaerDecoder, LibcaerCmpDecoder)
       overrides; no decoder ever builds its state from it.
+vibes_ros/core/codecs/evt2.py:
+  - function: <module>
+    before: _STATE_SIZE = 3
+    after: _STATE_SIZE = 4
+    reason: Only slots 0..2 (_HIGH, _HIGH_KNOWN, _LAST_T) are ever read or written; a fourth zero slot
+      in the decoder's state array is never touched.
+  - function: _decode_evt2_kernel
+    before: high_known = 1
+    after: high_known = 2
+    reason: high_known is only read as a truth value (`not high_known`, `high_known != 0`) and stored
+      back into a slot only the kernel reads; 2 and 1 behave alike.
+  - function: reset
+    before: self._state[:] = (-1, 0)
+    after: self._state[:] = (- 2, 0)
+    reason: state[0] is only compared with target = t_us >> 6 >= 0 (never equal to a negative value)
+      and clamped by max(., 0); -2 and -1 give identical words and sizes.
+  - function: encode
+    before: walked = int(t_us[-1] >> TIME_LOW_BITS) - max(int(self._state[0]), 0)
+    after: walked = int(t_us[-1] >> TIME_LOW_BITS) - max(int(self._state[0]), 1)
+    reason: Shrinks the unused spare capacity behind the returned bytes by one word when walked is a
+      multiple of HIGH_STRIDE (or 0); the +1 spare word keeps the buffer >= the words written, so bytes
+      and state are identical; only an exact-capacity assertion could see it.

@@ -272,8 +272,8 @@ def naive_evt2_encode(events):
         micros = int(event['t']) // 1000
         if micros >> 6 != high:
             current = 0 if high is None else high
-            while (micros >> 6) - current > 2**27:
-                current += 2**27
+            while (micros >> 6) - current > 2**27 - 1:
+                current += 2**27 - 1
                 out.append(0x80000000 | (current % 2**28))
             high = micros >> 6
             out.append(0x80000000 | (high % 2**28))

@@ -5,12 +5,14 @@ import pytest
 
 from naive.codecs import (
     assert_same_decoding, decode_with_oracle, NaiveEvt2Decoder, naive_evt2_encode)
-from vibes_ros.core.codecs.evt2 import Evt2Decoder, Evt2Encoder
+from vibes_ros.core.codecs.evt2 import CLOCK_BITS, Evt2Decoder, Evt2Encoder
 from vibes_ros.core.codecs.raw_file import RawFile
 from vibes_ros.core.events import make_events
 
 WIDTH, HEIGHT = 640, 480
 CLOCK_US = 1 << 34
+#: One step of the encoder's TIME_HIGH walk: half the 28-bit TIME_HIGH range.
+STRIDE = 1 << 27
 
 
 def word_bytes(*items):
@@ -125,6 +127,109 @@ def test_round_trip_in_packets_and_the_encoder_matches_the_oracle():
     assert decoder.stats.wraps == 2
 
 
+def test_clock_is_34_bits_as_published():
+    # docs.prophesee.ai "EVT 2.0 Format", Event Time Encoding: timestamps are encoded with 34
+    # bits (6 in the event word, 28 in EVT_TIME_HIGH), rolling over after 2^34 us.
+    assert CLOCK_BITS == 34
+    assert 1 << CLOCK_BITS == CLOCK_US
+
+
+def test_a_time_high_exactly_half_the_range_below_is_a_back_step_not_a_wrap():
+    # The module's rule: only a TIME_HIGH *more* than 2^27 below the last one is a wrap.
+    jitter = word_bytes((0x8, STRIDE + 5), cd(1, 0, 1, 1), (0x8, 5), cd(1, 0, 2, 1))
+    decoder = Evt2Decoder(WIDTH, HEIGHT)
+    t = decoder.decode(jitter).events['t']
+    assert t.tolist() == [(STRIDE + 5) * 64 * 1000] * 2
+    assert (decoder.stats.wraps, decoder.stats.backsteps) == (0, 1)
+    wrap = word_bytes((0x8, STRIDE + 6), cd(1, 0, 1, 1), (0x8, 5), cd(1, 0, 2, 1))
+    decoder = Evt2Decoder(WIDTH, HEIGHT)
+    t = decoder.decode(wrap).events['t']
+    assert t.tolist() == [(STRIDE + 6) * 64 * 1000, ((1 << 28) + 5) * 64 * 1000]
+    assert (decoder.stats.wraps, decoder.stats.backsteps) == (1, 0)
+
+
+def test_decoded_arrays_keep_no_more_slots_than_the_payload_has_words():
+    # Mostly triggers, then mostly CD events: neither output may hold a buffer beyond the words.
+    for data in (word_bytes((0x8, 1), cd(1, 2, 3, 4), *[(0xA, (k << 22) | 1) for k in range(50)]),
+                 word_bytes((0x8, 1), (0xA, 0), *[cd(0, k, k, 1) for k in range(50)])):
+        result = Evt2Decoder(WIDTH, HEIGHT).decode(data)
+        for decoded in result:
+            assert decoded.base.size <= data.size // 4
+
+
+@pytest.mark.parametrize('x, y, p, t_us, words', [
+    (3, 4, 1, 100, [0x80000001, (1 << 28) | (36 << 22) | (3 << 11) | 4]),
+    (0, 0, 0, 0, [0x80000000, 0]),
+    (639, 479, 0, 64 * 5 + 63, [0x80000005, (63 << 22) | (639 << 11) | 479])])
+def test_a_new_stream_opens_with_its_time_high_word(x, y, p, t_us, words):
+    # Hand-computed words: TIME_HIGH (0x8) carries t >> 6, the CD word t & 63, x and y.
+    data = Evt2Encoder(WIDTH, HEIGHT).encode(make_events([x], [y], [p], [t_us * 1000]))
+    assert data.view('<u4').tolist() == words
+
+
+def test_reset_starts_a_new_stream_at_any_time():
+    events = make_events([3, 4], [4, 5], [1, 0], [100_000, 130_000])
+    encoder = Evt2Encoder(WIDTH, HEIGHT)
+    first = encoder.encode(events)
+    encoder.reset()
+    np.testing.assert_array_equal(encoder.encode(events), first)
+    encoder.reset()
+    assert encoder.encode(make_events([1], [1], [1], [0])).view('<u4').tolist()[0] == 0x80000000
+
+
+def test_empty_encode_gives_no_bytes_and_leaves_the_stream_as_it_was():
+    encoder = Evt2Encoder(WIDTH, HEIGHT)
+    assert encoder.encode(make_events([], [], [], [])).size == 0
+    events = make_events([3], [4], [1], [100_000])
+    first = encoder.encode(events)
+    assert encoder.encode(make_events([], [], [], [])).size == 0
+    np.testing.assert_array_equal(first, Evt2Encoder(WIDTH, HEIGHT).encode(events))
+
+
+def test_a_call_may_continue_in_the_microsecond_the_last_one_ended():
+    encoder = Evt2Encoder(WIDTH, HEIGHT)
+    data = np.concatenate((encoder.encode(make_events([1], [2], [1], [5_000_400])),
+                           encoder.encode(make_events([3], [4], [0], [5_000_900]))))
+    events = Evt2Decoder(WIDTH, HEIGHT).decode(data).events
+    assert events.tolist() == [(1, 2, 1, 5_000_000), (3, 4, 0, 5_000_000)]
+
+
+def test_encoding_in_pieces_gives_the_bytes_of_encoding_whole():
+    rng = np.random.default_rng(8)
+    events = random_events(rng, 3000, 3 * CLOCK_US)
+    whole = Evt2Encoder(WIDTH, HEIGHT).encode(events)
+    encoder = Evt2Encoder(WIDTH, HEIGHT)
+    cuts = np.sort(rng.integers(0, events.size, 20))
+    pieces = [encoder.encode(part) for part in np.split(events, cuts)]
+    np.testing.assert_array_equal(np.concatenate(pieces), whole)
+
+
+def test_long_gaps_walk_the_time_high_words_like_the_oracle():
+    # The first event walks up from 0; then gaps of exactly one stride, of one stride and a
+    # bit, and of several strides; each in one call and spread over calls.
+    highs = np.cumsum([STRIDE + 2, STRIDE, STRIDE + 1, 2 * STRIDE, 3 * STRIDE + 7, 1, 0])
+    t = (highs * 64 + np.arange(highs.size)) * 1000
+    events = make_events(np.arange(t.size), np.full(t.size, 2), np.arange(t.size) % 2, t)
+    np.testing.assert_array_equal(Evt2Encoder(WIDTH, HEIGHT).encode(events),
+                                  naive_evt2_encode(events))
+    encoder = Evt2Encoder(WIDTH, HEIGHT)
+    pieces = np.concatenate([encoder.encode(events[i:i + 1]) for i in range(events.size)])
+    np.testing.assert_array_equal(pieces, naive_evt2_encode(events))
+
+
+def test_encoded_bytes_keep_at_most_two_words_per_event_of_buffer():
+    # Without gaps beyond a stride an event needs a TIME_HIGH and a CD word at most; the
+    # buffer behind the returned bytes may add one spare word, no more.
+    rng = np.random.default_rng(9)
+    encoder = Evt2Encoder(WIDTH, HEIGHT)
+    # Ten seconds, then two calls from 5000 s on: later walks start from the last TIME_HIGH.
+    for start_us in (0, 5_000_000_000, 5_010_000_000):
+        events = random_events(rng, 1000, 10_000_000)
+        events['t'] += start_us * 1000
+        data = encoder.encode(events)
+        assert data.base.nbytes <= 4 * (2 * events.size + 1)
+
+
 @pytest.mark.parametrize('x, y, p, t, match', [
     (640, 0, 0, 0, 'outside'), (0, 480, 0, 0, 'outside'), (0, 0, 2, 0, 'polarity'),
     (0, 0, 0, -1, '>= 0')])
@@ -167,3 +272,12 @@ def test_real_gen3_file_decodes_to_the_readme_checksums_and_the_oracle(shared_da
     payload = raw.path.read_bytes()[raw.data_offset:raw.data_offset + 200_000]
     naive_events = NaiveEvt2Decoder(640, 480).decode(payload)[0]
     np.testing.assert_array_equal(naive_events, events[:naive_events.size])
+
+
+@pytest.mark.parametrize('t_us', [(1 << 28) * 64 + 5 * 64, (1 << 34) + 100, 3 * (1 << 33) + 7,
+                                  (1 << 27) * 64 * 3])
+def test_a_gap_of_many_clock_wraps_decodes_to_its_time(t_us):
+    # TIME_HIGH steps of 2^27 across the 28-bit wrap read as back steps: the walk steps less
+    events = make_events([1, 2], [1, 1], [1, 0], [0, t_us * 1000])
+    payload = Evt2Encoder(WIDTH, HEIGHT).encode(events)
+    np.testing.assert_array_equal(Evt2Decoder(WIDTH, HEIGHT).decode(payload).events, events)

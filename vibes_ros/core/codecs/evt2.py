@@ -136,8 +136,9 @@ class Evt2Decoder(WordStreamDecoder):
                                    time_base_ns, limit_ns, events, triggers)
 
 
-#: Largest TIME_HIGH step the encoder writes: a decoder sees a wrap exactly when one happened.
-HIGH_STRIDE = WRAP_DISTANCE
+#: Largest TIME_HIGH step the encoder writes: a decoder sees a wrap exactly when one happened
+#: (a step of WRAP_DISTANCE across the 28-bit wrap would read as a back step of as much).
+HIGH_STRIDE = WRAP_DISTANCE - 1
 
 
 @kernel
