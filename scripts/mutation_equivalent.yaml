@@ -437,3 +437,19 @@ vibes_ros/core/codecs/evt2.py:
     reason: Shrinks the unused spare capacity behind the returned bytes by one word when walked is a
       multiple of HIGH_STRIDE (or 0); the +1 spare word keeps the buffer >= the words written, so bytes
       and state are identical; only an exact-capacity assertion could see it.
+vibes_ros/core/codecs/libcaer.py:
+  - function: <module>
+    before: _STATE_SIZE = 4
+    after: _STATE_SIZE = 5
+    reason: The kernel reads and writes only state slots 0..3; a fifth slot stays 0, is never read,
+      and _state is private, so no result or counter changes.
+  - function: _decode_libcaer_kernel
+    before: previous_us = state[_PREVIOUS_US] if state[_RESUMING] else np.int64(-(1 << 62))
+    after: previous_us = state[_PREVIOUS_US] if state[_RESUMING] else np.int64(-(1 >> 62))
+    reason: The start value becomes 0 instead of -2^62; negative timestamps are dropped before the wrap
+      test, so 0 - stamp_us <= 0 never exceeds 2^30 and no first record wraps either way.
+  - function: _capacity
+    before: return words.size, 0
+    after: return words.size, 1
+    reason: Only allocates one trigger slot that the kernel never receives or writes; _run returns 0
+      triggers, so result.triggers is triggers[:0], empty, and no counter changes.

@@ -127,6 +127,76 @@ def test_libcaer_encoder_rejects_packets_spanning_the_clock():
         LibcaerEncoder(WIDTH, HEIGHT).encode(events)
 
 
+# --- libcaer: the published record layout, the sensor limit and the boundaries of the rules ---
+
+
+def test_libcaer_encoder_writes_the_published_polarity_record():
+    # libcaer polarity.h: uint32 data (bit 0 valid, 1 polarity, y << 2, x << 17), int32 us.
+    encoder = LibcaerEncoder(WIDTH, HEIGHT)
+    one = encoder.encode(make_events([3], [5], [1], [7_000_000]))
+    assert one.tobytes() == bytes.fromhex('17000600' '00000000')
+    assert encoder.time_base_ns == 7_000_000
+    # 2999 ns after the base is timestamp 2 us: times are floored to microseconds.
+    two = encoder.encode(make_events([3, 0], [5, 1], [1, 0], [7_000_000, 7_002_999]))
+    assert two.tobytes() == bytes.fromhex('17000600' '00000000' '05000000' '02000000')
+    empty = encoder.encode(make_events([], [], [], []))
+    assert empty.dtype == np.uint8 and empty.size == 0
+
+
+def test_libcaer_time_base_is_zero_until_a_packet_is_encoded_and_after_a_reset():
+    encoder = LibcaerEncoder(WIDTH, HEIGHT)
+    assert encoder.time_base_ns == 0
+    encoder.encode(make_events([1], [1], [0], [123_000]))
+    assert encoder.time_base_ns == 123_000
+    encoder.reset()
+    assert encoder.time_base_ns == 0
+
+
+def test_libcaer_addresses_reach_15_bits_and_no_further():
+    # libcaer polarity.h: "Addresses up to 15 bit are supported" (X/Y_ADDR_MASK 0x7FFF).
+    side = 1 << 15
+    payload = LibcaerEncoder(side, side).encode(make_events([side - 1], [side - 1], [1], [0]))
+    assert payload.tobytes() == bytes.fromhex('ffffffff' '00000000')
+    decoded = LibcaerDecoder(side, side).decode(payload).events
+    np.testing.assert_array_equal(decoded, make_events([side - 1], [side - 1], [1], [0]))
+    for width, height in ((side + 1, 1), (1, side + 1)):
+        for codec_class in (LibcaerEncoder, LibcaerDecoder):
+            with pytest.raises(ValueError, match='32768'):
+                codec_class(width, height)
+
+
+def test_libcaer_a_wrap_needs_a_step_back_of_more_than_2_30_us():
+    # Exactly 2^30 us back is jitter, held at the last time; one microsecond more is a wrap.
+    held = LibcaerDecoder(WIDTH, HEIGHT)
+    events = held.decode(records((1, 1, 1, 1 << 30), (2, 1, 1, 0))).events
+    assert events['t'].tolist() == [(1 << 30) * 1000] * 2
+    assert (held.stats.wraps, held.stats.backsteps) == (0, 1)
+    wrapped = LibcaerDecoder(WIDTH, HEIGHT)
+    events = wrapped.decode(records((1, 1, 1, (1 << 30) + 1), (2, 1, 1, 0))).events
+    assert events['t'].tolist() == [((1 << 30) + 1) * 1000, WRAP_NS]
+    assert (wrapped.stats.wraps, wrapped.stats.backsteps) == (1, 0)
+
+
+def test_libcaer_decode_until_stops_at_an_event_exactly_at_the_limit():
+    data = records((1, 1, 1, 10), (2, 1, 0, 20), (3, 1, 1, 30))
+    decoder = LibcaerDecoder(WIDTH, HEIGHT)
+    head, reached, consumed = decoder.decode_until(data, 20_000)
+    assert reached and consumed == 8 and head.events['t'].tolist() == [10_000]
+    tail = decoder.decode(data[consumed:])
+    assert tail.events['t'].tolist() == [20_000, 30_000]
+    # Polarity packets carry no triggers.
+    assert head.triggers.size == tail.triggers.size == 0
+    assert (decoder.stats.events, decoder.stats.triggers) == (3, 0)
+
+
+@pytest.mark.parametrize('span_us', [(1 << 31) + 7, (1 << 45) + 3])
+def test_libcaer_encoder_error_names_the_whole_span_in_microseconds(span_us):
+    # The last event sets the span, floored to whole microseconds (999 ns are dropped).
+    events = make_events([0, 1, 2], [0, 0, 0], [1, 1, 1], [0, 1_000, span_us * 1000 + 999])
+    with pytest.raises(ValueError, match=f'span {span_us} us'):
+        LibcaerEncoder(WIDTH, HEIGHT).encode(events)
+
+
 def test_libcaer_cmp_fixed_packets_of_every_code():
     first = cmp_words((3, 5),                       # no column yet: skipped
                       (2, 10), (3, 20 | 1 << 11),   # ON at (10, 20), t = base
