@@ -613,3 +613,21 @@ def test_a_fundamental_hidden_by_slow_motion_is_found():
                                        InitParams(min_samples=50), orders=3)
         assert result.vibrating
         assert result.omega / (2 * math.pi) == pytest.approx(20.0, abs=0.1)
+
+
+@pytest.mark.parametrize('move, found', [
+    (lambda line, power: line.__setitem__(20, 4.0), 20),         # exactly half the peak ratio
+    (lambda line, power: power.__setitem__(20, 2.0), None),      # only as much power
+    (lambda line, power: (line.__setitem__(20, 1.0), line.__setitem__(18, 5.0),
+                          power.__setitem__(18, 3.0)), None),     # two steps under 60 / 3
+])
+def test_a_hidden_fundamental_at_the_edges_of_its_rule(move, found):
+    line, power = hidden_line_arrays()
+    move(line, power)
+    assert nufft_init._hidden_fundamental(60, line, power, 12, 4, 8.0) == found
+
+
+def test_orders_whose_subharmonic_lies_under_the_band_are_skipped():
+    # 60 / 4 and 60 / 3 lie under the band's first index 25: order 2 is still tried
+    line, power = hidden_line_arrays(fundamental=30)
+    assert nufft_init._hidden_fundamental(60, line, power, 25, 4, 8.0) == 30
