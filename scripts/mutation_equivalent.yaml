@@ -453,3 +453,14 @@ vibes_ros/core/codecs/libcaer.py:
     after: return words.size, 1
     reason: Only allocates one trigger slot that the kernel never receives or writes; _run returns 0
       triggers, so result.triggers is triggers[:0], empty, and no counter changes.
+vibes_ros/core/codecs/libcaer_cmp.py:
+  - function: <module>
+    before: _STATE_SIZE = 7
+    after: _STATE_SIZE = 8
+    reason: The kernel reads and writes only state slots 0..6; an eighth slot stays 0 after reset, is
+      never read, and _state is private, so no event, stop point or counter changes.
+  - function: _capacity
+    before: + VECT_8_WIDTH * int(np.count_nonzero(codes == VECT_8))), 0
+    after: + VECT_8_WIDTH * int(np.count_nonzero(codes == VECT_8))), 1
+    reason: Only allocates one trigger record the libcaer_cmp kernel never receives or writes; _run
+      returns 0 triggers, so result.triggers is triggers[:0], empty, and no counter changes.

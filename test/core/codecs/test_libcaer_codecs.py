@@ -244,6 +244,63 @@ def test_libcaer_cmp_random_packets_match_the_oracle_whole_split_and_at_limits()
                                  limit))
 
 
+# --- libcaer_cmp: the published word layout (event_camera_codecs' libcaer_cmp_types.h) ---
+
+
+def test_libcaer_cmp_vector_from_row_zero_sets_rows_zero_and_up():
+    # Vect8: an event at (x, base + i) per set bit i; a base of 0 is a valid row.
+    data = cmp_words((2, 5), (4, 0 | 1 << 11), (5, 0b1001), (5, 0b1))
+    events = LibcaerCmpDecoder(WIDTH, HEIGHT).decode(data, 3_000).events
+    np.testing.assert_array_equal(events, make_events([5] * 3, [0, 3, 8], [1] * 3, [3_000] * 3))
+
+
+def test_libcaer_cmp_last_row_and_column_are_inside_the_next_are_dropped():
+    # As upstream's decoder: x < width and y < height, for single rows and vectors alike.
+    data = cmp_words((2, WIDTH - 1), (3, HEIGHT - 1), (3, HEIGHT),
+                     (4, HEIGHT - 2), (5, 0b111),              # rows 258, 259 in; 260 out
+                     (2, WIDTH), (3, 0), (4, 0), (5, 0b1))     # column 346: both out
+    decoder = LibcaerCmpDecoder(WIDTH, HEIGHT)
+    events = decoder.decode(data).events
+    np.testing.assert_array_equal(events, make_events([WIDTH - 1] * 3, [259, 258, 259], [0] * 3,
+                                                      [0] * 3))
+    assert (decoder.stats.out_of_range, decoder.stats.events) == (4, 3)
+
+
+def test_libcaer_cmp_addresses_reach_11_bits_and_no_further():
+    # AddrX, AddrY and VectBaseY hold 11-bit addresses: sensors up to 2048 pixels a side.
+    side = 1 << 11
+    data = cmp_words((2, side - 1), (3, side - 1), (4, side - 8), (5, 0b10000000))
+    events = LibcaerCmpDecoder(side, side).decode(data).events
+    np.testing.assert_array_equal(events, make_events([side - 1] * 2, [side - 1] * 2, [0, 0],
+                                                      [0, 0]))
+    for width, height in ((side + 1, 1), (1, side + 1)):
+        with pytest.raises(ValueError, match='2048'):
+            LibcaerCmpDecoder(width, height)
+
+
+def test_libcaer_cmp_packets_of_only_rows_or_only_full_vectors_keep_every_event():
+    # Each ADDR_Y word is one event and each VECT_8 word up to eight: none may be lost.
+    rows = cmp_words((2, 7), *[(3, y) for y in range(5)])
+    full = cmp_words((2, 7), (4, 100), *[(5, 0xFF)] * 4)
+    decoder = LibcaerCmpDecoder(WIDTH, HEIGHT)
+    assert decoder.decode(rows).events['y'].tolist() == list(range(5))
+    assert decoder.decode(full).events['y'].tolist() == list(range(100, 132))
+    assert decoder.stats.events == 37
+
+
+def test_libcaer_cmp_decode_until_stops_at_an_event_exactly_at_the_limit():
+    data = cmp_words((2, 1), (3, 1), (1, 10), (3, 2), (1, 20), (3, 3))   # t = 0, 10, 20 us
+    decoder = LibcaerCmpDecoder(WIDTH, HEIGHT)
+    head, reached, consumed = decoder.decode_until(data, 10_000)
+    assert reached and consumed == 6 and head.events['t'].tolist() == [0]
+    # The rest of the packet keeps its TIME_LOW: the stopped event is at 10 us.
+    tail = decoder.decode(data[consumed:])
+    assert tail.events['t'].tolist() == [10_000, 20_000]
+    # EventPackets of libcaer_cmp carry no triggers.
+    assert head.triggers.size == tail.triggers.size == 0
+    assert (decoder.stats.events, decoder.stats.triggers) == (3, 0)
+
+
 @pytest.mark.parametrize('decoder_class, oracle_class', [
     (LibcaerDecoder, NaiveLibcaerDecoder), (LibcaerCmpDecoder, NaiveLibcaerCmpDecoder)])
 @pytest.mark.parametrize('data', [b'', b'\x01', bytes(3), bytes(9)])
