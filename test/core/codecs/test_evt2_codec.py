@@ -12,7 +12,9 @@ from vibes_ros.core.events import make_events
 WIDTH, HEIGHT = 640, 480
 CLOCK_US = 1 << 34
 #: One step of the encoder's TIME_HIGH walk: half the 28-bit TIME_HIGH range.
-STRIDE = 1 << 27
+WRAP_DISTANCE = 1 << 27
+#: The encoder's largest TIME_HIGH step: one less, so a step across the wrap reads as one.
+STRIDE = WRAP_DISTANCE - 1
 
 
 def word_bytes(*items):
@@ -136,15 +138,15 @@ def test_clock_is_34_bits_as_published():
 
 def test_a_time_high_exactly_half_the_range_below_is_a_back_step_not_a_wrap():
     # The module's rule: only a TIME_HIGH *more* than 2^27 below the last one is a wrap.
-    jitter = word_bytes((0x8, STRIDE + 5), cd(1, 0, 1, 1), (0x8, 5), cd(1, 0, 2, 1))
+    jitter = word_bytes((0x8, WRAP_DISTANCE + 5), cd(1, 0, 1, 1), (0x8, 5), cd(1, 0, 2, 1))
     decoder = Evt2Decoder(WIDTH, HEIGHT)
     t = decoder.decode(jitter).events['t']
-    assert t.tolist() == [(STRIDE + 5) * 64 * 1000] * 2
+    assert t.tolist() == [(WRAP_DISTANCE + 5) * 64 * 1000] * 2
     assert (decoder.stats.wraps, decoder.stats.backsteps) == (0, 1)
-    wrap = word_bytes((0x8, STRIDE + 6), cd(1, 0, 1, 1), (0x8, 5), cd(1, 0, 2, 1))
+    wrap = word_bytes((0x8, WRAP_DISTANCE + 6), cd(1, 0, 1, 1), (0x8, 5), cd(1, 0, 2, 1))
     decoder = Evt2Decoder(WIDTH, HEIGHT)
     t = decoder.decode(wrap).events['t']
-    assert t.tolist() == [(STRIDE + 6) * 64 * 1000, ((1 << 28) + 5) * 64 * 1000]
+    assert t.tolist() == [(WRAP_DISTANCE + 6) * 64 * 1000, ((1 << 28) + 5) * 64 * 1000]
     assert (decoder.stats.wraps, decoder.stats.backsteps) == (1, 0)
 
 
