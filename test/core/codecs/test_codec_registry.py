@@ -58,3 +58,14 @@ def test_the_largest_time_base_keeps_times_exact_and_a_larger_one_is_refused(enc
             decoder.decode(payload, bad)
         with pytest.raises(ValueError, match='time base must be an integer in 0..'):
             decoder.decode_until(payload, 0, bad)
+
+
+@pytest.mark.parametrize('encoding', ['mono', 'libcaer'])
+def test_the_time_base_is_zero_until_a_packet_is_encoded_and_after_a_reset(encoding):
+    # the packet's time_base a writer puts beside the bytes: 0 means no packet yet
+    encoder = get_encoder(encoding, 16, 8)
+    assert encoder.time_base_ns == 0
+    encoder.encode(make_events([1], [1], [1], [123_000]))
+    assert encoder.time_base_ns == 123_000
+    encoder.reset()
+    assert encoder.time_base_ns == 0

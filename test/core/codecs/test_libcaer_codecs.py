@@ -143,15 +143,6 @@ def test_libcaer_encoder_writes_the_published_polarity_record():
     assert empty.dtype == np.uint8 and empty.size == 0
 
 
-def test_libcaer_time_base_is_zero_until_a_packet_is_encoded_and_after_a_reset():
-    encoder = LibcaerEncoder(WIDTH, HEIGHT)
-    assert encoder.time_base_ns == 0
-    encoder.encode(make_events([1], [1], [0], [123_000]))
-    assert encoder.time_base_ns == 123_000
-    encoder.reset()
-    assert encoder.time_base_ns == 0
-
-
 def test_libcaer_addresses_reach_15_bits_and_no_further():
     # libcaer polarity.h: "Addresses up to 15 bit are supported" (X/Y_ADDR_MASK 0x7FFF).
     side = 1 << 15
@@ -177,13 +168,19 @@ def test_libcaer_a_wrap_needs_a_step_back_of_more_than_2_30_us():
     assert (wrapped.stats.wraps, wrapped.stats.backsteps) == (1, 0)
 
 
-def test_libcaer_decode_until_stops_at_an_event_exactly_at_the_limit():
-    data = records((1, 1, 1, 10), (2, 1, 0, 20), (3, 1, 1, 30))
-    decoder = LibcaerDecoder(WIDTH, HEIGHT)
-    head, reached, consumed = decoder.decode_until(data, 20_000)
-    assert reached and consumed == 8 and head.events['t'].tolist() == [10_000]
-    tail = decoder.decode(data[consumed:])
-    assert tail.events['t'].tolist() == [20_000, 30_000]
+@pytest.mark.parametrize('decoder_class, data, limit, consumed, head_t, tail_t', [
+    (LibcaerDecoder, records((1, 1, 1, 10), (2, 1, 0, 20), (3, 1, 1, 30)), 20_000, 8,
+     [10_000], [20_000, 30_000]),
+    # libcaer_cmp: t = 0, 10, 20 us; the rest of the packet keeps its TIME_LOW
+    (LibcaerCmpDecoder, cmp_words((2, 1), (3, 1), (1, 10), (3, 2), (1, 20), (3, 3)), 10_000, 6,
+     [0], [10_000, 20_000])])
+def test_decode_until_stops_at_an_event_exactly_at_the_limit(decoder_class, data, limit,
+                                                             consumed, head_t, tail_t):
+    decoder = decoder_class(WIDTH, HEIGHT)
+    head, reached, used = decoder.decode_until(data, limit)
+    assert reached and used == consumed and head.events['t'].tolist() == head_t
+    tail = decoder.decode(data[used:])
+    assert tail.events['t'].tolist() == tail_t
     # Polarity packets carry no triggers.
     assert head.triggers.size == tail.triggers.size == 0
     assert (decoder.stats.events, decoder.stats.triggers) == (3, 0)
@@ -286,19 +283,6 @@ def test_libcaer_cmp_packets_of_only_rows_or_only_full_vectors_keep_every_event(
     assert decoder.decode(rows).events['y'].tolist() == list(range(5))
     assert decoder.decode(full).events['y'].tolist() == list(range(100, 132))
     assert decoder.stats.events == 37
-
-
-def test_libcaer_cmp_decode_until_stops_at_an_event_exactly_at_the_limit():
-    data = cmp_words((2, 1), (3, 1), (1, 10), (3, 2), (1, 20), (3, 3))   # t = 0, 10, 20 us
-    decoder = LibcaerCmpDecoder(WIDTH, HEIGHT)
-    head, reached, consumed = decoder.decode_until(data, 10_000)
-    assert reached and consumed == 6 and head.events['t'].tolist() == [0]
-    # The rest of the packet keeps its TIME_LOW: the stopped event is at 10 us.
-    tail = decoder.decode(data[consumed:])
-    assert tail.events['t'].tolist() == [10_000, 20_000]
-    # EventPackets of libcaer_cmp carry no triggers.
-    assert head.triggers.size == tail.triggers.size == 0
-    assert (decoder.stats.events, decoder.stats.triggers) == (3, 0)
 
 
 @pytest.mark.parametrize('decoder_class, oracle_class', [

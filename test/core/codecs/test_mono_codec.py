@@ -51,15 +51,6 @@ def test_a_packet_spanning_exactly_32_bits_of_ns_round_trips():
     np.testing.assert_array_equal(decoded, events)
 
 
-def test_the_time_base_is_zero_until_a_packet_is_encoded_and_after_a_reset():
-    encoder = MonoEncoder(WIDTH, HEIGHT)
-    assert encoder.time_base_ns == 0
-    encoder.encode(make_events([1], [1], [1], [123]))
-    assert encoder.time_base_ns == 123
-    encoder.reset()
-    assert encoder.time_base_ns == 0
-
-
 def test_decode_until_stops_before_the_limit():
     events = random_events(np.random.default_rng(22), 100, 1_000_000)
     encoder = MonoEncoder(WIDTH, HEIGHT)
