@@ -159,14 +159,14 @@ def test_imu_samples_are_the_stored_records_in_si_units(sample):
     stored = np.concatenate([packet['imus'] for packet in aedat.Decoder(str(sample))
                              if 'imus' in packet])
     imu = AedatFile(sample).imu()
-    # the products are taken in float32, as stored: within its rounding (2^-23)
+    # float32 records, converted in float64: exact to float64 rounding
     assert imu.dtype == IMU_DTYPE and imu.size == stored.size
     assert np.array_equal(imu['t'], stored['t'].astype(np.int64) * 1000)
     for axis in 'xyz':
         accelerometer = stored[f'accelerometer_{axis}'].astype(np.float64)
         gyroscope = stored[f'gyroscope_{axis}'].astype(np.float64)
-        np.testing.assert_allclose(imu[f'a{axis}'], accelerometer * 9.80665, rtol=2 ** -23)
-        np.testing.assert_allclose(imu[f'g{axis}'], gyroscope * np.pi / 180, rtol=2 ** -23)
+        np.testing.assert_allclose(imu[f'a{axis}'], accelerometer * 9.80665, rtol=1e-15)
+        np.testing.assert_allclose(imu[f'g{axis}'], gyroscope * np.pi / 180, rtol=1e-15)
     np.testing.assert_array_equal(imu['temperature'], stored['temperature'])
 
 

@@ -51,9 +51,10 @@ def _imu_samples(samples):
     """Return AEDAT IMU records (g, deg/s, us) as an IMU_DTYPE array."""
     imu = np.empty(samples.size, dtype=IMU_DTYPE)
     imu['t'] = samples['t'].astype(np.int64) * NS_PER_US
+    # the records are float32: convert in float64, the IMU fields' precision
     for axis in 'xyz':
-        imu[f'a{axis}'] = samples[f'accelerometer_{axis}'] * GRAVITY_M_S2
-        imu[f'g{axis}'] = np.radians(samples[f'gyroscope_{axis}'])
+        imu[f'a{axis}'] = samples[f'accelerometer_{axis}'].astype(np.float64) * GRAVITY_M_S2
+        imu[f'g{axis}'] = np.radians(samples[f'gyroscope_{axis}'].astype(np.float64))
     imu['temperature'] = samples['temperature']
     return imu
 
