@@ -274,7 +274,7 @@ def test_the_first_refinement_searches_the_events_before_the_start(vev, monkeypa
     refine, windows = module._refinement, []
 
     def recorded(events, *args):
-        windows.append((int(events['t'][0]), int(events['t'][-1])))
+        windows.append((int(events['t'][0]), int(events['t'][-1]), len(args[6])))
         return refine(events, *args)
     monkeypatch.setattr(module, '_refinement', recorded)
     params = dataclasses.replace(PARAMS, init=dataclasses.replace(PARAMS.init, background=False))
@@ -285,9 +285,15 @@ def test_the_first_refinement_searches_the_events_before_the_start(vev, monkeypa
             if started_ns is None and pipeline.state == ACTIVE:
                 started_ns = int(packet['t'][-1])
     window_ns = params.init.refine_window_s * 1e9
-    first, last = windows[0]
+    first, last, tracks = windows[0]
     assert started_ns - module.HOUSEKEEPING_NS <= last <= started_ns + module.HOUSEKEEPING_NS
     assert started_ns - first >= module.REFINE_COVER * window_ns - module.HOUSEKEEPING_NS
+    # that search fits the global plane only; the tracks' corrections come from the next one,
+    # two windows on, on events the new filter compensated
+    assert tracks == 0
+    _, following_last, following_tracks = windows[1]
+    assert following_tracks > 0
+    assert abs(following_last - last - 2 * window_ns) <= module.HOUSEKEEPING_NS
 
 
 def test_a_running_refinement_does_not_hold_back_the_recovery(monkeypatch):

@@ -263,6 +263,7 @@ class VibesPipeline:
         self._recent = []
         self._refine_job = None
         self._next_refine_ns = 0
+        self._searched_since_start = False
         #: Per track slot and axis: the share of its recent variance the fit explains.
         self.quality = np.zeros((capacity, 2))
         self._poor = np.zeros(capacity, np.int64)
@@ -635,9 +636,11 @@ class VibesPipeline:
     def _start_filter(self, result):
         self._grid_cache = None
         self._filter_started = True
-        # the first refinement searches the events before the start: the trackers that
-        # started the filter may have missed much of a fast swing
+        # the first refinement searches the events before the start (the trackers that
+        # started the filter may have missed much of a fast swing), the second the first
+        # window the new filter compensated
         self._next_refine_ns = self._now_ns
+        self._searched_since_start = False
         self._refine_job = None     # a running one fits the old filter's phase
         self.track_corrections = {}
         self.track_depths = {}
@@ -760,7 +763,13 @@ class VibesPipeline:
         if (self._now_ns < self._next_refine_ns
                 or self._now_ns - int(self._recent[0]['t'][0]) < REFINE_COVER * window_ns):
             return
-        self._next_refine_ns = self._now_ns + int(self.params.init.refine_interval_s * 1e9)
+        # the search before the start fits the global plane only: the tracks' own blocks are
+        # the start's fits, their corrections wait for the filter's first window
+        before_start = not self._searched_since_start
+        wait_s = (2.0 * self.params.init.refine_window_s if before_start
+                  else self.params.init.refine_interval_s)
+        self._next_refine_ns = self._now_ns + int(wait_s * 1e9)
+        self._searched_since_start = True
         events = np.concatenate([chunk.view(np.uint8) for chunk in self._recent]).view(
             self._recent[0].dtype)
         stride = max(len(events) // self.params.init.refine_events, 1)
@@ -768,7 +777,8 @@ class VibesPipeline:
         if not len(ids):
             return
         coefficients, rest = harmonics.split_blocks(blocks, self.orders)
-        tracks = [(int(k), xy[0], xy[1], plane) for k, xy, plane in zip(ids, rest, coefficients)]
+        tracks = [] if before_start else [
+            (int(k), xy[0], xy[1], plane) for k, xy, plane in zip(ids, rest, coefficients)]
         # the first search after a start may begin far from the motion: coarse images first
         scales = SHARPEN_SCALES if self.sharpened_gain == 1.0 else SHARPEN_SCALES[-1:]
         job = (_refinement, events, stride, self.ekf.t_ns, float(self.ekf.x[0]),
