@@ -253,6 +253,33 @@ def test_a_motor_hint_stops_the_compensation_at_once(vev):
         assert out is following and stats.events_passed_through == len(following)
 
 
+def test_after_a_motor_hint_the_filter_restarts_once_the_speed_has_settled():
+    # the motor ramps from 40 to 34 Hz over about 0.1 s: a start on the ramp would hold a
+    # frequency the motor has left (36.3 Hz, 10 rad/s off) and blur the stream until it fails
+    recording, oracle = simulate_with_truth(frequency_hz=40.0, frequency_step=(0.6, 34.0),
+                                            amplitude_px=(2.0, 1.5), seed=5, seconds=1.3)
+    truth = recording.ground_truth
+    params = dataclasses.replace(PARAMS, init=dataclasses.replace(PARAMS.init, background=False))
+    restart, hinted, outputs = None, False, []
+    with VibesPipeline(params, WIDTH, HEIGHT) as pipeline:
+        for packet in packets(recording.events):
+            if not hinted and packet['t'][0] >= 600_000_000:
+                assert pipeline.state == ACTIVE
+                pipeline.frequency_changed(600_000_000)
+                hinted = True
+            outputs.append(pipeline.process(packet)[0])
+            if hinted and restart is None and pipeline.state == ACTIVE:
+                restart = int(packet['t'][-1]), pipeline.ekf.omega
+    at = np.searchsorted(truth.sample_t_ns, restart[0])
+    assert abs(restart[1] - truth.sample_omega_rad_s[at]) < params.init.jump_rad_s
+    compensated = np.concatenate(outputs)
+    for start in range(600_000_000, 1_000_000_000, 10_000_000):
+        assert window_variance_ratio(compensated, recording.events, start,
+                                     start + 20_000_000) > 0.9
+    assert window_variance_ratio(compensated, oracle, 900_000_000,
+                                 int(recording.events['t'][-1])) > 0.95
+
+
 def test_a_gap_in_the_stream_is_bridged_without_a_false_divergence():
     # 0.3 s without events: the refinement due at the resume waits for a full window
     recording, oracle = simulate_with_truth(seconds=1.4)

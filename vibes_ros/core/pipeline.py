@@ -26,7 +26,9 @@ under it.
 Fast recovery: when over the last ``ekf.divergence_window_s`` of sensor time more than
 ``ekf.divergence_rejected`` of the filter's updates fall outside its gate, the filter has lost
 the vibration (the motor changed speed): the pipeline passes events through and starts a
-NUFFT on the samples since then as soon as ``init.recovery_window_s`` of them are in.
+NUFFT on the samples since then as soon as ``init.recovery_window_s`` of them are in. The
+filter restarts once two such fits half a window apart agree within ``init.jump_rad_s``: a
+motor's speed ramps to its new value, and a start on the ramp holds a frequency it has left.
 ``frequency_changed(t_ns)`` (a motor node that knows its command changed) starts the same
 recovery at once.
 
@@ -272,6 +274,7 @@ class VibesPipeline:
         self._innovations = collections.deque()
         self._diverged_at = None
         self._next_recovery_ns = 0
+        self._recovery_omega = None
         #: Track id -> its own scale and phase PlaneCorrection from the events around it.
         self.track_corrections = {}
         #: Track id -> (sharpest amplitude scale over the global plane's, its std) of the
@@ -559,6 +562,7 @@ class VibesPipeline:
         self.state = RECOVERING
         self._diverged_at = int(t_ns)
         self._next_recovery_ns = 0
+        self._recovery_omega = None
         self._innovations.clear()
         self._grid_cache = None
         self._sharpness_ratio = None
@@ -628,6 +632,13 @@ class VibesPipeline:
         if not result.vibrating:
             if self.state != RECOVERING or 'amplitude' in result.reason:
                 self.state = STILL
+            return 0
+        if self.state == RECOVERING and (self._recovery_omega is None or abs(
+                result.omega - self._recovery_omega) > init.jump_rad_s):
+            # the speed may still be changing: the next fit drops the older half of this one
+            self._recovery_omega = result.omega
+            self._diverged_at = max(self._diverged_at, self._last_check_ns
+                                    - int(init.recovery_window_s * 0.5e9))
             return 0
         restarted = int(self.state in (ACTIVE, RECOVERING))
         self._start_filter(result)
