@@ -280,6 +280,24 @@ def test_after_a_motor_hint_the_filter_restarts_once_the_speed_has_settled():
                                  int(recording.events['t'][-1])) > 0.95
 
 
+def test_at_a_steady_speed_the_filter_restarts_on_the_first_recovery_window():
+    # 90 Hz: half a recovery window holds 4.5 periods, and its fit agrees with the window's
+    recording = simulate(frequency_hz=90.0, seconds=0.9)
+    params = dataclasses.replace(PARAMS, init=dataclasses.replace(PARAMS.init, background=False))
+    hinted_ns, restart_ns = None, None
+    with VibesPipeline(params, WIDTH, HEIGHT) as pipeline:
+        for packet in packets(recording.events):
+            if hinted_ns is None and pipeline.state == ACTIVE and packet['t'][0] >= 500_000_000:
+                hinted_ns = int(packet['t'][0])
+                pipeline.frequency_changed(hinted_ns)
+            pipeline.process(packet)
+            if hinted_ns is not None and restart_ns is None and pipeline.state == ACTIVE:
+                restart_ns = int(packet['t'][-1])
+        assert pipeline.estimate.frequency_hz == pytest.approx(90.0, abs=0.05)
+    recovery_ns = params.init.recovery_window_s * 1e9
+    assert recovery_ns <= restart_ns - hinted_ns < recovery_ns + 5_000_000
+
+
 def test_a_gap_in_the_stream_is_bridged_without_a_false_divergence():
     # 0.3 s without events: the refinement due at the resume waits for a full window
     recording, oracle = simulate_with_truth(seconds=1.4)

@@ -27,8 +27,9 @@ Fast recovery: when over the last ``ekf.divergence_window_s`` of sensor time mor
 ``ekf.divergence_rejected`` of the filter's updates fall outside its gate, the filter has lost
 the vibration (the motor changed speed): the pipeline passes events through and starts a
 NUFFT on the samples since then as soon as ``init.recovery_window_s`` of them are in. The
-filter restarts once two such fits half a window apart agree within ``init.jump_rad_s``: a
-motor's speed ramps to its new value, and a start on the ramp holds a frequency it has left.
+filter restarts once the window's fit agrees within ``init.jump_rad_s`` with the fit of its
+later half or with the last window's: a motor's speed ramps to its new value, and a start on
+the ramp holds a frequency it has left.
 ``frequency_changed(t_ns)`` (a motor node that knows its command changed) starts the same
 recovery at once.
 
@@ -580,7 +581,7 @@ class VibesPipeline:
         # fewer samples per track in a shorter window; the band's lowest period must fit
         params = dataclasses.replace(
             init, min_samples=max(16, int(init.min_samples * seconds / init.window_s)))
-        self._submit(initialise, window, params, None, self.orders)
+        self._submit(_recovery_fits, window, params, self.orders)
 
     # -- initialisation ----------------------------------------------------------------------
 
@@ -620,6 +621,9 @@ class VibesPipeline:
         result = self._job.result()
         self._job = None
         init = self.params.init
+        later_omega = None
+        if self._job_recovers:
+            result, later_omega = result
         if self.state == RECOVERING and not self._job_recovers:
             return 0        # its window began before the filter lost the vibration
         if self.state == ACTIVE and (result.reference_prominence >= init.peak_ratio
@@ -633,8 +637,9 @@ class VibesPipeline:
             if self.state != RECOVERING or 'amplitude' in result.reason:
                 self.state = STILL
             return 0
-        if self.state == RECOVERING and (self._recovery_omega is None or abs(
-                result.omega - self._recovery_omega) > init.jump_rad_s):
+        if self.state == RECOVERING and not any(
+                omega is not None and abs(result.omega - omega) <= init.jump_rad_s
+                for omega in (self._recovery_omega, later_omega)):
             # the speed may still be changing: the next fit drops the older half of this one
             self._recovery_omega = result.omega
             self._diverged_at = max(self._diverged_at, self._last_check_ns
@@ -959,6 +964,21 @@ def _lost_by_trackers(tracked, sharpest):
     """
     change = float(np.sqrt(((np.asarray(sharpest) - tracked) ** 2).sum()))
     return change > max(RESCUE_PX, RESCUE_SHARE * float(np.sqrt((tracked ** 2).sum())))
+
+
+def _recovery_fits(window, params, orders):
+    """Return (the InitResult of a recovery window, the frequency of its later half or None).
+
+    Once a motor's speed ramp is over the two agree; a half too short to show a line gives
+    None, and the next window's fit is asked instead.
+    """
+    result = initialise(window, params, None, orders)
+    if not result.vibrating:
+        return result, None
+    middle = (int(window['t'].min()) + int(window['t'].max())) // 2
+    half = dataclasses.replace(params, min_samples=max(16, params.min_samples // 2))
+    later = initialise(window[window['t'] >= middle], half, None, orders)
+    return result, (later.omega if later.vibrating else None)
 
 
 def _refinement(events, stride, t_ref_ns, theta_ref, omega, plane, scales, tracks, radius,
