@@ -64,3 +64,28 @@ def test_a_case_that_never_compensates_is_judged_on_the_stream_it_passed_through
     row = accuracy.evaluate_case(simulated, load_params(default_config_path()))
     assert row['error'] == 'never compensated'
     assert row['variance_ratio'] == pytest.approx(0.5, rel=1e-12)
+
+
+def test_a_step_case_told_of_the_step_blurs_the_stream_less_than_one_left_to_find_it():
+    from vibes_ros.core.params import HasteParams, InitParams, SeedingParams, VibesParams
+    params = VibesParams(
+        haste=HasteParams(rotation_deg=0.0),
+        seeding=SeedingParams(num_trackers=4, seed_events=30000, min_separation=30, border=16),
+        init=InitParams(window_s=0.2, omega_min=40.0, min_samples=100, recheck_s=0.2,
+                        background=False))
+    case = corpus.Case(index=0, source='scene:checkerboard', width=160, height=120,
+                       seconds=1.3, frequency_hz=40.0, amplitude_px=(2.0, 1.5),
+                       phase_rad=(0.4, 1.3), harmonics=(0.0, 0.0), harmonic_phases=(0.0, 0.0),
+                       scene_motion='static', contrast=0.25, seed=5, step=(0.6, 34.0))
+    simulated = corpus.simulate_case(case)
+    row = accuracy.evaluate_case(simulated, params)
+    row['motor_hint'] = accuracy.evaluate_case(simulated, params, motor_hint=True)
+    # left to find the step, the filter follows the ramp a while and blurs a window to 0.86
+    # of the raw stream; told of it, it passes the ramp through
+    assert row['motor_hint']['worst_to_raw_during_step'] > row['worst_to_raw_during_step'] + 0.05
+    for result in (row, row['motor_hint']):
+        assert result['settled_variance_ratio'] > 0.95
+    judged = accuracy.judge([row])
+    assert judged['hinted_worst_to_raw'][0] == [row['motor_hint']['worst_to_raw_during_step']]
+    assert judged['step_worst_to_raw'][0] == [row['worst_to_raw_during_step']]
+    assert judged['hinted_settled_ratio'][1] == judged['step_settled_ratio'][1] == 0

@@ -14,7 +14,8 @@ another frequency. For each case the pipeline runs over the vibrating recording 
   included, removed), from when the pipeline first compensated to the end (over the whole
   recording where it never did);
 - after a motor step: the same ratio from 0.3 s after the step, and the lowest ratio of output
-  to raw vibrating stream of any window in between.
+  to raw vibrating stream of any window in between; each step case runs twice, the second time
+  told of the step at its time, as the motor node tells the tracker of a new command.
 
 Printed per metric: median, 90th percentile, worst and the number of failures against the
 floors; ``--figure PNG`` plots the errors against amplitude and frequency. The two staggered-
@@ -121,8 +122,11 @@ def true_plane(truth, orders):
     return out
 
 
-def evaluate_case(simulated, params):
-    """Return the error row of one simulated corpus case."""
+def evaluate_case(simulated, params, motor_hint=False):
+    """Return the error row of one simulated corpus case.
+
+    With ``motor_hint`` the pipeline is told of the case's frequency step when it happens.
+    """
     from vibes_ros.bench.corpus import WINDOW_NS
     from vibes_ros.core.estimation import harmonics
     from vibes_ros.core.pipeline import VibesPipeline
@@ -131,8 +135,12 @@ def evaluate_case(simulated, params):
     count = len(simulated.oracle_variance)
     output = WindowVariance(case.width, case.height, count, WINDOW_NS)
     first_active = None
+    hint_ns = int(round(case.step[0] * 1e9)) if motor_hint and case.step else None
     with VibesPipeline(params, case.width, case.height) as pipeline:
         for packet in _packets(simulated.events):
+            if hint_ns is not None and int(packet['t'][0]) >= hint_ns:
+                pipeline.frequency_changed(hint_ns)
+                hint_ns = None
             out, _ = pipeline.process(packet)
             if pipeline.compensating and first_active is None:
                 first_active = int(packet['t'][0])
@@ -269,6 +277,13 @@ def judge(rows):
     values = [row.get('worst_to_raw_during_step', 0.0) for row in stepped]
     out['step_worst_to_raw'] = (values, sum(v < 1.0 for v in values), len(values),
                                 '>= 1 (never below the raw stream)')
+    hinted = [row['motor_hint'] for row in stepped if 'motor_hint' in row]
+    values = [row.get('settled_variance_ratio', 0.0) for row in hinted]
+    out['hinted_settled_ratio'] = (values, sum(v < VARIANCE_FLOOR for v in values), len(values),
+                                   'as step_settled_ratio, told of the step')
+    values = [row.get('worst_to_raw_during_step', 0.0) for row in hinted]
+    out['hinted_worst_to_raw'] = (values, sum(v < 1.0 for v in values), len(values),
+                                  'as step_worst_to_raw, told of the step')
     return out
 
 
@@ -318,7 +333,10 @@ def run(args):
     cache = args.cache or default_cache()
     rows = []
     for case in progress_bar(cases, desc='accuracy', unit='case', mininterval=10):
-        rows.append(evaluate_case(simulate_case(case, cache, args.threads), params))
+        simulated = simulate_case(case, cache, args.threads)
+        rows.append(evaluate_case(simulated, params))
+        if case.step:
+            rows[-1]['motor_hint'] = evaluate_case(simulated, params, motor_hint=True)
     if not args.no_depth and not args.only:
         for index, ratio in enumerate(DEPTH_RATIOS):
             rows.append(run_depth(params, 320, 240, 1.5, args.threads, ratio, 200 + index))
@@ -339,6 +357,10 @@ def run(args):
         if row['step']:
             text += (f', settled {row["settled_variance_ratio"]:.3f}, '
                      f'worst/raw {row["worst_to_raw_during_step"]:.2f}')
+            hinted = row['motor_hint']
+            if 'error' not in hinted:
+                text += (f' (told of the step: settled {hinted["settled_variance_ratio"]:.3f},'
+                         f' worst/raw {hinted["worst_to_raw_during_step"]:.2f})')
         else:
             text += (f', dA {row["amplitude_error_px"][0]:.3f}/{row["amplitude_error_px"][1]:.3f}'
                      f' px, dphi {row["phase_error_rad"][0]:.3f}/{row["phase_error_rad"][1]:.3f}')
@@ -362,7 +384,8 @@ def run(args):
 
 def _worst(name, values):
     """Return (worst, 90th percentile towards the worst) of one metric's values."""
-    lower_is_worse = name in ('variance_ratio', 'step_settled_ratio', 'step_worst_to_raw')
+    lower_is_worse = name in ('variance_ratio', 'step_settled_ratio', 'step_worst_to_raw',
+                              'hinted_settled_ratio', 'hinted_worst_to_raw')
     values = np.array(values, np.float64)      # a case without an estimate is inf
     worst = values.min() if lower_is_worse else values.max()
     return worst, np.percentile(values, 10 if lower_is_worse else 90, method='nearest')
