@@ -642,8 +642,8 @@ class VibesPipeline:
                 for omega in (self._recovery_omega, later_omega)):
             # the speed may still be changing: the next fit drops the older half of this one
             self._recovery_omega = result.omega
-            self._diverged_at = max(self._diverged_at, self._last_check_ns
-                                    - int(init.recovery_window_s * 0.5e9))
+            first = max(self._diverged_at, self._last_check_ns - int(init.window_s * 1e9))
+            self._diverged_at = (first + self._last_check_ns) // 2
             return 0
         restarted = int(self.state in (ACTIVE, RECOVERING))
         self._start_filter(result)
