@@ -87,9 +87,12 @@ TARGETS = {
         ('test/core/estimation/test_nufft_steps.py', 'test/core/estimation/test_nufft_init.py')),
     'vibes_ros/core/estimation/refine.py': Target(('test/core/estimation/test_refine.py',)),
     'vibes_ros/core/estimation/depth.py': Target(
-        ('test/core/estimation/test_depth_frequency.py',)),
+        ('test/core/estimation/test_depth_frequency.py',), jit=True),
     'vibes_ros/core/estimation/frequency.py': Target(
-        ('test/core/estimation/test_depth_frequency.py',)),
+        ('test/core/estimation/test_depth_frequency.py',), jit=True),
+    'vibes_ros/core/estimation/fusion.py': Target(('test/core/estimation/test_fusion.py',)),
+    'vibes_ros/core/estimation/harmonics.py': Target(
+        ('test/core/estimation/test_ekf.py', 'test/core/estimation/test_nufft_init.py')),
 }
 DEFAULT_PATHS = ('vibes_ros/core/tracking', 'vibes_ros/core/compensation.py',
                  'vibes_ros/core/codecs')

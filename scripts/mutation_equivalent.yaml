@@ -464,3 +464,37 @@ vibes_ros/core/codecs/libcaer_cmp.py:
     after: + VECT_8_WIDTH * int(np.count_nonzero(codes == VECT_8))), 1
     reason: Only allocates one trigger record the libcaer_cmp kernel never receives or writes; _run
       returns 0 triggers, so result.triggers is triggers[:0], empty, and no counter changes.
+vibes_ros/core/estimation/fusion.py:
+  - function: fuse
+    before: 'columns = slice(2 * axis, 2 * axis + 2)'
+    after: 'columns = slice(2 * axis, 3 * axis + 2)'
+    reason: for axis 0 it is the same slice, for axis 1 slice(2, 5) stops at the plane's last
+      (fourth) column, as slice(2, 4) does.
+  - function: fuse
+    before: 'columns = slice(2 * axis, 2 * axis + 2)'
+    after: 'columns = slice(2 * axis, 2 * axis + 3)'
+    reason: axis 0 also writes column 2 with the x weights, which axis 1 then overwrites; axis
+      1's slice(2, 5) stops at the last column.
+vibes_ros/core/estimation/depth.py:
+  - function: amplitude
+    before: 'coefficients = np.asarray(coefficients, np.float64).reshape(-1, 4)'
+    after: 'coefficients = np.asarray(coefficients, np.float64).reshape(- 2, 4)'
+    reason: numpy takes any negative size in a reshape as the one to infer, as it takes -1.
+  - function: dominant_plane
+    before: 'coefficients = np.asarray(coefficients, np.float64).reshape(-1, 4)'
+    after: 'coefficients = np.asarray(coefficients, np.float64).reshape(- 2, 4)'
+    reason: numpy takes any negative size in a reshape as the one to infer, as it takes -1.
+  - function: relative_to_plane
+    before: 'coefficients = np.asarray(coefficients, np.float64).reshape(-1, 4)'
+    after: 'coefficients = np.asarray(coefficients, np.float64).reshape(- 2, 4)'
+    reason: numpy takes any negative size in a reshape as the one to infer, as it takes -1.
+  - function: relative_to_plane
+    before: 'variances = np.asarray(variances, np.float64).reshape(-1, 4)'
+    after: 'variances = np.asarray(variances, np.float64).reshape(- 2, 4)'
+    reason: numpy takes any negative size in a reshape as the one to infer, as it takes -1.
+vibes_ros/core/estimation/frequency.py:
+  - function: scene_frequency
+    before: "trackers.seed(k, x, y, int(events['t'][0]))"
+    after: "trackers.seed(k, x, y, int(events['t'][ 1]))"
+    reason: the seed time is overwritten before it is read (last_event_t by the first event the
+      tracker takes, last_sample_t when its window fills), and scene_frequency reads neither.

@@ -1,6 +1,7 @@
 """Relative depth from amplitude ratios, and scene-frequency estimation with a static camera."""
 
 import dataclasses
+import warnings
 
 import numpy as np
 import pytest
@@ -47,6 +48,34 @@ def test_relative_to_plane_is_the_amplitude_ratio_with_its_propagated_spread():
     assert np.isnan(ratio).all() and np.isnan(std).all()
 
 
+def test_depth_edges_small_amplitudes_one_track_and_two_planes_of_one_track_each():
+    # amplitudes under one pixel are amplitudes
+    assert depth_ratio(0.5, 1.0) == pytest.approx(2.0)
+    np.testing.assert_array_equal(relative_depths([(3.0, 0.0, 0.0, 0.0)]), [1.0])
+    with pytest.raises(ValueError, match='positive'):
+        relative_depths([(3.0, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 0.0)])
+    assert cluster_depth_ratio([(3.0, 0.0, 0.0, 0.0), (1.5, 0.0, 0.0, 0.0)]) == pytest.approx(0.5)
+
+
+def test_dominant_plane_measures_the_distance_between_whole_planes():
+    # equal amplitudes in other directions are other planes; differences of opposite signs
+    # must not cancel
+    assert dominant_plane([(1.0, 0.0, 0.0, 0.0), (0.0, 1.0, 0.0, 0.0),
+                           (0.0, 1.0, 0.0, 0.0)]).tolist() == [1, 2]
+    # a track exactly at the tolerance (0.2 of the larger amplitude) moves alike
+    assert dominant_plane([(1.0, 0.0, 0.0, 0.0), (1.25, 0.0, 0.0, 0.0)]).tolist() == [0, 1]
+
+
+def test_relative_to_a_sub_pixel_plane_and_to_a_still_one_without_warnings():
+    reference = np.array([0.3, 0.0, 0.0, 0.4])
+    ratio, _ = relative_to_plane([2.0 * reference], np.zeros((1, 4)), reference, np.zeros(4))
+    np.testing.assert_allclose(ratio, [2.0])
+    with warnings.catch_warnings():
+        warnings.simplefilter('error')
+        ratio, std = relative_to_plane([reference], np.zeros((1, 4)), np.zeros(4), np.zeros(4))
+    assert np.isnan(ratio).all() and np.isnan(std).all()
+
+
 def test_depth_ratio_of_two_simulated_planes():
     from vibes_ros.core.simulation import SimulationConfig, simulate
     recording = simulate(SimulationConfig(
@@ -76,6 +105,8 @@ def test_scene_frequency_of_an_object_circling_before_a_static_camera(frequency_
                          init=InitParams(min_samples=50, omega_min=20.0, window_s=0.5))
     found = scene_frequency(recording.events, 160, 120, params)
     assert found.frequency_hz == pytest.approx(frequency_hz, abs=0.02)
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        found.omega = 0.0       # a result, not a state to edit
     with pytest.raises(ValueError, match='textured'):
         scene_frequency(recording.events[:0], 160, 120, dataclasses.replace(
             params, seeding=dataclasses.replace(params.seeding, seed_events=100)))
