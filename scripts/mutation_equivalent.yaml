@@ -498,3 +498,44 @@ vibes_ros/core/estimation/frequency.py:
     after: "trackers.seed(k, x, y, int(events['t'][ 1]))"
     reason: the seed time is overwritten before it is read (last_event_t by the first event the
       tracker takes, last_sample_t when its window fills), and scene_frequency reads neither.
+vibes_ros/core/estimation/harmonics.py:
+  - function: split_blocks
+    before: 'blocks = np.asarray(blocks, np.float64).reshape(-1, block_size(orders))'
+    after: 'blocks = np.asarray(blocks, np.float64).reshape(- 2, block_size(orders))'
+    reason: numpy takes any negative size in a reshape as the one to infer, as it takes -1.
+  - function: displacement
+    before: 'coefficients = np.asarray(coefficients, np.float64).reshape(-1, PLANE_COLUMNS)'
+    after: 'coefficients = np.asarray(coefficients, np.float64).reshape(- 2, PLANE_COLUMNS)'
+    reason: numpy takes any negative size in a reshape as the one to infer, as it takes -1.
+  - function: amplitudes
+    before: 'coefficients = np.asarray(coefficients, np.float64).reshape(-1, PLANE_COLUMNS)'
+    after: 'coefficients = np.asarray(coefficients, np.float64).reshape(- 2, PLANE_COLUMNS)'
+    reason: numpy takes any negative size in a reshape as the one to infer, as it takes -1.
+  - function: phases
+    before: 'coefficients = np.asarray(coefficients, np.float64).reshape(-1, PLANE_COLUMNS)'
+    after: 'coefficients = np.asarray(coefficients, np.float64).reshape(- 2, PLANE_COLUMNS)'
+    reason: numpy takes any negative size in a reshape as the one to infer, as it takes -1.
+  - function: rotated
+    before: 'coefficients = np.asarray(coefficients, np.float64).reshape(-1, PLANE_COLUMNS)'
+    after: 'coefficients = np.asarray(coefficients, np.float64).reshape(- 2, PLANE_COLUMNS)'
+    reason: numpy takes any negative size in a reshape as the one to infer, as it takes -1.
+  - function: join_blocks
+    before: 'blocks[:, 0:size - 1:2], blocks[:, 1:size - 1:2] = coefficients[:, :, 0], coefficients[:, :, 1]'
+    after: 'blocks[:, 0:size - 2:2], blocks[:, 1:size - 1:2] = coefficients[:, :, 0], coefficients[:, :, 1]'
+    reason: with a step of 2 from 0 the stops 2K and 2K - 1 (size = 2K + 1) take the same K
+      columns.
+  - function: join_blocks
+    before: 'blocks[:, size:2 * size - 1:2] = coefficients[:, :, 2]'
+    after: 'blocks[:, size:2 * size - 2:2] = coefficients[:, :, 2]'
+    reason: with a step of 2 from size the stops 2 size - 1 and 2 size - 2 take the same K
+      columns.
+  - function: join_blocks
+    before: 'blocks[:, size + 1:2 * size - 1:2] = coefficients[:, :, 3]'
+    after: 'blocks[:, size + 1: 3 * size - 1:2] = coefficients[:, :, 3]'
+    reason: the block has 2 size columns, so the stop is clipped there, and the last column
+      (2 size - 1) lies off the step of 2 from size + 1.
+  - function: join_blocks
+    before: 'blocks[:, size + 1:2 * size - 1:2] = coefficients[:, :, 3]'
+    after: 'blocks[:, size + 1:2 * size + 1:2] = coefficients[:, :, 3]'
+    reason: the block has 2 size columns, so the stop is clipped there, and the last column
+      (2 size - 1) lies off the step of 2 from size + 1.
