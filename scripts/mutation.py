@@ -92,7 +92,7 @@ TARGETS = {
         ('test/core/estimation/test_depth_frequency.py',), jit=True),
     'vibes_ros/core/estimation/fusion.py': Target(('test/core/estimation/test_fusion.py',)),
     'vibes_ros/core/estimation/harmonics.py': Target(
-        ('test/core/estimation/test_harmonics.py', 'test/core/estimation/test_ekf.py',
+        ('test/core/estimation/test_harmonic_model.py', 'test/core/estimation/test_ekf.py',
          'test/core/estimation/test_nufft_init.py')),
 }
 DEFAULT_PATHS = ('vibes_ros/core/tracking', 'vibes_ros/core/compensation.py',
