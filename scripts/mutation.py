@@ -54,6 +54,9 @@ class Target:
 
     tests: tuple
     jit: bool = False     # True: the covering tests need compiled kernels to run in time
+    #: True: kernels in other modules freeze this module's constants when they compile, and
+    #: Numba's cache checks only their own source: every run compiles them anew.
+    recompile: bool = False
 
 
 CODEC_TESTS = ('test/core/codecs/test_evt3_codec.py', 'test/core/codecs/test_evt3_threads.py',
@@ -73,7 +76,7 @@ TARGETS = {
         'test/core/codecs/test_evt2_codec.py', 'test/core/codecs/test_libcaer_codecs.py',
         'test/core/codecs/test_aedat_file.py')),
     'vibes_ros/core/codecs/evt3.py': Target(CODEC_TESTS, jit=True),
-    'vibes_ros/core/codecs/evt3_words.py': Target(CODEC_TESTS, jit=True),
+    'vibes_ros/core/codecs/evt3_words.py': Target(CODEC_TESTS, jit=True, recompile=True),
     'vibes_ros/core/codecs/mono.py': Target(('test/core/codecs/test_mono_codec.py',
                                              'test/core/codecs/test_codec_registry.py')),
     'vibes_ros/core/codecs/evt2.py': Target(('test/core/codecs/test_evt2_codec.py',)),
@@ -174,8 +177,11 @@ def test_command(tree, target):
                 'ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST']
     if not target.jit:
         settings.append('NUMBA_DISABLE_JIT=1')
-    return shlex.join(['env', '-C', str(tree), *settings, sys.executable, '-m', 'pytest',
-                       '-x', '-q', '-p', 'no:cacheprovider', *target.tests])
+    command = shlex.join(['env', '-C', str(tree), *settings, sys.executable, '-m', 'pytest',
+                          '-x', '-q', '-p', 'no:cacheprovider', *target.tests])
+    if target.recompile:
+        command = shlex.join(['sh', '-c', f'rm -rf {shlex.quote(f"{tree}/.numba")} && {command}'])
+    return command
 
 
 def check_baseline(trees, module, target):
