@@ -270,21 +270,21 @@ def judge(rows):
     values = [row['variance_ratio'] for row in scenes]
     out['variance_ratio'] = (values, sum(v < VARIANCE_FLOOR for v in values), len(values),
                              f'>= {VARIANCE_FLOOR} of the oracle in >= 95 % of cases')
-    values = [row.get('settled_variance_ratio', 0.0) for row in stepped]
-    out['step_settled_ratio'] = (values, sum(v < VARIANCE_FLOOR for v in values), len(values),
-                                 f'>= {VARIANCE_FLOOR} of the oracle from {STEP_SETTLE_S} s '
-                                 'after the step')
-    values = [row.get('worst_to_raw_during_step', 0.0) for row in stepped]
-    out['step_worst_to_raw'] = (values, sum(v < 1.0 for v in values), len(values),
-                                '>= 1 (never below the raw stream)')
-    hinted = [row['motor_hint'] for row in stepped if 'motor_hint' in row]
-    values = [row.get('settled_variance_ratio', 0.0) for row in hinted]
-    out['hinted_settled_ratio'] = (values, sum(v < VARIANCE_FLOOR for v in values), len(values),
-                                   'as step_settled_ratio, told of the step')
-    values = [row.get('worst_to_raw_during_step', 0.0) for row in hinted]
-    out['hinted_worst_to_raw'] = (values, sum(v < 1.0 for v in values), len(values),
-                                  'as step_worst_to_raw, told of the step')
+    out.update(_step_metrics(stepped, 'step', ''))
+    out.update(_step_metrics([row['motor_hint'] for row in stepped if 'motor_hint' in row],
+                             'hinted', ', told of the step'))
     return out
+
+
+def _step_metrics(rows, prefix, told):
+    """Return judge's two step metrics of ``rows``, named ``<prefix>_...``."""
+    settled = [row.get('settled_variance_ratio', 0.0) for row in rows]
+    worst = [row.get('worst_to_raw_during_step', 0.0) for row in rows]
+    return {f'{prefix}_settled_ratio': (
+                settled, sum(v < VARIANCE_FLOOR for v in settled), len(settled),
+                f'>= {VARIANCE_FLOOR} of the oracle from {STEP_SETTLE_S} s after the step{told}'),
+            f'{prefix}_worst_to_raw': (worst, sum(v < 1.0 for v in worst), len(worst),
+                                       f'>= 1 (never below the raw stream){told}')}
 
 
 def _figure(rows, path):

@@ -579,8 +579,7 @@ class VibesPipeline:
         window = self._window(init.window_s, since_ns=since)
         seconds = min((self._now_ns - since) * 1e-9, init.window_s)
         # fewer samples per track in a shorter window; the band's lowest period must fit
-        params = dataclasses.replace(
-            init, min_samples=max(16, int(init.min_samples * seconds / init.window_s)))
+        params = _shorter_window(init, seconds / init.window_s)
         self._submit(_recovery_fits, window, params, self.orders)
 
     # -- initialisation ----------------------------------------------------------------------
@@ -966,6 +965,11 @@ def _lost_by_trackers(tracked, sharpest):
     return change > max(RESCUE_PX, RESCUE_SHARE * float(np.sqrt((tracked ** 2).sum())))
 
 
+def _shorter_window(params, share):
+    """Return InitParams for a window ``share`` as long: as many fewer samples per track."""
+    return dataclasses.replace(params, min_samples=max(16, int(params.min_samples * share)))
+
+
 def _recovery_fits(window, params, orders):
     """Return (the InitResult of a recovery window, the frequency of its later half or None).
 
@@ -976,8 +980,8 @@ def _recovery_fits(window, params, orders):
     if not result.vibrating:
         return result, None
     middle = (int(window['t'].min()) + int(window['t'].max())) // 2
-    half = dataclasses.replace(params, min_samples=max(16, params.min_samples // 2))
-    later = initialise(window[window['t'] >= middle], half, None, orders)
+    later = initialise(window[window['t'] >= middle], _shorter_window(params, 0.5), None,
+                       orders)
     return result, (later.omega if later.vibrating else None)
 
 
