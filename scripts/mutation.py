@@ -63,12 +63,14 @@ CODEC_TESTS = ('test/core/codecs/test_evt3_codec.py', 'test/core/codecs/test_evt
                'test/core/codecs/test_evt3_golden.py')
 TARGETS = {
     'vibes_ros/core/tracking/haste.py': Target(('test/core/tracking/test_haste.py',)),
-    'vibes_ros/core/tracking/seeding.py': Target(('test/core/tracking/test_seeding.py',)),
+    'vibes_ros/core/tracking/seeding.py': Target(('test/core/tracking/test_seeding.py',),
+                                                 jit=True),
     'vibes_ros/core/compensation.py': Target((
         'test/core/test_compensation.py',
         'test/core/estimation/test_refine.py::test_warped_variance_matches_its_twin',
         'test/core/estimation/test_refine.py::'
         'test_sharpness_gradient_is_the_derivative_of_the_sharpness')),
+    'vibes_ros/core/compensation_evt3.py': Target(('test/core/test_compensation_evt3.py',)),
     'vibes_ros/core/codecs/__init__.py': Target(('test/core/codecs/test_codec_registry.py',)),
     'vibes_ros/core/codecs/base.py': Target((
         'test/core/codecs/test_codec_base.py', 'test/core/codecs/test_codec_registry.py',
@@ -88,7 +90,12 @@ TARGETS = {
     'vibes_ros/core/estimation/ekf.py': Target(('test/core/estimation/test_ekf.py',)),
     'vibes_ros/core/estimation/nufft_init.py': Target(
         ('test/core/estimation/test_nufft_steps.py', 'test/core/estimation/test_nufft_init.py')),
-    'vibes_ros/core/estimation/refine.py': Target(('test/core/estimation/test_refine.py',)),
+    'vibes_ros/core/estimation/refine.py': Target(('test/core/estimation/test_refine.py',),
+                                                  jit=True),
+    'vibes_ros/core/estimation/depth_map.py': Target(('test/core/estimation/test_depth_map.py',),
+                                                     jit=True),
+    'vibes_ros/core/estimation/traces.py': Target(('test/cli/test_fit.py',)),
+    'vibes_ros/core/estimation/layouts.py': Target(('test/core/estimation/test_layouts.py',)),
     'vibes_ros/core/estimation/depth.py': Target(
         ('test/core/estimation/test_depth_frequency.py',), jit=True),
     'vibes_ros/core/estimation/frequency.py': Target(

@@ -204,16 +204,6 @@ vibes_ros/core/tracking/haste.py:
     before: 'cos_a, sin_a = math.cos(-spin * angle), math.sin(-spin * angle)'
     after: 'cos_a, sin_a = math.cos(spin * angle), math.sin(-spin * angle)'
     reason: cos is even.
-  - function: _mark_kernel
-    before: row1 = min((cy + gate) >> cell_shift, rows - 1)
-    after: row1 = min((cy + gate) << cell_shift, rows - 1)
-    reason: marks every cell row down to the last, a superset of the gate's (cleared the same
-      way); the occupancy only lets events skip the trackers, each tracker still checks its
-      gate.
-  - function: _mark_kernel
-    before: col1 = min((cx + gate) >> cell_shift, cols - 1)
-    after: col1 = min((cx + gate) << cell_shift, cols - 1)
-    reason: marks every cell column right to the last, a superset of the gate's (see row1).
   - function: _rotate_template_kernel
     before: cos_a, sin_a = math.cos(-angle), math.sin(-angle)
     after: cos_a, sin_a = math.cos(angle), math.sin(-angle)
@@ -252,6 +242,83 @@ vibes_ros/core/tracking/haste.py:
     before: 'if q >= 0:'
     after: 'if q >= 1:'
     reason: the same as q > 0 there.
+  - function: _track_kernel
+    before: 'if best != 0 and scores[k, best] < (1.0 - hysteresis) * scores[k, 0]:'
+    after: 'if best != 0 and scores[k, best] <= (1.0 - hysteresis) * scores[k, 0]:'
+    reason: differs only where the best score equals (1 - hysteresis) times the null score to
+      the last bit; the oracle comparisons refuse inputs that come within 1e-9 of a decision.
+  - function: _track_kernel
+    before: and abs(win_y[k, j] - cy[k]) <= radius) else -1
+    after: and abs(win_y[k, j] - cy[k]) <= radius) else - 2
+    reason: any negative index is read as outside the patch by the test below it.
+  - function: _track_kernel
+    context: and abs(win_y[k, j] - cy[k]) <= radius) else -1
+    before: 'if q >= 0:'
+    after: 'if q > 0:'
+    reason: the null hypothesis' table reaches half - 1 from the centre, never the patch's
+      corner pixel 0 (half a patch away on both axes).
+  - function: _track_kernel
+    context: and abs(win_y[k, j] - cy[k]) <= radius) else -1
+    before: 'if q >= 0:'
+    after: 'if q >= 1:'
+    reason: the same as q > 0 there.
+  - function: _track_kernel
+    before: 'if t - last_sample_t[k] >= sample_interval_ns and n_out < capacity:'
+    after: 'if t - last_sample_t[k] >= sample_interval_ns and n_out <= capacity:'
+    reason: "process() sizes the output for every sample the packet can give (one per
+      tracker per event and per interval), so the guard never binds; it stays because the
+      compiled kernel does not check bounds."
+  - function: _track_kernel
+    before: out_t[n_out] = win_tsum[k] // window_size
+    after: out_t[n_out] = win_tsum[k] / window_size
+    reason: the int64 output truncates the quotient, the floor for the non-negative sensor
+      times.
+  - function: __init__
+    before: 'def __init__(self, capacity, haste_params, width=4096, height=4096):'
+    after: 'def __init__(self, capacity, haste_params, width= 4097, height=4096):'
+    reason: 4097 >> 4 is 4096 >> 4; the grid has the same cells.
+  - function: __init__
+    before: 'def __init__(self, capacity, haste_params, width=4096, height=4096):'
+    after: 'def __init__(self, capacity, haste_params, width=4096, height= 4097):'
+    reason: the same for the rows.
+  - function: __init__
+    before: self.mask = np.zeros(((height >> CELL_SHIFT) + 1, (width >> CELL_SHIFT) + 1), np.int64)
+    after: self.mask = np.zeros(((height << CELL_SHIFT) + 1, (width >> CELL_SHIFT) + 1), np.int64)
+    reason: more cell rows below the sensor, which no gate within the old rows marks and no
+      event within them reads; events beyond the old rows still find no tracker's bit.
+  - function: __init__
+    before: self.mask = np.zeros(((height >> CELL_SHIFT) + 1, (width >> CELL_SHIFT) + 1), np.int64)
+    after: self.mask = np.zeros(((height >> CELL_SHIFT) + 2, (width >> CELL_SHIFT) + 1), np.int64)
+    reason: one more cell row (see the row above).
+  - function: __init__
+    before: self.mask = np.zeros(((height >> CELL_SHIFT) + 1, (width >> CELL_SHIFT) + 1), np.int64)
+    after: self.mask = np.zeros(((height >> CELL_SHIFT) + 1, (width << CELL_SHIFT) + 1), np.int64)
+    reason: more cell columns (see the rows).
+  - function: __init__
+    before: self.mask = np.zeros(((height >> CELL_SHIFT) + 1, (width >> CELL_SHIFT) + 1), np.int64)
+    after: self.mask = np.zeros(((height >> CELL_SHIFT) + 1, (width >> CELL_SHIFT) + 2), np.int64)
+    reason: one more cell column.
+  - function: seed
+    before: 'def seed(self, k, x, y, t_ns=0):'
+    after: 'def seed(self, k, x, y, t_ns= 1):'
+    reason: the seed time is overwritten by the tracker's first event (last_event_t) and by
+      its template's completion (last_sample_t) before either is read.
+  - function: process
+    before: span = int(events['t'][-1]) - int(events['t'][0])
+    after: span = int(events['t'][-1]) + int(events['t'][0])
+    reason: a larger span only enlarges the output buffer.
+  - function: process
+    before: per_tracker = span // (params.sample_interval_us * 1000) + 2
+    after: per_tracker = span // (params.sample_interval_us / 1000) + 2
+    reason: a larger bound only enlarges the output buffer.
+  - function: process
+    before: per_tracker = span // (params.sample_interval_us * 1000) + 2
+    after: per_tracker = span // (params.sample_interval_us * 1000) + 3
+    reason: a larger bound only enlarges the output buffer.
+  - function: process
+    before: capacity = 0
+    after: capacity = 1
+    reason: an empty packet gives no sample; the one-entry buffer is cut to none.
 vibes_ros/core/estimation/nufft_init.py:
   - function: detrended
     before: t_s = (chosen['t'] - chosen['t'][0]) * 1e-9

@@ -28,23 +28,26 @@ def wheel():
     return render_rotating_events(size=49, seconds=0.25, rate_rad_s=rate, step_s=1e-4), rate
 
 
-def run_oracle(events, seed, params):
+def run_oracle(events, seed, params, watch=None):
+    """Feed the oracle event by event; ``watch(oracle)`` sees it after each event."""
     oracle = naive.HasteTracker(seed[0], seed[1], params.patch_size, params.window_size,
                                 params.rotation_deg, params.template_update, params.hysteresis,
                                 params.sample_interval_us * 1000)
     for event in events:
         oracle.feed(event['x'], event['y'], event['t'])
+        if watch is not None:
+            watch(oracle)
     # a decision this close could go either way on rounding alone: the input proves nothing
     assert oracle.margin > 1e-9
     return oracle
 
 
-def assert_kernel_matches_oracle(events, seed, params, parts=7):
+def assert_kernel_matches_oracle(events, seed, params, parts=7, watch=None):
     """Run the kernel in ``parts`` packets and the oracle event by event; compare everything."""
     trackers = HasteTrackers(1, params)
     trackers.seed(0, *seed)
     samples = np.concatenate([trackers.process(part) for part in np.array_split(events, parts)])
-    oracle = run_oracle(events, seed, params)
+    oracle = run_oracle(events, seed, params, watch)
     assert len(samples) == len(oracle.samples) > 5
     want = np.array(oracle.samples)
     np.testing.assert_array_equal(samples['t'], want[:, 0].astype(np.int64))
@@ -54,6 +57,8 @@ def assert_kernel_matches_oracle(events, seed, params, parts=7):
     assert trackers.moves[0] == len(oracle.moves)
     assert trackers.orientation[0] == pytest.approx(oracle.angle, abs=1e-12)
     np.testing.assert_allclose(trackers.template[0], oracle.template, atol=1e-12)
+    # every hypothesis' running score equals the one recomputed from the whole window
+    np.testing.assert_allclose(trackers.scores[0], oracle.scores(), rtol=1e-9, atol=1e-12)
     return trackers, oracle
 
 
@@ -126,6 +131,44 @@ def test_releasing_a_tracker_leaves_its_neighbours_events_to_them():
     assert trackers.win_count.tolist() == [0, 3]
 
 
+def occupied_cells(trackers, k):
+    """Return the set of occupancy cells (row, column) that hold tracker k's bit."""
+    return {tuple(cell) for cell in np.argwhere((trackers.mask >> k) & 1)}
+
+
+def gate_cells(trackers, k):
+    """Return the cells of the mask that tracker k's gate overlaps (16-pixel cells)."""
+    rows, columns = trackers.mask.shape
+    gate = trackers.gate
+    return {(row, column)
+            for row in range(max((trackers.cy[k] - gate) // 16, 0),
+                             min((trackers.cy[k] + gate) // 16, rows - 1) + 1)
+            for column in range(max((trackers.cx[k] - gate) // 16, 0),
+                                min((trackers.cx[k] + gate) // 16, columns - 1) + 1)}
+
+
+def test_the_occupancy_cells_hold_exactly_each_busy_trackers_gate(wide_motion):
+    # the cells only let events near no tracker skip the trackers: a stale bit costs time
+    trackers = HasteTrackers(3, HasteParams(window_size=400, sample_interval_us=200), 80, 64)
+    for k, (x, y) in enumerate(((40, 32), (20, 20), (79, 63))):
+        trackers.seed(k, x, y)
+    trackers.process(wide_motion)
+    assert trackers.moves[0] >= 20
+    for k in range(3):
+        assert occupied_cells(trackers, k) == gate_cells(trackers, k)
+    trackers.release(1)
+    assert occupied_cells(trackers, 1) == set()
+    trackers.release(1)
+    assert occupied_cells(trackers, 0) == gate_cells(trackers, 0)
+    # a tracker seeded past the sensor's corner, its gate beyond the last cells, takes the
+    # last cells its gate overlaps and sees the corner's events inside its gate
+    trackers.seed(1, 90, 72)
+    last_cells = {(3, 4), (3, 5), (4, 4), (4, 5)}
+    assert occupied_cells(trackers, 1) == last_cells == gate_cells(trackers, 1)
+    trackers.process(make_events([79], [63], 1, [int(wide_motion['t'][-1]) + 1]))
+    assert trackers.win_count[1] == 1
+
+
 def test_free_far_and_empty_inputs_give_no_samples():
     trackers = HasteTrackers(3, HasteParams())
     assert len(trackers.process(empty_events())) == 0
@@ -152,6 +195,19 @@ def test_a_still_pattern_gives_one_sample_per_interval_exactly():
     np.testing.assert_array_equal(np.diff(samples['t']), interval_us * 1000)
     # three whole cycles of the square in every window: the fit finds its centre exactly
     assert (samples['x'] == 32.0).all() and (samples['y'] == 32.0).all()
+
+
+def test_one_event_gives_a_sample_to_every_tracker_it_reaches():
+    count, step_us, window = 400, 50, 75
+    pixel = np.arange(count) % 25
+    events = make_events(30 + pixel % 5, 30 + pixel // 5, 1, np.arange(count) * step_us * 1000)
+    trackers = HasteTrackers(3, HasteParams(window_size=window, sample_interval_us=1000))
+    for k, x in enumerate((31, 32, 33)):
+        trackers.seed(k, x, 32)
+    trackers.process(events)
+    # one event 2 ms later: every tracker is due a sample, from the same packet of one event
+    late = make_events([32], [32], 1, [int(events['t'][-1]) + 2_000_000])
+    assert sorted(trackers.process(late)['id']) == [0, 1, 2]
 
 
 def test_samples_are_rate_limited_and_stamped_inside_the_window(scene):
@@ -227,3 +283,30 @@ def test_kernel_matches_oracle_on_a_spinning_wheel(wheel, direction):
     # the wheel turns by 28.6 degrees: about 7 rotations of 4 degrees, all one way
     assert len(rotations) >= 5
     assert all(naive.MOTIONS[move][2] == direction for move in rotations)
+
+
+@pytest.fixture(scope='module')
+def wide_motion():
+    """Events of the plane moving 5 x 4 px at 24 Hz."""
+    motion = Motion(omega=150.0, a_x=5.0, b_x=0.0, a_y=0.0, b_y=4.0)
+    return render_events(width=80, height=64, seconds=0.05, motion=motion, seed=4)[0]
+
+
+@pytest.mark.parametrize('rotation', [0.0, 25.0])
+def test_kernel_matches_oracle_while_window_events_trail_the_tracker(wide_motion, rotation):
+    # with a 400-event window the tracker moves 3 px and more while events of its window stay,
+    # so some leave the hypothesis table's reach (the range checks matter) and, turned by 25
+    # degrees, the patch (the table's -1 entries matter)
+    events = wide_motion
+    params = HasteParams(window_size=400, rotation_deg=rotation, sample_interval_us=200)
+    reach = params.patch_size // 2 - 1
+    trailing = []
+
+    def count_trailing(oracle):
+        if oracle.template is not None:
+            xs, ys = oracle.offsets()
+            trailing.append(bool(((np.abs(xs) > reach) | (np.abs(ys) > reach)).any()))
+
+    _, oracle = assert_kernel_matches_oracle(events, (40, 32), params, watch=count_trailing)
+    assert len(oracle.moves) >= 20
+    assert sum(trailing) > 1000

@@ -185,3 +185,217 @@ def test_without_a_grid_the_seeds_are_the_most_textured_first():
     # two rows of cells: the bottom one gets its tracker before the top one a second
     two_rows = choose_seeds(image, 3, 15, 20, 8, 0.0, grid=(1, 2))
     assert two_rows == [(40, 30), (80, 95), (80, 30)]
+
+
+def spotted_image(height, width, seed):
+    """Return a count image of sparse noise and a dozen bright squares of random strength."""
+    rng = np.random.default_rng(seed)
+    image = rng.poisson(0.5, (height, width)).astype(float)
+    for _ in range(12):
+        x, y = rng.integers(0, width), rng.integers(0, height)
+        image[max(y - 4, 0):y + 4, max(x - 4, 0):x + 4] += rng.uniform(2.0, 10.0)
+    return image
+
+
+@pytest.mark.parametrize('case', [
+    # (height, width, seed, count, patch, separation, border, grid, exclude, relative)
+    (72, 96, 0, 6, 15, 12, 8, (1, 1), (), 0.0),
+    (90, 120, 1, 8, 15, 12, 8, (2, 1), ((100, 20),), 0.05),
+    (60, 80, 2, 6, 15, 10, 4, (3, 2), ((10, 50), (70, 10)), 0.05),
+    (72, 96, 3, 9, 15, 12, 8, (4, 3), ((30, 30), (80, 60), (20, 65)), 0.1),
+    (80, 100, 4, 7, 19, 8, 10, (2, 3), ((95, 75), (5, 78), (50, 79)), 0.0),
+    (72, 96, 5, 12, 11, 9, 6, (3, 3), ((200, 40), (-5, 90), (40, 70)), 0.02),
+])
+def test_seeds_equal_the_oracle_of_the_documented_rule(case):
+    height, width, seed, count, patch, separation, border, grid, exclude, relative = case
+    image = spotted_image(height, width, seed)
+    want = naive_seeding.choose_seeds(image, count, patch, separation, border, 1e-3, exclude,
+                                      grid, relative)
+    assert len(want) >= 4
+    assert choose_seeds(image, count, patch, separation, border, 1e-3, exclude, grid,
+                        relative) == want
+
+
+@pytest.mark.parametrize('height, width, found', [
+    (35, 48, True),    # one row of 7-pixel squares inside the 14-pixel margins
+    (34, 48, False),   # a pixel short of it
+    (48, 35, True),    # one column
+    (48, 34, False),
+])
+def test_seeds_need_one_whole_candidate_square_inside_the_margin(height, width, found):
+    image = spotted_image(height, width, 6) + blob_image([((20, 20), 30.0)], width, height)
+    seeds = choose_seeds(image, 3, 15, 4, 14, 0.0)
+    assert seeds == naive_seeding.choose_seeds(image, 3, 15, 4, 14, 0.0)
+    assert bool(seeds) == found
+
+
+def test_a_seed_exactly_the_separation_away_and_exactly_at_the_floor_is_taken():
+    image = blob_image([((40, 30), 50.0), ((80, 30), 20.0)])
+    assert choose_seeds(image, 1, 15, 40, 8, 0.0, exclude=[(40, 30)]) == [(80, 30)]
+    assert choose_seeds(image, 1, 15, 41, 8, 0.0, exclude=[(40, 30)]) != [(80, 30)]
+    # the floor: the second spot's own score (as the choice computes it) still counts
+    spot = texture_score(np.sqrt(image), 15 // 2 - 3 | 1)[30, 80]
+    assert choose_seeds(image, 2, 15, 20, 8, spot) == [(40, 30), (80, 30)]
+    assert choose_seeds(image, 2, 15, 20, 8, np.nextafter(spot, np.inf)) == [(40, 30)]
+
+
+def events_of(image, count, t0, t1):
+    """Return ``count`` events cycling over the lit pixels of ``image``, evenly from t0 to t1."""
+    ys, xs = np.nonzero(image)
+    index = np.arange(count) % len(xs)
+    return make_events(xs[index], ys[index], 1, np.linspace(t0, t1, count).astype(np.int64))
+
+
+def test_keeper_seeds_at_exactly_seed_events_and_counts_afresh_after_each_seeding():
+    image = corner_image()
+    keeper = SeedKeeper(SeedingParams(num_trackers=1, seed_events=1000, seed_after_s=100.0,
+                                      min_separation=20, border=8), 15)
+    trackers = HasteTrackers(1, HasteParams(patch_size=15))
+    for start in (0, 10_000_000):
+        events = events_of(image, 1000, start, start + 999_000)
+        assert keeper.update(trackers, events[:999], 160, 120) == []
+        assert keeper.update(trackers, events[999:], 160, 120) == [0]
+        trackers.release(0)
+    # an empty packet changes nothing
+    assert keeper.update(trackers, make_events([], [], 1, []), 160, 120) == []
+    assert trackers.status[0] == FREE
+
+
+@pytest.mark.parametrize('t0', [0, 3_000_000_000])
+def test_a_sparse_scene_seeds_after_seed_after_s_with_a_tenth_of_seed_events(t0):
+    image = corner_image()
+    params = SeedingParams(num_trackers=1, seed_events=1005, seed_after_s=0.5,
+                           min_separation=20, border=8)
+    # 100 events (a tenth: 1005 // 10) over just under 0.5 s, then one at exactly 0.5 s
+    keeper, trackers = SeedKeeper(params, 15), HasteTrackers(1, HasteParams(patch_size=15))
+    events = events_of(image, 101, t0, t0 + 500_000_000)
+    assert keeper.update(trackers, events[:100], 160, 120) == []
+    assert keeper.update(trackers, events[100:], 160, 120) == [0]
+    # 99 events within a millisecond, one more 0.6 s later: a tenth after 0.5 s
+    keeper, trackers = SeedKeeper(params, 15), HasteTrackers(1, HasteParams(patch_size=15))
+    events = events_of(image, 99, t0, t0 + 1_000_000)
+    assert keeper.update(trackers, events, 160, 120) == []
+    late = events_of(image, 1, t0 + 600_000_000, t0 + 600_000_000)
+    assert keeper.update(trackers, late, 160, 120) == [0]
+    # 98 and one: still short of a tenth
+    keeper, trackers = SeedKeeper(params, 15), HasteTrackers(1, HasteParams(patch_size=15))
+    keeper.update(trackers, events[:98], 160, 120)
+    assert keeper.update(trackers, late, 160, 120) == []
+
+
+def near(trackers, k, spot):
+    """Return whether tracker k sits on the disc (of 8 px) around ``spot``."""
+    return (trackers.cx[k] - spot[0]) ** 2 + (trackers.cy[k] - spot[1]) ** 2 <= 8 ** 2
+
+
+def test_explicit_seeds_start_only_as_many_trackers_as_there_are_seeds():
+    trackers = HasteTrackers(3, HasteParams(patch_size=15))
+    keeper = SeedKeeper(SeedingParams(seeds=((30, 40), (80, 60))), 15)
+    assert keeper.update(trackers, make_events([30], [40], 1, [0]), 160, 120) == [0, 1]
+    assert trackers.status[2] == FREE
+
+
+def test_the_next_seeding_counts_only_the_events_since_the_last():
+    # 500 events on one spot seed it; 200 later on another are then alone in the count image
+    # (about 1000 of texture score on an empty view, 0.02 if the first ones had left a count
+    # of one everywhere: below min_score)
+    bright = blob_image([((40, 30), 50.0)])
+    faint = blob_image([((120, 90), 50.0)])
+    keeper = SeedKeeper(SeedingParams(num_trackers=1, seed_events=200, min_separation=20,
+                                      border=8, min_score=1.0, lost_after_us=10_000_000), 15)
+    trackers = HasteTrackers(1, HasteParams(patch_size=15))
+    assert keeper.update(trackers, events_of(bright > 1.0, 500, 0, 1000), 160, 120) == [0]
+    assert near(trackers, 0, (40, 30))
+    trackers.release(0)
+    assert keeper.update(trackers, events_of(faint > 1.0, 200, 2000, 3000), 160, 120) == [0]
+    assert near(trackers, 0, (120, 90))
+
+
+def test_a_rejected_spot_is_avoided_for_two_seconds_of_sensor_time():
+    image = blob_image([((40, 30), 50.0), ((120, 90), 20.0)])
+    image[image < 0.5] = 0.0
+    keeper = SeedKeeper(SeedingParams(num_trackers=1, seed_events=500, min_separation=20,
+                                      border=8, lost_after_us=10_000_000), 15)
+    trackers = HasteTrackers(1, HasteParams(patch_size=15))
+    assert keeper.update(trackers, events_of(image, 500, 0, 1000), 160, 120) == [0]
+    assert near(trackers, 0, (40, 30))
+    keeper.reject(trackers, 0, 1_000_000)
+    assert trackers.status[0] == FREE
+    # until 2 s after the rejection the spot is avoided: the other one is seeded
+    just_before = 2_001_000_000 - 1
+    assert keeper.update(trackers, events_of(image, 500, just_before - 1000, just_before),
+                         160, 120) == [0]
+    assert near(trackers, 0, (120, 90))
+    keeper.reject(trackers, 0, just_before)
+    keeper.update(trackers, events_of(image, 500, just_before + 1, 2_001_000_000), 160, 120)
+    # the first spot is free again at exactly 2 s; the second one is still avoided
+    assert near(trackers, 0, (40, 30))
+
+
+def test_a_running_tracker_keeps_its_spot_from_a_new_seed():
+    image = blob_image([((40, 30), 50.0), ((120, 90), 20.0)])
+    image[image < 0.5] = 0.0
+    keeper = SeedKeeper(SeedingParams(num_trackers=2, seed_events=500, min_separation=20,
+                                      border=8, lost_after_us=10_000_000), 15)
+    trackers = HasteTrackers(2, HasteParams(patch_size=15))
+    assert keeper.update(trackers, events_of(image, 500, 0, 1000), 160, 120) == [0, 1]
+    assert near(trackers, 0, (40, 30)) and near(trackers, 1, (120, 90))
+    trackers.release(1)
+    assert keeper.update(trackers, events_of(image, 500, 2000, 3000), 160, 120) == [1]
+    assert near(trackers, 1, (120, 90))
+
+
+SEEDS = ((40, 50), (100, 70))
+
+
+def restarted_after(setting, max_drift_px=3.0, silent_ns=0):
+    """Return the trackers that an explicit-seed keeper restarts once ``setting`` moved them.
+
+    ``setting(trackers)`` changes the seeded trackers' positions; both saw their last event
+    ``silent_ns`` before the packet (lost after 1 ms of silence).
+    """
+    keeper = SeedKeeper(SeedingParams(seeds=SEEDS, lost_after_us=1000,
+                                      max_drift_px=max_drift_px), 15)
+    trackers = HasteTrackers(2, HasteParams(patch_size=15))
+    assert keeper.update(trackers, make_events([0], [0], 1, [1000]), 160, 120) == [0, 1]
+    setting(trackers)
+    now = 50_000_000
+    trackers.last_event_t[:] = now - silent_ns
+    return keeper.update(trackers, make_events([0], [0], 1, [now]), 160, 120)
+
+
+def moved(k, dx=0, dy=0, x=None, y=None):
+    def setting(trackers):
+        trackers.cx[k] = SEEDS[k][0] + dx if x is None else x
+        trackers.cy[k] = SEEDS[k][1] + dy if y is None else y
+    return setting
+
+
+def test_trackers_at_their_seeds_hearing_events_are_kept():
+    assert restarted_after(moved(0)) == []
+    assert restarted_after(moved(1, dx=2, dy=2)) == []          # within 3 px
+    assert restarted_after(moved(0, dx=3)) == []                # exactly 3 px
+
+
+@pytest.mark.parametrize('k, dx, dy', [(0, -4, 0), (0, 4, 0), (1, 0, -4), (1, 0, 4),
+                                       (1, -3, -3)])
+def test_a_tracker_drifted_beyond_max_drift_px_is_restarted_at_its_seed(k, dx, dy):
+    assert restarted_after(moved(k, dx, dy)) == [k]
+
+
+def test_drift_is_not_checked_with_max_drift_px_zero_and_checked_from_one_pixel():
+    assert restarted_after(moved(0, dx=5, dy=5), max_drift_px=0.0) == []
+    assert restarted_after(moved(0, dx=2), max_drift_px=1.0) == [0]
+
+
+@pytest.mark.parametrize('x, y, lost', [
+    # half a 15-pixel patch and two pixels (9) from each edge of 160 x 120 is still inside
+    (9, 60, False), (8, 60, True), (150, 60, False), (151, 60, True),
+    (80, 9, False), (80, 8, True), (80, 110, False), (80, 111, True)])
+def test_a_tracker_at_the_border_is_restarted(x, y, lost):
+    assert restarted_after(moved(0, x=x, y=y), max_drift_px=0.0) == ([0] if lost else [])
+
+
+def test_a_tracker_silent_for_longer_than_lost_after_us_is_restarted():
+    assert restarted_after(moved(0), silent_ns=1_000_000) == []
+    assert restarted_after(moved(0), silent_ns=1_000_001) == [0, 1]

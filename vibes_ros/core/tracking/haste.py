@@ -374,9 +374,10 @@ class HasteTrackers:
         """Feed time-ordered events to every tracker; return the centroid samples produced."""
         params = self.params
         if len(events):
+            # per tracker at most one sample per event and per interval (and the first)
             span = int(events['t'][-1]) - int(events['t'][0])
             per_tracker = span // (params.sample_interval_us * 1000) + 2
-            capacity = min(len(events), per_tracker * self.capacity)
+            capacity = min(len(events), per_tracker) * self.capacity
         else:
             capacity = 0
         out_id = np.empty(capacity, np.int32)

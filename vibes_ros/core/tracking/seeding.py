@@ -64,10 +64,8 @@ def choose_seeds(image, count, patch_size, min_separation, border, min_score, ex
     score = texture_score(np.sqrt(image), gate_radius(patch_size) | 1)
     h, w = image.shape
     edge = max(border, patch_size // 2 + 2)
-    if h <= 2 * edge or w <= 2 * edge:
-        return []
     # candidates: the best pixel of each cell of half a patch, so sorting stays cheap
-    step = max(patch_size // 2, 1)
+    step = patch_size // 2         # patches are at least 8 pixels wide
     rows, cols = (h - 2 * edge) // step, (w - 2 * edge) // step
     if rows <= 0 or cols <= 0:
         return []
@@ -81,8 +79,7 @@ def choose_seeds(image, count, patch_size, min_separation, border, min_score, ex
     columns, grid_rows = grid
     textured = values.ravel() >= max(min_score, min_relative_score * values.max())
     order = np.flatnonzero(textured)[np.argsort(values.ravel()[textured])[::-1]]
-    cell_of = (np.minimum(xs.ravel() * columns // w, columns - 1) * grid_rows
-               + np.minimum(ys.ravel() * grid_rows // h, grid_rows - 1))
+    cell_of = xs.ravel() * columns // w * grid_rows + ys.ravel() * grid_rows // h
     # per grid cell its candidates, best last (popped first)
     candidates = [[] for _ in range(columns * grid_rows)]
     for flat in order[::-1]:
@@ -90,8 +87,9 @@ def choose_seeds(image, count, patch_size, min_separation, border, min_score, ex
     chosen = [tuple(point) for point in exclude]
     trackers = np.zeros(columns * grid_rows, np.int64)
     for px, py in chosen:
-        trackers[min(int(px) * columns // w, columns - 1) * grid_rows
-                 + min(int(py) * grid_rows // h, grid_rows - 1)] += 1
+        # a point beyond the image (a tracker past the edge) counts for the nearest cell
+        column = min(max(int(px) * columns // w, 0), columns - 1)
+        trackers[column * grid_rows + min(max(int(py) * grid_rows // h, 0), grid_rows - 1)] += 1
     queue = [(trackers[cell], -values.flat[found[-1]], cell)
              for cell, found in enumerate(candidates) if found]
     heapq.heapify(queue)
@@ -145,10 +143,12 @@ class SeedKeeper:
 
         ``check_lost=False`` skips releasing lost trackers (a stream checks every few packets).
         """
+        if not len(events):
+            return []       # no time and no counts: nothing to decide on
         params = self.params
         if self._image is None:
             self._image = np.zeros((height, width), np.float64)
-        now = int(events['t'][-1]) if len(events) else 0
+        now = int(events['t'][-1])
         if check_lost:
             for k in np.flatnonzero(self._lost(trackers, now, width, height)):
                 trackers.release(int(k))
@@ -156,7 +156,7 @@ class SeedKeeper:
         free = [int(k) for k in np.flatnonzero(trackers.status == FREE)]
         if not free:
             return []
-        if len(events) and not params.seeds:
+        if not params.seeds:
             # the count image is only needed while a tracker waits for a seed
             self._image += count_image(events, width, height)
             self._accumulated += len(events)
@@ -167,7 +167,7 @@ class SeedKeeper:
             free = [k for k in free if k < len(params.seeds)]
             seeds = [tuple(params.seeds[k]) for k in free]
         else:
-            waited = now - (self._accumulating_since or now) >= params.seed_after_s * 1e9
+            waited = now - self._accumulating_since >= params.seed_after_s * 1e9
             if self._accumulated < params.seed_events and not (
                     waited and self._accumulated >= params.seed_events // 10):
                 return []
