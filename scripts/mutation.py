@@ -94,7 +94,8 @@ TARGETS = {
                                                   jit=True),
     'vibes_ros/core/estimation/depth_map.py': Target(('test/core/estimation/test_depth_map.py',),
                                                      jit=True),
-    'vibes_ros/core/estimation/traces.py': Target(('test/cli/test_fit.py',)),
+    'vibes_ros/core/estimation/traces.py': Target(('test/core/estimation/test_traces.py',
+                                                   'test/cli/test_fit.py')),
     'vibes_ros/core/estimation/layouts.py': Target(('test/core/estimation/test_layouts.py',)),
     'vibes_ros/core/estimation/depth.py': Target(
         ('test/core/estimation/test_depth_frequency.py',), jit=True),

@@ -606,3 +606,22 @@ vibes_ros/core/estimation/harmonics.py:
     after: 'blocks[:, size + 1:2 * size + 1:2] = coefficients[:, :, 3]'
     reason: the block has 2 size columns, so the stop is clipped there, and the last column
       (2 size - 1) lies off the step of 2 from size + 1.
+vibes_ros/core/estimation/traces.py:
+  - function: choose_orders
+    before: 'for orders in range(max_orders + 1):'
+    after: 'for orders in range(max_orders + 2):'
+    reason: the extra fit's rms is never read (the orders tried stop at max_orders).
+  - function: choose_orders
+    before: 'squares = [np.square(nufft_init.fit_track(chosen, omega, 0.0, t_ref_ns, orders,'
+    after: 'squares = [np.square(nufft_init.fit_track(chosen, omega, 1.0, t_ref_ns, orders,'
+    reason: a phase origin turns the sine and cosine columns of every order into another basis
+      of the same space; the least-squares residual is the same.
+  - function: choose_orders
+    before: 'gaining = [k for k in range(2, max_orders + 1) if left[k] <= (1.0 - ORDER_GAIN) * left[k - 1]]'
+    after: 'gaining = [k for k in range(2, max_orders + 1) if left[k] < (1.0 - ORDER_GAIN) * left[k - 1]]'
+    reason: differs only where an order takes exactly 5 % off the rms, to the last bit.
+  - function: load_traces
+    before: 'if len(x) != len(y) or np.abs(x[:, 1] - y[:, 1]).max() > 1e-6:'
+    after: 'if len(x) != len(y) or np.abs(x[:, 1] - y[:, 1]).max() >= 1e-6:'
+    reason: differs only for two times exactly 1e-6 s apart after their decimal reading, to
+      the last bit.

@@ -117,3 +117,97 @@ def test_sharpening_finds_the_motion_from_far_below_it(events, start):
     # from the motion itself nothing sharper is found far from it
     again, _ = sharpen_plane(events, 0, 0.0, 300.0, plane, 80, 64)
     np.testing.assert_allclose(again, plane, atol=0.05)
+
+
+@pytest.mark.parametrize('x_target, y_target', [
+    ((1.0, 0.0), (8.0, 7 * math.pi / 4)), ((2.0, math.pi / 4), (4.0, math.pi)),
+    ((4.0, 3 * math.pi / 4), (1.0, math.pi / 2)), ((8.0, 3 * math.pi / 2), (2.0, 0.0))])
+def test_the_grid_start_tries_every_amplitude_and_phase_of_each_axis(x_target, y_target):
+    from vibes_ros.core.estimation.refine import _grid_start
+    # a sharpness that peaks on one grid point per axis (amplitude, phase of the fundamental)
+    want = np.array([[x_target[0] * math.cos(x_target[1]), x_target[0] * math.sin(x_target[1]),
+                      y_target[0] * math.cos(y_target[1]), y_target[0] * math.sin(y_target[1])],
+                     [0.3, -0.2, 0.1, 0.4]])
+
+    def peaking_at(peak):
+        return lambda values: -np.square(values.reshape(peak.shape)[0] - peak[0]).sum()
+
+    start = np.array([[0.1, 0.0, 0.0, -0.1], [0.3, -0.2, 0.1, 0.4]])
+    np.testing.assert_allclose(_grid_start(start, peaking_at(want)), want, atol=1e-12)
+    # a start off the grid, sharper than every grid point, is kept
+    np.testing.assert_array_equal(_grid_start(want + 1e-3, peaking_at(want + 1e-3)),
+                                  want + 1e-3)
+
+
+@pytest.fixture(scope='module')
+def wide_events():
+    """Events of a 6 x 4.2 px motion, wider than one ascent's basin on the sensor's pixels."""
+    motion = Motion(omega=300.0, a_x=6.0, b_x=0.0, a_y=0.0, b_y=4.2)
+    return render_events(width=80, height=64, seconds=0.06, motion=motion, seed=3)[0]
+
+
+def test_coarse_stages_widen_the_ascents_basin(wide_events):
+    from vibes_ros.core.estimation.refine import sharpen_plane
+    start = np.array([[6.0, 0.0, 0.0, 0.0]])
+    plane, gain = sharpen_plane(wide_events, 0, 0.0, 300.0, start, 80, 64)
+    np.testing.assert_allclose(plane, [[6.0, 0.0, 0.0, 4.2]], atol=0.1)
+    # the gain is the variance after over before
+    assert gain == pytest.approx(
+        warped_variance(wide_events, 0, 0.0, 300.0, plane, 80, 64)
+        / warped_variance(wide_events, 0, 0.0, 300.0, start, 80, 64), rel=1e-9)
+    # on the sensor's pixels alone the ascent stops short of it
+    alone, _ = sharpen_plane(wide_events, 0, 0.0, 300.0, start, 80, 64, scales=(1.0,))
+    assert np.abs(alone - [[6.0, 0.0, 0.0, 4.2]]).max() > 0.5
+
+
+def test_sharpening_a_few_events_or_none(events):
+    from vibes_ros.core.estimation.refine import sharpen_plane
+    start = np.zeros((1, 4))
+    plane, gain = sharpen_plane(events[:0], 0, 0.0, 300.0, start, 80, 64)
+    assert gain == 1.0 and (plane == start).all()
+    # 300 events: an image variance under 1, still made sharper
+    few = events[:300]
+    assert warped_variance(few, 0, 0.0, 300.0, start, 80, 64) < 1.0
+    plane, gain = sharpen_plane(few, 0, 0.0, 300.0, start, 80, 64)
+    assert gain > 1.2
+
+
+@pytest.mark.parametrize('values, vertex', [
+    ([-1.69, -0.09, -0.49, -2.89], 1.3),           # -(x - 1.3)^2 at 0, 1, 2, 3
+    ([-2.89, -0.49, -0.09, -1.69], 1.7),           # -(x - 1.7)^2
+    ([0.0, 1.0, 1.0, 0.0], 1.5),                   # ties: the first best and its neighbours
+    ([-0.09, -0.49, -2.89], 0.0),                  # best at an end: no parabola
+    ([-2.89, -0.49, -0.09], 2.0),
+])
+def test_parabola_vertex_against_the_formula(values, vertex):
+    from vibes_ros.core.estimation.refine import parabola_vertex
+    grid = np.arange(len(values), dtype=float)
+    assert parabola_vertex(np.array(values), grid) == pytest.approx(vertex, abs=1e-12)
+    # on a grid of step 0.25 from 0.5 the vertex scales and moves with it
+    assert parabola_vertex(np.array(values), 0.5 + 0.25 * grid) == pytest.approx(
+        0.5 + 0.25 * vertex, abs=1e-12)
+
+
+def test_no_correction_is_the_identity():
+    correction = PlaneCorrection()
+    assert (correction.scale, correction.phase, correction.gain, correction.inside) == (
+        1.0, 0.0, 1.0, True)
+    plane = np.array([[2.0, 1.0, -1.0, 1.5], [0.5, 0.25, 0.0, -0.5]])
+    np.testing.assert_allclose(correction.apply(plane), plane, atol=1e-15)
+    assert refine_plane(np.zeros(0, events_dtype()), 0, 0.0, 300.0, plane, 80, 64) == correction
+    assert refine_plane(np.zeros(3, events_dtype()), 0, 0.0, 300.0, 0 * plane, 80, 64) == (
+        correction)
+
+
+def events_dtype():
+    from vibes_ros.core.events import EVENT_DTYPE
+    return EVENT_DTYPE
+
+
+def test_a_correction_gain_is_its_sharpness_over_the_planes(events):
+    plane = np.array([TRUTH]) * 0.9
+    correction = refine_plane(events, 0, 0.0, 300.0, plane, 80, 64)
+    assert correction.inside and correction.scale == pytest.approx(1 / 0.9, abs=0.02)
+    assert correction.gain == pytest.approx(
+        warped_variance(events, 0, 0.0, 300.0, correction.apply(plane), 80, 64)
+        / warped_variance(events, 0, 0.0, 300.0, plane, 80, 64), rel=1e-9)

@@ -109,10 +109,10 @@ def parabola_vertex(values, grid):
     """Return the peak of ``values`` on the even ``grid``: a parabola through the best three."""
     best = int(np.argmax(values))
     if 0 < best < len(values) - 1:
+        # the first best: left < centre >= right, so the parabola opens downwards
         left, centre, right = values[best - 1:best + 2]
-        denominator = left - 2.0 * centre + right
-        if denominator < 0.0:
-            return grid[best] + 0.5 * (grid[1] - grid[0]) * (left - right) / denominator
+        return grid[best] + 0.5 * (grid[1] - grid[0]) * (left - right) / (
+            left - 2.0 * centre + right)
     return grid[best]
 
 

@@ -49,13 +49,15 @@ def _numbers(path):
         [float(value) for value in first]
     except ValueError:
         header, lines = [name.lower() for name in first], lines[1:]
+    if not lines:
+        raise TraceError(f'{path} holds no samples')
     try:
         rows = [[float(value) for value in line.replace(',', ' ').split()] for line in lines]
-        table = np.array(rows, np.float64)
     except ValueError as error:
         raise TraceError(f'{path}: every line must hold numbers ({error})') from error
-    if table.ndim != 2 or not len(table):
+    if len({len(row) for row in rows}) != 1:
         raise TraceError(f'{path}: every line must hold the same number of values')
+    table = np.array(rows, np.float64)
     if not np.isfinite(table).all():
         raise TraceError(f'{path}: a value is not finite')
     return header, table
@@ -79,7 +81,8 @@ def load_traces(paths):
             raise TraceError(f'{paths[0]} holds one axis ("position,time_s"): give the x file '
                              'and then the y file')
         names = header or ['t', 'x', 'y', 'id'][:table.shape[1]]
-        if len(names) != table.shape[1] or not {'t', 'x', 'y'} <= set(names):
+        if len(names) != table.shape[1] or len(set(names)) != len(names) or not (
+                {'t', 'x', 'y'} <= set(names) <= {'t', 'x', 'y', 'id'}):
             raise TraceError(f'{paths[0]}: columns must be t, x, y and optionally id '
                              f'(got {names})')
         column = {name: table[:, names.index(name)] for name in names}
@@ -141,7 +144,7 @@ def choose_orders(groups, omega, t_ref_ns, omega_min, max_orders=MAX_ORDERS):
                                                   omega_min)[1]).sum()
                    for chosen in groups.values()]
         left.append(math.sqrt(sum(squares)))
-    gaining = [k for k in range(1, max_orders + 1) if left[k] <= (1.0 - ORDER_GAIN) * left[k - 1]]
+    gaining = [k for k in range(2, max_orders + 1) if left[k] <= (1.0 - ORDER_GAIN) * left[k - 1]]
     return max(gaining, default=1)
 
 
