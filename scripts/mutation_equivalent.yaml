@@ -625,3 +625,13 @@ vibes_ros/core/estimation/traces.py:
     after: 'if len(x) != len(y) or np.abs(x[:, 1] - y[:, 1]).max() >= 1e-6:'
     reason: differs only for two times exactly 1e-6 s apart after their decimal reading, to
       the last bit.
+vibes_ros/core/estimation/layouts.py:
+  - function: harmonic_points
+    before: 'plane = np.asarray(plane, np.float64).reshape(-1, harmonics.PLANE_COLUMNS)'
+    after: 'plane = np.asarray(plane, np.float64).reshape(- 2, harmonics.PLANE_COLUMNS)'
+    reason: numpy takes any negative size as the one to infer.
+vibes_ros/core/estimation/refine.py:
+  - function: sharpen_plane
+    before: 'plane = np.asarray(plane, np.float64).reshape(-1, harmonics.PLANE_COLUMNS)'
+    after: 'plane = np.asarray(plane, np.float64).reshape(- 2, harmonics.PLANE_COLUMNS)'
+    reason: numpy takes any negative size as the one to infer.

@@ -5,6 +5,7 @@ import pytest
 
 from naive.compensation import compensate
 from vibes_ros.bench.decode import golden_payload, vibrating_scene_events
+from vibes_ros.core.codecs import evt3_words as words
 from vibes_ros.core.codecs.evt3 import Evt3Decoder, Evt3Encoder
 from vibes_ros.core.compensation_evt3 import Evt3Shifter
 
@@ -57,3 +58,52 @@ def test_the_real_recording_with_triggers_and_back_steps_equals_the_event_path()
 def test_an_odd_payload_is_a_clear_error():
     with pytest.raises(ValueError, match='16-bit words'):
         Evt3Shifter(WIDTH, HEIGHT).shift(np.zeros(3, np.uint8), 0, *MOTION, PLANE)
+
+
+def random_words(rng, count, width, height):
+    """Return EVT 3.0 words of every type in random order, addresses near and past the edges.
+
+    The clock steps forward, back a little (jitter) and back a lot (a wrap of its 24 bits); the
+    stream starts mid-way: events come before the time, the row and the vector base are known.
+    """
+    codes = rng.choice([words.ADDR_Y, words.ADDR_X, words.VECT_BASE_X, words.VECT_12,
+                        words.VECT_8, words.TIME_LOW, words.TIME_HIGH, words.EXT_TRIGGER,
+                        words.OTHERS, words.CONTINUED_4, words.CONTINUED_12, 0x1, 0x9],
+                       size=count, p=[0.12, 0.25, 0.1, 0.12, 0.08, 0.12, 0.07, 0.04, 0.03,
+                                      0.02, 0.02, 0.015, 0.015])
+    high = 3000
+    values = np.zeros(count, np.int64)
+    for index, code in enumerate(codes):
+        polarity = int(rng.integers(0, 2)) << words.ADDRESS_BITS
+        if code == words.ADDR_Y:
+            system = polarity if rng.random() < 0.1 else 0     # bit 11: the system type
+            values[index] = int(rng.integers(0, height + 6)) | system
+        elif code in (words.ADDR_X, words.VECT_BASE_X):
+            values[index] = int(rng.integers(0, width + 6)) | polarity
+        elif code == words.TIME_HIGH:
+            step = rng.choice([1, 0, -3, -3000])       # on, jitter, a wrap
+            high = (high + int(step)) % (1 << words.TIME_WORD_BITS)
+            values[index] = high
+        else:
+            values[index] = int(rng.integers(0, 1 << words.TIME_WORD_BITS))
+    return ((codes.astype(np.int64) << words.CODE_SHIFT) | values).astype('<u2').view(np.uint8)
+
+
+@pytest.mark.parametrize('seed', range(4))
+def test_random_words_of_every_type_shift_as_the_event_path_in_any_pieces(seed):
+    rng = np.random.default_rng(seed)
+    width, height = 64, 48
+    payload = random_words(rng, 20_000, width, height)
+    decoder = Evt3Decoder(width, height, threads=1)
+    decoded = decoder.decode(payload, 7_000_000)
+    expected = compensate(decoded.events, *MOTION, PLANE[None, None], width, height)[0]
+    assert len(expected) > 1000 and len(decoded.triggers) > 100
+    cuts = np.sort(rng.choice(np.arange(1, payload.size // 2), 9, replace=False)) * 2
+    parts = np.split(payload, cuts)
+    shifter = Evt3Shifter(width, height)
+    out = Evt3Decoder(width, height, threads=1)
+    shifted = [out.decode(shifter.shift(part, 7_000_000, *MOTION, PLANE), 7_000_000)
+               for part in parts]
+    np.testing.assert_array_equal(np.concatenate([part.events for part in shifted]), expected)
+    np.testing.assert_array_equal(np.concatenate([part.triggers for part in shifted]),
+                                  decoded.triggers)

@@ -8,7 +8,11 @@ before the first event that needs them after the shift changed; ADDR_X moves its
 vector whose shifted columns all lie on the sensor stays one word; one that crosses the border
 is split into ADDR_X words for the columns left on it. Events decoders would drop (outside the
 sensor, or before time and row are known) and events moved off the sensor are dropped and
-counted. The result decodes to what decoding and then compensation.compensate give.
+counted. A decoder holds its time at the last event it read when the clock steps back, also
+at an event it drops: where the last event of a time was dropped, one event word off the
+sensor (row ADDRESS_LIMIT - 1, which a decoder counts out of range) stands in for it before
+the clock moves, so the events after a back step decode at the same time. The result decodes
+to what decoding and then compensation.compensate give.
 """
 
 import numpy as np
@@ -28,7 +32,8 @@ _LAST_T = 5      # last delivered event time in ns before the time base (-1 befo
 _OUT_ROW = 6     # ADDR_Y value last written (-1: none, or stale)
 _OUT_BASE = 7    # output vector base column after the last vector word written (-1: stale)
 _OUT_POLARITY = 8
-_STATE_SIZE = 9
+_OUT_LAST_T = 9  # the last event time the written words give a decoder (-1 before any)
+_STATE_SIZE = 10
 
 _SEEN_HIGH = 1
 _TIME_KNOWN = 2
@@ -37,6 +42,8 @@ _BASE_KNOWN = 8
 
 _ADDRESS_MASK = words.ADDRESS_LIMIT - 1
 _POLARITY_BIT = words.ADDRESS_LIMIT
+#: The row of the stand-in for a dropped event: beyond every sensor an EVT 3.0 word addresses.
+_OFF_ROW = words.ADDRESS_LIMIT - 1
 
 
 @kernel
@@ -58,6 +65,7 @@ def _shift_evt3_kernel(data, state, time_base_ns, t_ref, theta_ref, omega, coeff
     out_row = state[_OUT_ROW]
     out_base = state[_OUT_BASE]
     out_polarity = state[_OUT_POLARITY]
+    out_last_t = state[_OUT_LAST_T]
     n_out = 0
     dropped = 0
     shift_t = np.int64(-1)     # the time the shift below belongs to
@@ -68,6 +76,9 @@ def _shift_evt3_kernel(data, state, time_base_ns, t_ref, theta_ref, omega, coeff
         code = word >> words.CODE_SHIFT
         value = word & words.TIME_WORD_MASK
         if code == words.TIME_HIGH or code == words.TIME_LOW:
+            # a dropped event's time, not yet in the words written, before the clock moves
+            n_out, out_row, out_last_t = _stand_in(out, n_out, out_row, out_last_t, last_t,
+                                                   True)
             if code == words.TIME_HIGH:
                 wrapped = ((clock >> words.TIME_WORD_BITS) & words.TIME_WORD_MASK) - value > \
                     words.WRAP_TOLERANCE
@@ -94,6 +105,7 @@ def _shift_evt3_kernel(data, state, time_base_ns, t_ref, theta_ref, omega, coeff
         if code != words.ADDR_X and not is_vector:
             if code == words.EXT_TRIGGER and flags & _TIME_KNOWN:
                 last_t = max(clock * NS_PER_US, last_t)     # a trigger holds time as events do
+                out_last_t = last_t
             out[n_out] = data[position]     # triggers and words decoders skip: unchanged
             n_out += 1
             continue
@@ -107,6 +119,7 @@ def _shift_evt3_kernel(data, state, time_base_ns, t_ref, theta_ref, omega, coeff
             continue
         # the decoder's time: held at the last delivered one when the clock stepped back
         t_now = max(clock * NS_PER_US, last_t)
+        held = t_now > clock * NS_PER_US
         last_t = t_now
         if t_now != shift_t:
             shift_x, shift_y = pixel_shift(t_now + time_base_ns, t_ref, theta_ref, omega,
@@ -117,6 +130,7 @@ def _shift_evt3_kernel(data, state, time_base_ns, t_ref, theta_ref, omega, coeff
         if y >= height or new_y < 0 or new_y >= height:
             dropped += count
             base += span if is_vector else 0
+            n_out, out_row, out_last_t = _stand_in(out, n_out, out_row, out_last_t, t_now, held)
             continue
         new_row = (row & ~_ADDRESS_MASK) | new_y
         if code == words.ADDR_X:
@@ -124,6 +138,8 @@ def _shift_evt3_kernel(data, state, time_base_ns, t_ref, theta_ref, omega, coeff
             new_x = x + shift_x
             if x >= width or new_x < 0 or new_x >= width:
                 dropped += 1
+                n_out, out_row, out_last_t = _stand_in(out, n_out, out_row, out_last_t, t_now,
+                                                       held)
                 continue
             if out_row != new_row:
                 out[n_out] = _word(words.ADDR_Y, new_row)
@@ -131,6 +147,7 @@ def _shift_evt3_kernel(data, state, time_base_ns, t_ref, theta_ref, omega, coeff
                 out_row = new_row
             out[n_out] = _word(words.ADDR_X, (value & _POLARITY_BIT) | new_x)
             n_out += 1
+            out_last_t = t_now
             continue
         # columns decoders drop (beyond the sensor) go first
         keep = min(max(width - base, 0), span)
@@ -139,6 +156,7 @@ def _shift_evt3_kernel(data, state, time_base_ns, t_ref, theta_ref, omega, coeff
         new_base = base + shift_x
         base += span
         if inside == 0:
+            n_out, out_row, out_last_t = _stand_in(out, n_out, out_row, out_last_t, t_now, held)
             continue
         if out_row != new_row:
             out[n_out] = _word(words.ADDR_Y, new_row)
@@ -153,6 +171,7 @@ def _shift_evt3_kernel(data, state, time_base_ns, t_ref, theta_ref, omega, coeff
             n_out += 1
             out_base = new_base + span
             out_polarity = polarity
+            out_last_t = t_now
             continue
         # across the border: one ADDR_X per column left on the sensor
         for bit in range(span):
@@ -163,6 +182,8 @@ def _shift_evt3_kernel(data, state, time_base_ns, t_ref, theta_ref, omega, coeff
                     continue
                 out[n_out] = _word(words.ADDR_X, (polarity << words.ADDRESS_BITS) | column)
                 n_out += 1
+                out_last_t = t_now
+        n_out, out_row, out_last_t = _stand_in(out, n_out, out_row, out_last_t, t_now, held)
     state[_CLOCK] = clock
     state[_FLAGS] = flags
     state[_ROW] = row
@@ -172,7 +193,25 @@ def _shift_evt3_kernel(data, state, time_base_ns, t_ref, theta_ref, omega, coeff
     state[_OUT_ROW] = out_row
     state[_OUT_BASE] = out_base
     state[_OUT_POLARITY] = out_polarity
+    state[_OUT_LAST_T] = out_last_t
     return n_out, dropped
+
+
+@kernel
+def _stand_in(out, n_out, out_row, out_last_t, t_now, due):
+    """Return (n_out, out_row, out_last_t) after an off-sensor event word at ``t_now`` where
+    the words written would leave a decoder's time hold behind the input's.
+
+    ``due``: write it now (the clock is held, or is about to move); else it waits for the next
+    time word, as an event written at the same time moves the hold as well.
+    """
+    if not due or out_last_t >= t_now:
+        return n_out, out_row, out_last_t
+    if out_row != _OFF_ROW:
+        out[n_out] = _word(words.ADDR_Y, _OFF_ROW)
+        n_out += 1
+    out[n_out] = _word(words.ADDR_X, 0)
+    return n_out + 1, _OFF_ROW, t_now
 
 
 @kernel
@@ -202,7 +241,7 @@ class Evt3Shifter:
         """Rewrite for a ``width`` x ``height`` sensor."""
         self.width, self.height = int(width), int(height)
         self._state = np.zeros(_STATE_SIZE, np.int64)
-        self._state[[_LAST_T, _OUT_ROW, _OUT_BASE, _OUT_POLARITY]] = -1
+        self._state[[_LAST_T, _OUT_ROW, _OUT_BASE, _OUT_POLARITY, _OUT_LAST_T]] = -1
         self.dropped = 0
 
     def shift(self, payload, time_base_ns, t_ref_ns, theta_ref, omega, plane):
