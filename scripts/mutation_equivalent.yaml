@@ -195,11 +195,6 @@ vibes_ros/core/tracking/haste.py:
     before: '(0, 0, 1), (0, 0, -1)], dtype=np.int64)'
     after: '(0, 0, 1), (0, 1, -1)], dtype=np.int64)'
     reason: the translation of a rotation hypothesis is never read.
-  - function: <module>
-    before: 'CELL_SHIFT = 4'
-    after: 'CELL_SHIFT = 5'
-    reason: the occupancy cells only let events far from every tracker skip the trackers;
-      larger cells skip fewer, the trackers still check each event against their gate.
   - function: hypothesis_lut
     before: 'cos_a, sin_a = math.cos(-spin * angle), math.sin(-spin * angle)'
     after: 'cos_a, sin_a = math.cos(spin * angle), math.sin(-spin * angle)'
@@ -281,23 +276,6 @@ vibes_ros/core/tracking/haste.py:
     before: 'def __init__(self, capacity, haste_params, width=4096, height=4096):'
     after: 'def __init__(self, capacity, haste_params, width=4096, height= 4097):'
     reason: the same for the rows.
-  - function: __init__
-    before: self.mask = np.zeros(((height >> CELL_SHIFT) + 1, (width >> CELL_SHIFT) + 1), np.int64)
-    after: self.mask = np.zeros(((height << CELL_SHIFT) + 1, (width >> CELL_SHIFT) + 1), np.int64)
-    reason: more cell rows below the sensor, which no gate within the old rows marks and no
-      event within them reads; events beyond the old rows still find no tracker's bit.
-  - function: __init__
-    before: self.mask = np.zeros(((height >> CELL_SHIFT) + 1, (width >> CELL_SHIFT) + 1), np.int64)
-    after: self.mask = np.zeros(((height >> CELL_SHIFT) + 2, (width >> CELL_SHIFT) + 1), np.int64)
-    reason: one more cell row (see the row above).
-  - function: __init__
-    before: self.mask = np.zeros(((height >> CELL_SHIFT) + 1, (width >> CELL_SHIFT) + 1), np.int64)
-    after: self.mask = np.zeros(((height >> CELL_SHIFT) + 1, (width << CELL_SHIFT) + 1), np.int64)
-    reason: more cell columns (see the rows).
-  - function: __init__
-    before: self.mask = np.zeros(((height >> CELL_SHIFT) + 1, (width >> CELL_SHIFT) + 1), np.int64)
-    after: self.mask = np.zeros(((height >> CELL_SHIFT) + 1, (width >> CELL_SHIFT) + 2), np.int64)
-    reason: one more cell column.
   - function: seed
     before: 'def seed(self, k, x, y, t_ns=0):'
     after: 'def seed(self, k, x, y, t_ns= 1):'

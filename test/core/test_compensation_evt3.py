@@ -55,6 +55,12 @@ def test_the_real_recording_with_triggers_and_back_steps_equals_the_event_path()
     np.testing.assert_array_equal(triggers, original)
 
 
+def test_a_sensor_without_a_row_off_it_is_a_clear_error():
+    for height in (0, 2048):
+        with pytest.raises(ValueError, match='1 to 2047 rows'):
+            Evt3Shifter(WIDTH, height)
+
+
 def test_an_odd_payload_is_a_clear_error():
     with pytest.raises(ValueError, match='16-bit words'):
         Evt3Shifter(WIDTH, HEIGHT).shift(np.zeros(3, np.uint8), 0, *MOTION, PLANE)
@@ -77,7 +83,7 @@ def random_words(rng, count, width, height):
         polarity = int(rng.integers(0, 2)) << words.ADDRESS_BITS
         if code == words.ADDR_Y:
             system = polarity if rng.random() < 0.1 else 0     # bit 11: the system type
-            values[index] = int(rng.integers(0, height + 6)) | system
+            values[index] = int(rng.integers(0, min(height + 6, words.ADDRESS_LIMIT))) | system
         elif code in (words.ADDR_X, words.VECT_BASE_X):
             values[index] = int(rng.integers(0, width + 6)) | polarity
         elif code == words.TIME_HIGH:
@@ -89,10 +95,20 @@ def random_words(rng, count, width, height):
     return ((codes.astype(np.int64) << words.CODE_SHIFT) | values).astype('<u2').view(np.uint8)
 
 
-@pytest.mark.parametrize('seed', range(4))
-def test_random_words_of_every_type_shift_as_the_event_path_in_any_pieces(seed):
+def events_held(payload):
+    """Return how many events the CD words of ``payload`` hold (ADDR_X 1, a vector its bits)."""
+    data = payload.view('<u2').astype(np.int64)
+    code, value = data >> words.CODE_SHIFT, data & words.TIME_WORD_MASK
+    bits = np.array([bin(mask).count('1') for mask in range(1 << words.VECT_12_WIDTH)])
+    return int((code == words.ADDR_X).sum() + bits[value[code == words.VECT_12]].sum()
+               + bits[value[code == words.VECT_8] & 0xFF].sum())
+
+
+@pytest.mark.parametrize('seed, height', [(0, 48), (1, 48), (2, 48), (3, 2047)])
+def test_random_words_of_every_type_shift_as_the_event_path_in_any_pieces(seed, height):
+    # 2047 rows: the tallest sensor whose words leave a row (2047) off it for a stand-in
     rng = np.random.default_rng(seed)
-    width, height = 64, 48
+    width = 64
     payload = random_words(rng, 20_000, width, height)
     decoder = Evt3Decoder(width, height, threads=1)
     decoded = decoder.decode(payload, 7_000_000)
@@ -107,3 +123,10 @@ def test_random_words_of_every_type_shift_as_the_event_path_in_any_pieces(seed):
     np.testing.assert_array_equal(np.concatenate([part.events for part in shifted]), expected)
     np.testing.assert_array_equal(np.concatenate([part.triggers for part in shifted]),
                                   decoded.triggers)
+    # every event a word held was written or counted
+    assert shifter.dropped == events_held(payload) - len(expected)
+    # and the words written do not depend on where the payload was cut
+    whole = Evt3Shifter(width, height).shift(payload, 7_000_000, *MOTION, PLANE)
+    again = Evt3Shifter(width, height)
+    np.testing.assert_array_equal(
+        np.concatenate([again.shift(part, 7_000_000, *MOTION, PLANE) for part in parts]), whole)

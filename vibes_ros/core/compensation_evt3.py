@@ -238,7 +238,10 @@ class Evt3Shifter:
     """Compensate one EVT 3.0 stream in place of its words (payloads must arrive in order)."""
 
     def __init__(self, width, height):
-        """Rewrite for a ``width`` x ``height`` sensor."""
+        """Rewrite for a ``width`` x ``height`` sensor (under 2048 rows: one row stays off it)."""
+        if not 0 < int(height) <= _OFF_ROW:
+            raise ValueError(f'EVT 3.0 words are rewritten for sensors of 1 to {_OFF_ROW} rows, '
+                             f'not {height}')
         self.width, self.height = int(width), int(height)
         self._state = np.zeros(_STATE_SIZE, np.int64)
         self._state[[_LAST_T, _OUT_ROW, _OUT_BASE, _OUT_POLARITY, _OUT_LAST_T]] = -1
