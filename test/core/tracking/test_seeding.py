@@ -295,15 +295,28 @@ def test_explicit_seeds_start_only_as_many_trackers_as_there_are_seeds():
     assert trackers.status[2] == FREE
 
 
+def keeper_and_bank(count, **settings):
+    """Return a keeper of ``count`` trackers of 15 px (seeding after 500 events) and its bank."""
+    params = dict(num_trackers=count, seed_events=500, min_separation=20, border=8,
+                  lost_after_us=10_000_000)
+    return (SeedKeeper(SeedingParams(**{**params, **settings}), 15),
+            HasteTrackers(count, HasteParams(patch_size=15)))
+
+
+def two_spots():
+    """Return a count image of a bright spot at (40, 30) and a fainter one at (120, 90)."""
+    image = blob_image([((40, 30), 50.0), ((120, 90), 20.0)])
+    image[image < 0.5] = 0.0
+    return image
+
+
 def test_the_next_seeding_counts_only_the_events_since_the_last():
     # 500 events on one spot seed it; 200 later on another are then alone in the count image
     # (about 1000 of texture score on an empty view, 0.02 if the first ones had left a count
     # of one everywhere: below min_score)
     bright = blob_image([((40, 30), 50.0)])
     faint = blob_image([((120, 90), 50.0)])
-    keeper = SeedKeeper(SeedingParams(num_trackers=1, seed_events=200, min_separation=20,
-                                      border=8, min_score=1.0, lost_after_us=10_000_000), 15)
-    trackers = HasteTrackers(1, HasteParams(patch_size=15))
+    keeper, trackers = keeper_and_bank(1, seed_events=200, min_score=1.0)
     assert keeper.update(trackers, events_of(bright > 1.0, 500, 0, 1000), 160, 120) == [0]
     assert near(trackers, 0, (40, 30))
     trackers.release(0)
@@ -312,11 +325,8 @@ def test_the_next_seeding_counts_only_the_events_since_the_last():
 
 
 def test_a_rejected_spot_is_avoided_for_two_seconds_of_sensor_time():
-    image = blob_image([((40, 30), 50.0), ((120, 90), 20.0)])
-    image[image < 0.5] = 0.0
-    keeper = SeedKeeper(SeedingParams(num_trackers=1, seed_events=500, min_separation=20,
-                                      border=8, lost_after_us=10_000_000), 15)
-    trackers = HasteTrackers(1, HasteParams(patch_size=15))
+    image = two_spots()
+    keeper, trackers = keeper_and_bank(1)
     assert keeper.update(trackers, events_of(image, 500, 0, 1000), 160, 120) == [0]
     assert near(trackers, 0, (40, 30))
     keeper.reject(trackers, 0, 1_000_000)
@@ -333,11 +343,8 @@ def test_a_rejected_spot_is_avoided_for_two_seconds_of_sensor_time():
 
 
 def test_a_running_tracker_keeps_its_spot_from_a_new_seed():
-    image = blob_image([((40, 30), 50.0), ((120, 90), 20.0)])
-    image[image < 0.5] = 0.0
-    keeper = SeedKeeper(SeedingParams(num_trackers=2, seed_events=500, min_separation=20,
-                                      border=8, lost_after_us=10_000_000), 15)
-    trackers = HasteTrackers(2, HasteParams(patch_size=15))
+    image = two_spots()
+    keeper, trackers = keeper_and_bank(2)
     assert keeper.update(trackers, events_of(image, 500, 0, 1000), 160, 120) == [0, 1]
     assert near(trackers, 0, (40, 30)) and near(trackers, 1, (120, 90))
     trackers.release(1)
