@@ -70,7 +70,8 @@ TARGETS = {
         'test/core/estimation/test_refine.py::test_warped_variance_matches_its_twin',
         'test/core/estimation/test_refine.py::'
         'test_sharpness_gradient_is_the_derivative_of_the_sharpness')),
-    'vibes_ros/core/compensation_evt3.py': Target(('test/core/test_compensation_evt3.py',)),
+    'vibes_ros/core/compensation_evt3.py': Target(('test/core/test_compensation_evt3.py',),
+                                                  jit=True),
     'vibes_ros/core/codecs/__init__.py': Target(('test/core/codecs/test_codec_registry.py',)),
     'vibes_ros/core/codecs/base.py': Target((
         'test/core/codecs/test_codec_base.py', 'test/core/codecs/test_codec_registry.py',
