@@ -613,3 +613,31 @@ vibes_ros/core/estimation/refine.py:
     before: 'plane = np.asarray(plane, np.float64).reshape(-1, harmonics.PLANE_COLUMNS)'
     after: 'plane = np.asarray(plane, np.float64).reshape(- 2, harmonics.PLANE_COLUMNS)'
     reason: numpy takes any negative size as the one to infer.
+vibes_ros/core/compensation_evt3.py:
+  - function: <module>
+    before: '_STATE_SIZE = 10'
+    after: '_STATE_SIZE = 11'
+    reason: a state slot that nothing reads or writes.
+  - function: <module>
+    before: '@kernel(fast=True)'
+    after: '@kernel(fast=False)'
+    reason: fastmath only lets the compiler reorder the floating-point sums of pixel_shift;
+      the shifts round to the same whole pixels (the tests compare them with the numpy
+      oracle's).
+  - function: _shift_evt3_kernel
+    before: shift_t = np.int64(-1)     # the time the shift below belongs to
+    after: shift_t = np.int64(1)     # the time the shift below belongs to
+    reason: an event's time is a whole microsecond in ns (a multiple of 1000, never 1), so the
+      first event still computes its shift.
+  - function: _shift_evt3_kernel
+    before: shift_t = np.int64(-1)     # the time the shift below belongs to
+    after: shift_t = np.int64(- 2)     # the time the shift below belongs to
+    reason: event times are never negative, so the first event still computes its shift.
+  - function: _shift_evt3_kernel
+    before: shift_x = np.int64(0)
+    after: shift_x = np.int64( 1)
+    reason: overwritten by the first event's shift before any use.
+  - function: _shift_evt3_kernel
+    before: shift_y = np.int64(0)
+    after: shift_y = np.int64( 1)
+    reason: overwritten by the first event's shift before any use.

@@ -69,9 +69,15 @@ def test_an_odd_payload_is_a_clear_error():
 def random_words(rng, count, width, height):
     """Return EVT 3.0 words of every type in random order, addresses near and past the edges.
 
-    The clock steps forward, back a little (jitter) and back a lot (a wrap of its 24 bits); the
-    stream starts mid-way: events come before the time, the row and the vector base are known.
+    The clock steps forward, back a little (jitter, up to exactly the tolerance) and back a lot
+    (a wrap of its 24 bits); the stream starts mid-way: events and triggers come before the
+    row, the vector base, any time word, and between the first TIME_HIGH and a TIME_LOW.
     """
+    preamble = [(words.ADDR_X, 5), (words.VECT_BASE_X, 3), (words.VECT_12, 0xFFF),
+                (words.ADDR_Y, 10), (words.TIME_LOW, 100), (words.ADDR_X, 7),
+                (words.VECT_12, 0x0F0), (words.EXT_TRIGGER, 0x001), (words.TIME_HIGH, 3000),
+                (words.ADDR_X, 9), (words.VECT_8, 0xFF), (words.EXT_TRIGGER, 0x101),
+                (words.TIME_LOW, 200)]
     codes = rng.choice([words.ADDR_Y, words.ADDR_X, words.VECT_BASE_X, words.VECT_12,
                         words.VECT_8, words.TIME_LOW, words.TIME_HIGH, words.EXT_TRIGGER,
                         words.OTHERS, words.CONTINUED_4, words.CONTINUED_12, 0x1, 0x9],
@@ -87,12 +93,14 @@ def random_words(rng, count, width, height):
         elif code in (words.ADDR_X, words.VECT_BASE_X):
             values[index] = int(rng.integers(0, width + 6)) | polarity
         elif code == words.TIME_HIGH:
-            step = rng.choice([1, 0, -3, -3000])       # on, jitter, a wrap
+            step = rng.choice([1, 0, -3, -10, -11, -3000])     # on, jitter, a wrap
             high = (high + int(step)) % (1 << words.TIME_WORD_BITS)
             values[index] = high
         else:
             values[index] = int(rng.integers(0, 1 << words.TIME_WORD_BITS))
-    return ((codes.astype(np.int64) << words.CODE_SHIFT) | values).astype('<u2').view(np.uint8)
+    codes = np.concatenate([[code for code, _ in preamble], codes]).astype(np.int64)
+    values = np.concatenate([[value for _, value in preamble], values])
+    return ((codes << words.CODE_SHIFT) | values).astype('<u2').view(np.uint8)
 
 
 def events_held(payload):
