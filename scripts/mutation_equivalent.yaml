@@ -641,3 +641,18 @@ vibes_ros/core/compensation_evt3.py:
     before: shift_y = np.int64(0)
     after: shift_y = np.int64( 1)
     reason: overwritten by the first event's shift before any use.
+  - function: _shift_evt3_kernel
+    before: ready = _TIME_KNOWN | _ROW_KNOWN | (_BASE_KNOWN if is_vector else 0)
+    after: ready = _TIME_KNOWN | _ROW_KNOWN | (_BASE_KNOWN if is_vector else 1)
+    reason: 1 is _SEEN_HIGH, which every state with _TIME_KNOWN has (a TIME_LOW sets that only
+      after a TIME_HIGH).
+  - function: _stand_in
+    before: out[n_out] = _word(words.ADDR_X, 0)
+    after: out[n_out] = _word(words.ADDR_X, 1)
+    reason: the stand-in's row (2047) is off every sensor the rewriter takes, so any column
+      is out of range.
+  - function: __init__
+    before: self._state[[_LAST_T, _OUT_ROW, _OUT_BASE, _OUT_POLARITY, _OUT_LAST_T]] = -1
+    after: self._state[[_LAST_T, _OUT_ROW, _OUT_BASE, _OUT_POLARITY, _OUT_LAST_T]] = - 2
+    reason: each is a "none yet" value below every value it is compared with (times, rows and
+      written bases are never negative, polarities are 0 or 1).

@@ -59,6 +59,38 @@ def test_a_sensor_without_a_row_off_it_is_a_clear_error():
     for height in (0, 2048):
         with pytest.raises(ValueError, match='1 to 2047 rows'):
             Evt3Shifter(WIDTH, height)
+    assert [Evt3Shifter(WIDTH, height).height for height in (1, 2047)] == [1, 2047]
+
+
+def stream(*pairs):
+    """Return the bytes of EVT 3.0 words given as (code, value) pairs."""
+    return np.array([(code << words.CODE_SHIFT) | value for code, value in pairs],
+                    '<u2').view(np.uint8)
+
+
+ON = 1 << words.ADDRESS_BITS       # the polarity bit of ADDR_X and VECT_BASE_X
+
+
+def test_with_no_motion_a_minimal_stream_is_rewritten_word_for_word():
+    # the first row (1) and the first base (1, polarity 1) are written: nothing came before
+    payload = stream((words.TIME_HIGH, 5), (words.TIME_LOW, 7), (words.ADDR_Y, 1),
+                     (words.VECT_BASE_X, ON | 1), (words.VECT_12, 0xFFF), (words.ADDR_X, ON | 30),
+                     (words.TIME_LOW, 8), (words.ADDR_X, 31), (words.VECT_BASE_X, 40),
+                     (words.VECT_8, 0x81))
+    out = Evt3Shifter(64, 48).shift(payload, 0, 0, 0.0, 0.0, np.zeros((1, 4)))
+    np.testing.assert_array_equal(out, payload)
+
+
+@pytest.mark.parametrize('displacement, base, moved', [(3.0, 3, 0), (-3.0, 49, 52)])
+def test_a_vector_shifted_exactly_onto_either_edge_stays_one_word(displacement, base, moved):
+    # d = (displacement, 0) px at every time (the cosine term at omega 0): a vector of columns
+    # base..base + 11 lands on 0..11 or 52..63 of a 64-column sensor
+    plane = np.array([[0.0, displacement, 0.0, 0.0]])
+    head = ((words.TIME_HIGH, 5), (words.TIME_LOW, 7), (words.ADDR_Y, 10))
+    payload = stream(*head, (words.VECT_BASE_X, ON | base), (words.VECT_12, 0xFFF))
+    out = Evt3Shifter(64, 48).shift(payload, 0, 0, 0.0, 0.0, plane)
+    np.testing.assert_array_equal(out, stream(*head, (words.VECT_BASE_X, ON | moved),
+                                              (words.VECT_12, 0xFFF)))
 
 
 def test_an_odd_payload_is_a_clear_error():
