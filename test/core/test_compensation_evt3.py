@@ -93,6 +93,24 @@ def test_a_vector_shifted_exactly_onto_either_edge_stays_one_word(displacement, 
                                               (words.VECT_12, 0xFFF)))
 
 
+def test_a_dropped_last_event_of_a_time_gets_its_stand_in_before_the_clock_moves():
+    # every event moves by -3 columns: columns 1 and 2 leave the sensor
+    plane = np.array([[0.0, 3.0, 0.0, 0.0]])
+    x, y, low = words.ADDR_X, words.ADDR_Y, words.TIME_LOW
+    payload = stream((words.TIME_HIGH, 5), (low, 7), (y, 10), (x, 20), (low, 8), (x, 1),
+                     (low, 9), (x, 2), (x, 21), (low, 6), (x, 22))
+    out = Evt3Shifter(64, 48).shift(payload, 0, 0, 0.0, 0.0, plane)
+    np.testing.assert_array_equal(out, stream(
+        (words.TIME_HIGH, 5), (low, 7), (y, 10), (x, 17), (low, 8),
+        (y, 2047), (x, 0), (low, 9),    # 1 was the last event of 8 us: its stand-in
+        (y, 10), (x, 18),               # 2 was not (21 came after it): none
+        (low, 6), (x, 19)))             # the clock steps back: 22 is held at 9 us
+    decoder = Evt3Decoder(64, 48, threads=1)
+    times = decoder.decode(out).events['t'].tolist()
+    assert times == [(5 << 12 | 7) * 1000] + [(5 << 12 | 9) * 1000] * 2
+    assert decoder.stats.out_of_range == 1       # the stand-in
+
+
 def test_an_odd_payload_is_a_clear_error():
     with pytest.raises(ValueError, match='16-bit words'):
         Evt3Shifter(WIDTH, HEIGHT).shift(np.zeros(3, np.uint8), 0, *MOTION, PLANE)

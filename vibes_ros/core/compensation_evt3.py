@@ -77,8 +77,7 @@ def _shift_evt3_kernel(data, state, time_base_ns, t_ref, theta_ref, omega, coeff
         value = word & words.TIME_WORD_MASK
         if code == words.TIME_HIGH or code == words.TIME_LOW:
             # a dropped event's time, not yet in the words written, before the clock moves
-            n_out, out_row, out_last_t = _stand_in(out, n_out, out_row, out_last_t, last_t,
-                                                   True)
+            n_out, out_row, out_last_t = _stand_in(out, n_out, out_row, out_last_t, last_t)
             if code == words.TIME_HIGH:
                 wrapped = ((clock >> words.TIME_WORD_BITS) & words.TIME_WORD_MASK) - value > \
                     words.WRAP_TOLERANCE
@@ -119,7 +118,6 @@ def _shift_evt3_kernel(data, state, time_base_ns, t_ref, theta_ref, omega, coeff
             continue
         # the decoder's time: held at the last delivered one when the clock stepped back
         t_now = max(clock * NS_PER_US, last_t)
-        held = t_now > clock * NS_PER_US
         last_t = t_now
         if t_now != shift_t:
             shift_x, shift_y = pixel_shift(t_now + time_base_ns, t_ref, theta_ref, omega,
@@ -130,7 +128,6 @@ def _shift_evt3_kernel(data, state, time_base_ns, t_ref, theta_ref, omega, coeff
         if y >= height or new_y < 0 or new_y >= height:
             dropped += count
             base += span if is_vector else 0
-            n_out, out_row, out_last_t = _stand_in(out, n_out, out_row, out_last_t, t_now, held)
             continue
         new_row = (row & ~_ADDRESS_MASK) | new_y
         if code == words.ADDR_X:
@@ -138,8 +135,6 @@ def _shift_evt3_kernel(data, state, time_base_ns, t_ref, theta_ref, omega, coeff
             new_x = x + shift_x
             if x >= width or new_x < 0 or new_x >= width:
                 dropped += 1
-                n_out, out_row, out_last_t = _stand_in(out, n_out, out_row, out_last_t, t_now,
-                                                       held)
                 continue
             if out_row != new_row:
                 out[n_out] = _word(words.ADDR_Y, new_row)
@@ -156,7 +151,6 @@ def _shift_evt3_kernel(data, state, time_base_ns, t_ref, theta_ref, omega, coeff
         new_base = base + shift_x
         base += span
         if inside == 0:
-            n_out, out_row, out_last_t = _stand_in(out, n_out, out_row, out_last_t, t_now, held)
             continue
         if out_row != new_row:
             out[n_out] = _word(words.ADDR_Y, new_row)
@@ -183,7 +177,6 @@ def _shift_evt3_kernel(data, state, time_base_ns, t_ref, theta_ref, omega, coeff
                 out[n_out] = _word(words.ADDR_X, (polarity << words.ADDRESS_BITS) | column)
                 n_out += 1
                 out_last_t = t_now
-        n_out, out_row, out_last_t = _stand_in(out, n_out, out_row, out_last_t, t_now, held)
     state[_CLOCK] = clock
     state[_FLAGS] = flags
     state[_ROW] = row
@@ -198,14 +191,14 @@ def _shift_evt3_kernel(data, state, time_base_ns, t_ref, theta_ref, omega, coeff
 
 
 @kernel
-def _stand_in(out, n_out, out_row, out_last_t, t_now, due):
+def _stand_in(out, n_out, out_row, out_last_t, t_now):
     """Return (n_out, out_row, out_last_t) after an off-sensor event word at ``t_now`` where
     the words written would leave a decoder's time hold behind the input's.
 
-    ``due``: write it now (the clock is held, or is about to move); else it waits for the next
-    time word, as an event written at the same time moves the hold as well.
+    Called before each time word: until then an event written at the same time moves the hold
+    as well, and while the time is held (after a back step) the hold is already settled.
     """
-    if not due or out_last_t >= t_now:
+    if out_last_t >= t_now:
         return n_out, out_row, out_last_t
     if out_row != _OFF_ROW:
         out[n_out] = _word(words.ADDR_Y, _OFF_ROW)
