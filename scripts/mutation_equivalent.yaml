@@ -613,6 +613,15 @@ vibes_ros/core/estimation/refine.py:
     before: 'plane = np.asarray(plane, np.float64).reshape(-1, harmonics.PLANE_COLUMNS)'
     after: 'plane = np.asarray(plane, np.float64).reshape(- 2, harmonics.PLANE_COLUMNS)'
     reason: numpy takes any negative size as the one to infer.
+  - function: _grid_start
+    before: columns = slice(2 * axis, 2 * axis + 2)
+    after: columns = slice(2 * axis, 3 * axis + 2)
+    reason: "axis 0 gives the same slice, and axis 1's slice(2, 5) of four columns is 2..3."
+  - function: refine_plane
+    before: scales = 1.0 + np.linspace(-max_scale_error, max_scale_error, steps)
+    after: scales = 1.0 - np.linspace(-max_scale_error, max_scale_error, steps)
+    reason: the same symmetric grid in reverse order; the argmax, the parabola (its step
+      turns sign with the order) and the edge flag give the same scale.
 vibes_ros/core/compensation_evt3.py:
   - function: <module>
     before: '_STATE_SIZE = 10'

@@ -211,3 +211,40 @@ def test_a_correction_gain_is_its_sharpness_over_the_planes(events):
     assert correction.gain == pytest.approx(
         warped_variance(events, 0, 0.0, 300.0, correction.apply(plane), 80, 64)
         / warped_variance(events, 0, 0.0, 300.0, plane, 80, 64), rel=1e-9)
+
+
+@pytest.mark.parametrize('scale, phase, inside', [
+    # the correction undoes the bias: 1 / scale on the grid 0.85 .. 1.15 (9 steps), -phase on
+    # -0.3 .. 0.3; an optimum on the grid's first or last step is flagged, one step in is not
+    (0.8, 0.0, False), (0.8989, 0.0, True), (1.1268, 0.0, True), (1.25, 0.0, False),
+    (1.0, 0.4, False), (1.0, 0.225, True), (1.0, -0.225, True), (1.0, -0.4, False)])
+def test_an_optimum_on_the_grids_edge_is_flagged_one_step_in_is_not(events, scale, phase,
+                                                                    inside):
+    biased = PlaneCorrection(scale, phase).apply(TRUTH)
+    assert refine_plane(events, 0, 0.0, 300.0, biased, 80, 64).inside == inside
+
+
+def test_each_track_is_refined_on_the_events_of_its_region_alone():
+    motion = Motion(omega=300.0, a_x=2.0, b_x=1.0, a_y=-1.0, b_y=1.5)
+    events = render_events(width=96, height=72, seconds=0.04, motion=motion, seed=2)[0]
+    plane = np.array([[1.8, 0.9, -0.9, 1.4]])
+    # the region: 10 px plus the amplitudes (2.0 + 1.7, rounded up) plus 1 around the rest
+    # position, clipped to the sensor, in the region's own coordinates
+    tracks = [(0, 6.4, 5.6, plane), (1, 48.0, 36.0, plane), (2, 90.5, 69.6, plane)]
+    corrections = refine_tracks(events, 0, 0.0, 300.0, tracks, 10, 96, 72)
+    for k, x, y, _ in tracks:
+        reach = 10 + math.ceil(math.hypot(1.8, 0.9) + math.hypot(0.9, 1.4)) + 1
+        left, top = max(round(x) - reach, 0), max(round(y) - reach, 0)
+        right, bottom = min(round(x) + reach, 95), min(round(y) + reach, 71)
+        chosen = events[(events['x'] >= left) & (events['x'] <= right)
+                        & (events['y'] >= top) & (events['y'] <= bottom)].copy()
+        chosen['x'] -= left
+        chosen['y'] -= top
+        assert corrections[k] == refine_plane(chosen, 0, 0.0, 300.0, plane, right - left + 1,
+                                              bottom - top + 1)
+
+
+def test_a_correction_is_a_frozen_value():
+    import dataclasses
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        PlaneCorrection().scale = 2.0
