@@ -93,8 +93,9 @@ TARGETS = {
         ('test/core/estimation/test_nufft_steps.py', 'test/core/estimation/test_nufft_init.py')),
     'vibes_ros/core/estimation/refine.py': Target(('test/core/estimation/test_refine.py',),
                                                   jit=True),
-    'vibes_ros/core/estimation/depth_map.py': Target(('test/core/estimation/test_depth_map.py',),
-                                                     jit=True),
+    'vibes_ros/core/estimation/depth_map.py': Target(
+        ('test/core/estimation/test_depth_tiles.py', 'test/core/estimation/test_depth_map.py'),
+        jit=True),
     'vibes_ros/core/estimation/traces.py': Target(('test/core/estimation/test_traces.py',
                                                    'test/cli/test_fit.py')),
     'vibes_ros/core/estimation/layouts.py': Target(('test/core/estimation/test_layouts.py',)),

@@ -1,0 +1,106 @@
+"""Per-tile and per-track depth scales against the rules written out, on images and events."""
+
+import math
+
+import numpy as np
+import pytest
+from naive.scenes import Motion, render_events
+
+from vibes_ros.core.estimation import depth_map as tiles
+
+SCALES = np.array([0.5, 1.0, 2.0, 4.0])
+
+
+def images_of(curves, means, own, tile=4):
+    """Return [own image, one per scale] whose tile (0, c) has mean means[s][c] and the
+    variance curves[s][c] * means[s][c] (a block of two values) and own mean own[c]."""
+    cols = len(own)
+
+    def image(mean, variance):
+        # half the pixels at m - d, half at m + d: mean m, variance d^2
+        out = np.zeros((tile, tile * cols))
+        for c in range(cols):
+            d = math.sqrt(variance[c])
+            block = np.full((tile, tile), mean[c] - d)
+            block[:, tile // 2:] = mean[c] + d
+            out[:, c * tile:(c + 1) * tile] = block
+        return out
+
+    return [image(own, [0.0] * cols)] + [
+        image(means[s], [curves[s][c] * means[s][c] for c in range(cols)])
+        for s in range(len(curves))]
+
+
+def test_a_tile_takes_the_parabola_peak_of_its_variance_over_mean_in_log_scale():
+    # tile 0: peak at scale 1 (inside); tile 1: at the first scale (the edge); tile 2: at the
+    # last; tile 3: peak at 2, but its events there are 1.3 times its own (imported);
+    # tile 4: no events at any scale
+    curves = [[1.0, 4.0, 1.0, 1.0, 0.0], [3.0, 3.0, 2.0, 2.0, 0.0],
+              [2.0, 2.0, 3.0, 3.0, 0.0], [0.5, 1.0, 4.0, 1.0, 0.0]]
+    means = [[2.0] * 5, [2.0] * 5, [2.0, 2.0, 2.0, 2.6, 0.0], [2.0] * 5]
+    own = [2.0, 2.0, 2.0, 2.0, 0.0]
+    found, confidence = tiles.scales_of_images(images_of(curves, means, own), 4, SCALES)
+    log = np.log(SCALES)
+    # the vertex of the parabola through (log 0.5, 1), (log 1, 3), (log 2, 2), written out
+    step = log[1] - log[0]
+    vertex = log[1] + 0.5 * step * (1.0 - 2.0) / (1.0 - 2.0 * 3.0 + 2.0)
+    assert found[0, 0] == pytest.approx(math.exp(vertex), rel=1e-12)
+    assert confidence[0, 0] == pytest.approx(1.0 - 0.5 / 3.0, rel=1e-12)
+    assert np.isnan(found[0, 1:]).all() and (confidence[0, 1:] == 0.0).all()
+
+
+def test_a_tile_at_exactly_the_import_limit_still_counts():
+    curves = [[1.0], [3.0], [2.0], [0.5]]
+    means = [[2.0], [2.5], [2.0], [2.0]]         # 1.25 times its own 2.0 at the peak
+    found, _ = tiles.scales_of_images(images_of(curves, means, [2.0]), 4, SCALES)
+    assert np.isfinite(found[0, 0])
+
+
+def test_whole_tiles_only_and_clear_answers_without_events_or_motion():
+    events = render_events(width=50, height=30, seconds=0.01, motion=Motion(), seed=1)[0]
+    plane = np.array([[2.0, 1.0, -1.0, 1.5]])
+    found, confidence = tiles.tile_scales(events, 0, 0.0, 300.0, plane, 50, 30, 24)
+    assert found.shape == confidence.shape == (1, 2)        # one row, two whole columns
+    for args in ((events[:0], plane, 50, 30), (events, 0 * plane, 50, 30),
+                 (events, plane, 50, 20), (events, plane, 20, 30)):
+        empty, none = tiles.tile_scales(args[0], 0, 0.0, 300.0, args[1], args[2], args[3], 24)
+        assert np.isnan(empty).all() and (none == 0).all()
+        assert empty.shape == (args[3] // 24, args[2] // 24)
+    with pytest.raises(ValueError, match='at least 4 pixels'):
+        tiles.depth_map(events, 0, 0.0, 300.0, plane, 50, 30, tile=3)
+    assert tiles.depth_map(events, 0, 0.0, 300.0, plane, 50, 30, tile=4).t_ns == \
+        events['t'][-1]
+
+
+def test_each_track_takes_the_scale_of_its_own_square_and_halves():
+    motion = Motion(omega=300.0, a_x=3.0, b_x=1.0, a_y=-1.0, b_y=2.4)
+    events = render_events(width=160, height=120, seconds=0.06, motion=motion, seed=3)[0]
+    plane = 0.8 * np.array([[motion.a_x, motion.b_x, motion.a_y, motion.b_y]])
+    side = tiles.TRACK_TILE_PX
+    # squares of 40 px: two inside, two exactly at the edges, two a pixel beyond them
+    tracks = [(0, 50.0, 50.0), (1, 110.4, 70.6), (2, 20.0, 20.0), (3, 140.0, 100.0),
+              (4, 19.4, 60.0), (5, 100.0, 100.6)]
+    got = tiles.track_scales(events, 0, 0.0, 300.0, plane, tracks, 160, 120)
+    want = {}
+    for k, x, y in tracks:
+        left, top = round(x) - side // 2, round(y) - side // 2
+        if left < 0 or top < 0 or left + side > 160 or top + side > 120:
+            continue
+        local = events[(events['x'] >= left) & (events['x'] < left + side)
+                       & (events['y'] >= top) & (events['y'] < top + side)].copy()
+        local['x'] -= left
+        local['y'] -= top
+        first, second = local[:len(local) // 2], local[len(local) // 2:]
+        values = []
+        for part in (local, first, second):
+            scale, confidence = tiles.tile_scales(part, 0, 0.0, 300.0, plane, side, side, side)
+            values.append(scale[0, 0] if confidence[0, 0] >= tiles.CONFIDENT else math.nan)
+        if all(map(math.isfinite, values)):
+            want[k] = (values[0], 0.5 * abs(values[1] - values[2]))
+    assert sorted(want) == [0, 1, 2, 3]
+    assert got.keys() == want.keys()
+    for k in want:
+        np.testing.assert_allclose(got[k], want[k], rtol=1e-9, atol=1e-12)
+    # the events moved by 1 / 0.8 of the plane given
+    assert got[0][0] == pytest.approx(1.25, rel=0.1)
+    assert tiles.track_scales(events, 0, 0.0, 300.0, 0 * plane, tracks, 160, 120) == {}
