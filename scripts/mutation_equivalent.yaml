@@ -665,3 +665,16 @@ vibes_ros/core/compensation_evt3.py:
     after: self._state[[_LAST_T, _OUT_ROW, _OUT_BASE, _OUT_POLARITY, _OUT_LAST_T]] = - 2
     reason: each is a "none yet" value below every value it is compared with (times, rows and
       written bases are never negative, polarities are 0 or 1).
+vibes_ros/core/estimation/depth_map.py:
+  - function: <module>
+    before: WORKER_NICE = 19
+    after: WORKER_NICE = 20
+    reason: the kernel clamps a niceness above 19 to 19.
+  - function: tile_scales
+    before: plane = np.asarray(plane, np.float64).reshape(-1, 4)
+    after: plane = np.asarray(plane, np.float64).reshape(- 2, 4)
+    reason: numpy takes any negative size as the one to infer.
+  - function: track_scales
+    before: plane = np.asarray(plane, np.float64).reshape(-1, 4)
+    after: plane = np.asarray(plane, np.float64).reshape(- 2, 4)
+    reason: numpy takes any negative size as the one to infer.

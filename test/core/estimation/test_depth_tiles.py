@@ -104,3 +104,29 @@ def test_each_track_takes_the_scale_of_its_own_square_and_halves():
     # the events moved by 1 / 0.8 of the plane given
     assert got[0][0] == pytest.approx(1.25, rel=0.1)
     assert tiles.track_scales(events, 0, 0.0, 300.0, 0 * plane, tracks, 160, 120) == {}
+
+
+def test_the_scales_searched_run_from_a_quarter_to_four_in_eighths_of_an_octave():
+    np.testing.assert_allclose(tiles.DEPTH_SCALES, 2.0 ** (np.arange(-16, 17) / 8.0),
+                               rtol=1e-15)
+
+
+def test_a_map_counts_tiles_from_the_confidence_floor_and_is_a_frozen_value():
+    import dataclasses
+    depth = tiles.DepthMap(np.array([[1.0, 2.0, np.nan]]),
+                           np.array([[tiles.CONFIDENT, np.nextafter(tiles.CONFIDENT, 0.0), 1.0]]),
+                           24)
+    assert depth.t_ns == 0
+    assert depth.confident.tolist() == [[True, False, False]]
+    np.testing.assert_array_equal(depth.shown, [[1.0, np.nan, np.nan]])
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        depth.tile = 12
+
+
+def test_planes_of_several_orders_are_taken():
+    events = render_events(width=50, height=30, seconds=0.01, motion=Motion(), seed=1)[0]
+    plane = np.array([[2.0, 1.0, -1.0, 1.5], [0.2, 0.0, 0.0, -0.1]])
+    found, _ = tiles.tile_scales(events, 0, 0.0, 300.0, plane, 50, 30, 24)
+    assert found.shape == (1, 2)
+    assert tiles.track_scales(events, 0, 0.0, 300.0, plane.ravel(), [(0, 25.0, 15.0)], 50, 30,
+                              side=24) is not None
