@@ -230,8 +230,10 @@ def test_each_track_is_refined_on_the_events_of_its_region_alone():
     plane = np.array([[1.8, 0.9, -0.9, 1.4]])
     # the region: 10 px plus the amplitudes (2.0 + 1.7, rounded up) plus 1 around the rest
     # position, clipped to the sensor, in the region's own coordinates
-    tracks = [(0, 6.4, 5.6, plane), (1, 48.0, 36.0, plane), (2, 90.5, 69.6, plane)]
+    tracks = [(0, 6.4, 5.6, plane), (1, 48.0, 36.0, plane), (2, 85.5, 66.6, plane)]
     corrections = refine_tracks(events, 0, 0.0, 300.0, tracks, 10, 96, 72)
+    # each region holds events enough for a correction of its own (the last two clipped)
+    assert all(correction != PlaneCorrection() for correction in corrections.values())
     for k, x, y, _ in tracks:
         reach = 10 + math.ceil(math.hypot(1.8, 0.9) + math.hypot(0.9, 1.4)) + 1
         left, top = max(round(x) - reach, 0), max(round(y) - reach, 0)
