@@ -232,7 +232,8 @@ def test_each_track_is_refined_on_the_events_of_its_region_alone():
     # position, clipped to the sensor, in the region's own coordinates
     tracks = [(0, 6.4, 5.6, plane), (1, 48.0, 36.0, plane), (2, 85.5, 66.6, plane)]
     corrections = refine_tracks(events, 0, 0.0, 300.0, tracks, 10, 96, 72)
-    # each region holds events enough for a correction of its own (the last two clipped)
+    # each region holds events enough for a correction of its own (the first and the last
+    # clipped to the sensor)
     assert all(correction != PlaneCorrection() for correction in corrections.values())
     for k, x, y, _ in tracks:
         reach = 10 + math.ceil(math.hypot(1.8, 0.9) + math.hypot(0.9, 1.4)) + 1
