@@ -1,12 +1,14 @@
 """Per-tile and per-track depth scales against the rules written out, on images and events."""
 
 import math
+import types
 
 import numpy as np
 import pytest
 from naive.scenes import Motion, render_events
 
 from vibes_ros.core.estimation import depth_map as tiles
+from vibes_ros.core.events import make_events
 
 SCALES = np.array([0.5, 1.0, 2.0, 4.0])
 
@@ -130,3 +132,42 @@ def test_planes_of_several_orders_are_taken():
     assert found.shape == (1, 2)
     assert tiles.track_scales(events, 0, 0.0, 300.0, plane.ravel(), [(0, 25.0, 15.0)], 50, 30,
                               side=24) is not None
+
+
+def packet(last_ns, count=4, step_ns=1000):
+    """Return ``count`` events ``step_ns`` apart ending at ``last_ns``."""
+    return make_events(np.arange(count) + 10, np.full(count, 12), 1,
+                       last_ns - step_ns * np.arange(count)[::-1])
+
+
+def test_the_mapper_keeps_exactly_its_window_and_maps_once_a_period():
+    from vibes_ros.core.params import DepthParams
+    mapper = tiles.DepthMapper(DepthParams(window_s=0.01, period_s=0.005), 48, 48,
+                               background=False)
+    estimate = types.SimpleNamespace(t_ns=0, theta=0.0, omega=300.0,
+                                     plane=np.array([[1.0, 0.0, 0.0, 1.0]]))
+    assert len(mapper.window()) == 0 and not mapper.due()
+    mapper.add(packet(0)[:0])
+    assert not mapper.due() and not mapper.request(estimate)
+    first = packet(20_000_000)
+    mapper.add(first)
+    # a chunk stays while its last event is within 10 ms of the newest: exactly 10 ms too
+    mapper.add(packet(30_000_000))
+    assert len(mapper.window()) == 8
+    mapper.add(packet(30_000_001))
+    assert mapper.window()['t'].tolist() == (packet(30_000_000)['t'].tolist()
+                                             + packet(30_000_001)['t'].tolist())
+    assert mapper.due() and not mapper.request(None)
+    assert (mapper.computed, mapper.skipped) == (0, 0)
+    assert mapper.request(estimate)
+    assert isinstance(mapper.collect(), tiles.DepthMap) and mapper.collect() is None
+    assert mapper.computed == 1
+    # the next map is due 5 ms of events after the last request's newest event, not before
+    mapper.add(packet(35_000_000))
+    assert not mapper.due() and not mapper.request(estimate)
+    mapper.add(packet(35_000_001))
+    assert mapper.due() and mapper.request(estimate)
+    # a finished map not yet collected does not hold the next one back
+    mapper.add(packet(40_000_001))
+    assert mapper.request(estimate) and mapper.skipped == 0
+    mapper.close()
