@@ -666,6 +666,36 @@ vibes_ros/core/compensation_evt3.py:
     reason: each is a "none yet" value below every value it is compared with (times, rows and
       written bases are never negative, polarities are 0 or 1).
 vibes_ros/core/estimation/depth_map.py:
+  - function: _warm_up
+    before: events = empty_events(1)
+    after: events = empty_events( 2)
+    reason: the warm-up only makes the worker compile (or load) the warp kernel; two events
+      of the same types compile the same code.
+  - function: _warm_up
+    before: EventWarp(events, 0, 0.0, 1.0, 1, 4, 4).image(np.zeros((1, 4)))
+    after: EventWarp(events, 1, 0.0, 1.0, 1, 4, 4).image(np.zeros((1, 4)))
+    reason: another time reference, phase, rate or image size of the same types compiles the
+      same kernel; the warm-up's image is never read.
+  - function: _warm_up
+    before: EventWarp(events, 0, 0.0, 1.0, 1, 4, 4).image(np.zeros((1, 4)))
+    after: EventWarp(events, 0, 1.0, 1.0, 1, 4, 4).image(np.zeros((1, 4)))
+    reason: another time reference, phase, rate or image size of the same types compiles the
+      same kernel; the warm-up's image is never read.
+  - function: _warm_up
+    before: EventWarp(events, 0, 0.0, 1.0, 1, 4, 4).image(np.zeros((1, 4)))
+    after: EventWarp(events, 0, 0.0, 2.0, 1, 4, 4).image(np.zeros((1, 4)))
+    reason: another time reference, phase, rate or image size of the same types compiles the
+      same kernel; the warm-up's image is never read.
+  - function: _warm_up
+    before: EventWarp(events, 0, 0.0, 1.0, 1, 4, 4).image(np.zeros((1, 4)))
+    after: EventWarp(events, 0, 0.0, 1.0, 1, 5, 4).image(np.zeros((1, 4)))
+    reason: another time reference, phase, rate or image size of the same types compiles the
+      same kernel; the warm-up's image is never read.
+  - function: _warm_up
+    before: EventWarp(events, 0, 0.0, 1.0, 1, 4, 4).image(np.zeros((1, 4)))
+    after: EventWarp(events, 0, 0.0, 1.0, 1, 4, 5).image(np.zeros((1, 4)))
+    reason: another time reference, phase, rate or image size of the same types compiles the
+      same kernel; the warm-up's image is never read.
   - function: <module>
     before: WORKER_NICE = 19
     after: WORKER_NICE = 20
