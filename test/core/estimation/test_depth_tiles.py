@@ -1,5 +1,6 @@
 """Per-tile and per-track depth scales against the rules written out, on images and events."""
 
+import dataclasses
 import math
 import types
 
@@ -114,7 +115,6 @@ def test_the_scales_searched_run_from_a_quarter_to_four_in_eighths_of_an_octave(
 
 
 def test_a_map_counts_tiles_from_the_confidence_floor_and_is_a_frozen_value():
-    import dataclasses
     depth = tiles.DepthMap(np.array([[1.0, 2.0, np.nan]]),
                            np.array([[tiles.CONFIDENT, np.nextafter(tiles.CONFIDENT, 0.0), 1.0]]),
                            24)

@@ -1,5 +1,6 @@
 """Sharpness refinement of the global plane against its twin and on events of known motion."""
 
+import dataclasses
 import math
 
 import numpy as np
@@ -8,7 +9,8 @@ from naive import estimation as naive
 from naive.scenes import Motion, render_events
 
 from vibes_ros.core.compensation import warped_variance
-from vibes_ros.core.estimation.refine import PlaneCorrection, refine_plane, refine_tracks
+from vibes_ros.core.estimation.refine import (_grid_start, parabola_vertex, PlaneCorrection,
+                                              refine_plane, refine_tracks, sharpen_plane)
 
 MOTION = Motion(omega=300.0, a_x=2.0, b_x=1.0, a_y=-1.0, b_y=1.5)
 TRUTH = (MOTION.a_x, MOTION.b_x, MOTION.a_y, MOTION.b_y)
@@ -108,7 +110,6 @@ def test_sharpness_gradient_is_the_derivative_of_the_sharpness(events):
 
 @pytest.mark.parametrize('start', [0.5, 0.1])
 def test_sharpening_finds_the_motion_from_far_below_it(events, start):
-    from vibes_ros.core.estimation.refine import sharpen_plane
     truth = np.array([TRUTH, (0.0, 0.0, 0.0, 0.0)])
     plane, gain = sharpen_plane(events, 0, 0.0, 300.0, start * truth, 80, 64)
     assert gain > 1.2
@@ -123,7 +124,6 @@ def test_sharpening_finds_the_motion_from_far_below_it(events, start):
     ((1.0, 0.0), (8.0, 7 * math.pi / 4)), ((2.0, math.pi / 4), (4.0, math.pi)),
     ((4.0, 3 * math.pi / 4), (1.0, math.pi / 2)), ((8.0, 3 * math.pi / 2), (2.0, 0.0))])
 def test_the_grid_start_tries_every_amplitude_and_phase_of_each_axis(x_target, y_target):
-    from vibes_ros.core.estimation.refine import _grid_start
     # a sharpness that peaks on one grid point per axis (amplitude, phase of the fundamental)
     want = np.array([[x_target[0] * math.cos(x_target[1]), x_target[0] * math.sin(x_target[1]),
                       y_target[0] * math.cos(y_target[1]), y_target[0] * math.sin(y_target[1])],
@@ -147,7 +147,6 @@ def wide_events():
 
 
 def test_coarse_stages_widen_the_ascents_basin(wide_events):
-    from vibes_ros.core.estimation.refine import sharpen_plane
     start = np.array([[6.0, 0.0, 0.0, 0.0]])
     plane, gain = sharpen_plane(wide_events, 0, 0.0, 300.0, start, 80, 64)
     np.testing.assert_allclose(plane, [[6.0, 0.0, 0.0, 4.2]], atol=0.1)
@@ -161,7 +160,6 @@ def test_coarse_stages_widen_the_ascents_basin(wide_events):
 
 
 def test_sharpening_a_few_events_or_none(events):
-    from vibes_ros.core.estimation.refine import sharpen_plane
     start = np.zeros((1, 4))
     plane, gain = sharpen_plane(events[:0], 0, 0.0, 300.0, start, 80, 64)
     assert gain == 1.0 and (plane == start).all()
@@ -180,7 +178,6 @@ def test_sharpening_a_few_events_or_none(events):
     ([-2.89, -0.49, -0.09], 2.0),
 ])
 def test_parabola_vertex_against_the_formula(values, vertex):
-    from vibes_ros.core.estimation.refine import parabola_vertex
     grid = np.arange(len(values), dtype=float)
     assert parabola_vertex(np.array(values), grid) == pytest.approx(vertex, abs=1e-12)
     # on a grid of step 0.25 from 0.5 the vertex scales and moves with it
@@ -248,6 +245,5 @@ def test_each_track_is_refined_on_the_events_of_its_region_alone():
 
 
 def test_a_correction_is_a_frozen_value():
-    import dataclasses
     with pytest.raises(dataclasses.FrozenInstanceError):
         PlaneCorrection().scale = 2.0

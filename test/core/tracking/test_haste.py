@@ -181,11 +181,17 @@ def test_free_far_and_empty_inputs_give_no_samples():
     assert trackers.status[1] == FREE
 
 
+def still_square(count, step_us):
+    """Return ``count`` events of a 5x5 square at (30..34, 30..34), pixel by pixel, ``step_us``
+    apart."""
+    pixel = np.arange(count) % 25
+    return make_events(30 + pixel % 5, 30 + pixel // 5, 1, np.arange(count) * step_us * 1000)
+
+
 def test_a_still_pattern_gives_one_sample_per_interval_exactly():
     # a 5x5 square firing pixel by pixel every 50 us: the tracker never moves
     count, step_us, window, interval_us = 2000, 50, 75, 1000
-    pixel = np.arange(count) % 25
-    events = make_events(30 + pixel % 5, 30 + pixel // 5, 1, np.arange(count) * step_us * 1000)
+    events = still_square(count, step_us)
     trackers = HasteTrackers(1, HasteParams(window_size=window, sample_interval_us=interval_us))
     trackers.seed(0, 32, 32)
     samples = trackers.process(events)
@@ -199,8 +205,7 @@ def test_a_still_pattern_gives_one_sample_per_interval_exactly():
 
 def test_one_event_gives_a_sample_to_every_tracker_it_reaches():
     count, step_us, window = 400, 50, 75
-    pixel = np.arange(count) % 25
-    events = make_events(30 + pixel % 5, 30 + pixel // 5, 1, np.arange(count) * step_us * 1000)
+    events = still_square(count, step_us)
     trackers = HasteTrackers(3, HasteParams(window_size=window, sample_interval_us=1000))
     for k, x in enumerate((31, 32, 33)):
         trackers.seed(k, x, 32)

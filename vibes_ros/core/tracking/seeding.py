@@ -79,17 +79,22 @@ def choose_seeds(image, count, patch_size, min_separation, border, min_score, ex
     columns, grid_rows = grid
     textured = values.ravel() >= max(min_score, min_relative_score * values.max())
     order = np.flatnonzero(textured)[np.argsort(values.ravel()[textured])[::-1]]
-    cell_of = xs.ravel() * columns // w * grid_rows + ys.ravel() * grid_rows // h
+
+    def grid_cell(x, y):
+        # a point beyond the image (a tracker past the edge) counts for the nearest cell
+        return (np.clip(x * columns // w, 0, columns - 1) * grid_rows
+                + np.clip(y * grid_rows // h, 0, grid_rows - 1))
+
+    cell_of = grid_cell(xs.ravel(), ys.ravel())
     # per grid cell its candidates, best last (popped first)
     candidates = [[] for _ in range(columns * grid_rows)]
     for flat in order[::-1]:
         candidates[cell_of[flat]].append(flat)
     chosen = [tuple(point) for point in exclude]
     trackers = np.zeros(columns * grid_rows, np.int64)
-    for px, py in chosen:
-        # a point beyond the image (a tracker past the edge) counts for the nearest cell
-        column = min(max(int(px) * columns // w, 0), columns - 1)
-        trackers[column * grid_rows + min(max(int(py) * grid_rows // h, 0), grid_rows - 1)] += 1
+    if chosen:
+        points = np.array(chosen).astype(np.int64).reshape(-1, 2)
+        np.add.at(trackers, grid_cell(points[:, 0], points[:, 1]), 1)
     queue = [(trackers[cell], -values.flat[found[-1]], cell)
              for cell, found in enumerate(candidates) if found]
     heapq.heapify(queue)
