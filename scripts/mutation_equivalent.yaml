@@ -708,3 +708,14 @@ vibes_ros/core/estimation/depth_map.py:
     before: plane = np.asarray(plane, np.float64).reshape(-1, 4)
     after: plane = np.asarray(plane, np.float64).reshape(- 2, 4)
     reason: numpy takes any negative size as the one to infer.
+vibes_ros/core/tracking/seeding.py:
+  - function: grid_cell
+    before: + np.clip(y * grid_rows // h, 0, grid_rows - 1))
+    after: '- np.clip(y * grid_rows // h, 0, grid_rows - 1))'
+    reason: column x rows - row still gives every grid cell its own index (negative ones wrap
+      in the candidate list and the count alike), and candidates and points share it; only
+      the order of cells whose best candidates score exactly alike could change.
+  - function: choose_seeds
+    before: points = np.array(chosen).astype(np.int64).reshape(-1, 2)
+    after: points = np.array(chosen).astype(np.int64).reshape(- 2, 2)
+    reason: numpy takes any negative size as the one to infer.
