@@ -708,6 +708,16 @@ vibes_ros/core/estimation/depth_map.py:
     before: plane = np.asarray(plane, np.float64).reshape(-1, 4)
     after: plane = np.asarray(plane, np.float64).reshape(- 2, 4)
     reason: numpy takes any negative size as the one to infer.
+  - function: dominant_normalised
+    before: dominant = confident(found, confidence) & (np.abs(found - 1.0) <= DOMINANT_TOLERANCE)
+    after: dominant = confident(found, confidence) & (np.abs(found - 1.0) < DOMINANT_TOLERANCE)
+    reason: no double lies exactly 0.15 from 1 (0.15 needs finer bits than doubles near 1
+      carry), so the tolerance's edge is never met.
+  - function: _restart
+    before: self._executor.shutdown(wait=False)
+    after: self._executor.shutdown(wait=True)
+    reason: the pool being replaced is broken, its worker gone; there is nothing to wait for,
+      and shutdown returns at once either way.
 vibes_ros/core/tracking/seeding.py:
   - function: grid_cell
     before: + np.clip(y * grid_rows // h, 0, grid_rows - 1))

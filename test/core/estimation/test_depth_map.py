@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 from vibes_ros.core.estimation.depth_map import DepthMapper, depth_map
+from vibes_ros.core.events import empty_events
 from vibes_ros.core.params import DepthParams
 from vibes_ros.core.simulation import SimulationConfig, Simulator, join_events
 
@@ -191,6 +192,33 @@ def test_worker_ignores_ctrl_c_and_ends_with_its_parent(tmp_path):
         parent.wait()
 
 
+def _new_worker(before, timeout=30.0):
+    """Return the pid of this process's one pool worker not in ``before``."""
+    deadline = time.monotonic() + timeout
+    while not set(_workers_of(os.getpid())) - before and time.monotonic() < deadline:
+        time.sleep(0.05)    # a forked child shows its own command line once it has run exec
+    [worker] = set(_workers_of(os.getpid())) - before
+    return worker
+
+
+def _map_again(mapper, events, plane, timeout=60.0):
+    """Request maps of ``events`` moved on by a period each until one comes back; return it."""
+    depth, deadline = None, time.monotonic() + timeout
+    while depth is None and time.monotonic() < deadline:
+        events['t'] += 1000    # a new period: a map is due again
+        mapper.add(events.copy())
+        mapper.request(_Estimate(plane))
+        mapper.wait()
+        depth = mapper.collect()
+    return depth
+
+
+def _niceness(pid):
+    """Return the niceness of ``pid`` (field 19 of /proc/PID/stat)."""
+    with open(f'/proc/{pid}/stat') as stat:
+        return int(stat.read().rsplit(')', 1)[1].split()[16])
+
+
 def test_a_dead_worker_is_replaced_and_maps_again():
     namespace = {}
     exec(SMALL_MAP, namespace)
@@ -198,19 +226,39 @@ def test_a_dead_worker_is_replaced_and_maps_again():
     before = set(_workers_of(os.getpid()))
     mapper = DepthMapper(DepthParams(period_s=1e-6), 64, 48)
     try:
-        deadline = time.monotonic() + 30.0
-        while not set(_workers_of(os.getpid())) - before and time.monotonic() < deadline:
-            time.sleep(0.05)    # a forked child shows its own command line once it has run exec
-        [worker] = set(_workers_of(os.getpid())) - before
+        worker = _new_worker(before)
         os.kill(worker, signal.SIGKILL)
         assert _wait_until_ended(worker)
-        depth, deadline = None, time.monotonic() + 60.0
-        while depth is None and time.monotonic() < deadline:
-            events['t'] += 1000    # a new period: a map is due again
-            mapper.add(events.copy())
-            mapper.request(_Estimate(np.zeros((1, 4))))
-            mapper.wait()
-            depth = mapper.collect()
+        depth = _map_again(mapper, events, np.zeros((1, 4)))
         assert depth is not None and mapper.restarts == 1 and mapper.computed == 1
     finally:
         mapper.close()
+
+
+def test_a_busy_worker_skips_requests_and_one_that_dies_mid_map_is_replaced():
+    rng = np.random.default_rng(5)
+    events = empty_events(200_000)
+    events['t'] = np.arange(len(events)) * 10
+    events['x'], events['y'] = rng.integers(0, 64, len(events)), rng.integers(0, 48, len(events))
+    plane = np.array([[1.0, 0.5, -0.5, 1.0]])
+    before = set(_workers_of(os.getpid()))
+    mapper = DepthMapper(DepthParams(period_s=1e-6), 64, 48)
+    try:
+        worker = _new_worker(before)
+        mapper.add(events.copy())
+        # the worker is still starting (imports, its warm-up) when the map and the next
+        # request come
+        assert mapper.request(_Estimate(plane))
+        events['t'] += 2_000_000
+        mapper.add(events.copy())
+        assert not mapper.request(_Estimate(plane)) and mapper.skipped == 1
+        os.kill(worker, signal.SIGKILL)
+        assert _wait_until_ended(worker)
+        mapper.wait(30.0)
+        assert mapper.collect() is None and (mapper.restarts, mapper.computed) == (1, 0)
+        replacement = _new_worker(before)
+        assert _map_again(mapper, events, plane) is not None and mapper.computed == 1
+        assert _niceness(replacement) == 19
+    finally:
+        mapper.close()
+    assert not _alive(replacement)          # closing waits for the worker to end

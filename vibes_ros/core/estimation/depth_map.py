@@ -64,12 +64,17 @@ class DepthMap:
     @property
     def confident(self):
         """Return the mask of tiles whose scale counts."""
-        return np.isfinite(self.scale) & (self.confidence >= CONFIDENT)
+        return confident(self.scale, self.confidence)
 
     @property
     def shown(self):
         """Return the (rows, cols) float32 scales of the confident tiles, NaN elsewhere."""
         return np.where(self.confident, self.scale, np.nan).astype(np.float32)
+
+
+def confident(scale, confidence):
+    """Return where a (scale, confidence) pair counts: a known scale at CONFIDENT or above."""
+    return np.isfinite(scale) & (confidence >= CONFIDENT)
 
 
 def tile_statistics(image, tile):
@@ -82,10 +87,8 @@ def tile_statistics(image, tile):
 def tile_scales(events, t_ref_ns, theta_ref, omega, plane, width, height, tile,
                 scales=DEPTH_SCALES):
     """Return (scale, confidence) per tile, the scale over ``plane``'s (not normalised)."""
+    # no events, no motion or no whole tile need no case of their own: every tile reads unknown
     plane = np.asarray(plane, np.float64).reshape(-1, 4)
-    rows, cols = height // tile, width // tile
-    if len(events) == 0 or not np.any(plane) or rows == 0 or cols == 0:
-        return np.full((rows, cols), np.nan), np.zeros((rows, cols))
     return scales_of_images(scale_images(events, t_ref_ns, theta_ref, omega, plane, width,
                                          height, scales), tile, scales)
 
@@ -106,20 +109,22 @@ def scales_of_images(images, tile, scales=DEPTH_SCALES):
     for image in images[1:]:
         mean, variance = tile_statistics(image, tile)
         means.append(mean)
-        curves.append(np.where(mean > 0.0, variance / np.maximum(mean, 1e-300), 0.0))
+        # a tile without events is all zeros: its curve reads 0
+        curves.append(variance / np.maximum(mean, 1e-300))
     means, curves = np.stack(means), np.stack(curves)             # (S, rows, cols)
     best = curves.argmax(axis=0)
     log_scales = np.log(scales)
+    # a peak inside the grid is above the first scale's curve, so above 0
     for r, c in zip(*np.nonzero((best > 0) & (best < len(scales) - 1))):
         peak = curves[best[r, c], r, c]
-        if not peak > 0.0 or means[best[r, c], r, c] > IMPORTED * own[r, c]:
+        if means[best[r, c], r, c] > IMPORTED * own[r, c]:
             continue
         found[r, c] = math.exp(parabola_vertex(curves[:, r, c], log_scales))
         confidence[r, c] = 1.0 - curves[:, r, c].min() / peak
     return found, confidence
 
 
-def depth_map(events, t_ref_ns, theta_ref, omega, plane, width, height, tile=24,
+def depth_map(events, t_ref_ns, theta_ref, omega, plane, width, height, tile,
               scales=DEPTH_SCALES):
     """Return the DepthMap of ``events`` under the (K, 4) global ``plane`` (module docstring).
 
@@ -129,12 +134,20 @@ def depth_map(events, t_ref_ns, theta_ref, omega, plane, width, height, tile=24,
         raise ValueError(f'a depth tile needs at least 4 pixels, got {tile}')
     found, confidence = tile_scales(events, t_ref_ns, theta_ref, omega, plane, width, height,
                                     tile, scales)
-    confident = np.isfinite(found) & (confidence >= CONFIDENT)
-    dominant = confident & (np.abs(found - 1.0) <= DOMINANT_TOLERANCE)
-    if dominant.any():
-        found /= np.median(found[dominant])
-    return DepthMap(found.astype(np.float32), confidence.astype(np.float32), tile,
+    return DepthMap(dominant_normalised(found, confidence).astype(np.float32),
+                    confidence.astype(np.float32), tile,
                     int(events['t'][-1]) if len(events) else 0)
+
+
+def dominant_normalised(found, confidence):
+    """Return tile scales over the median of the confident ones within DOMINANT_TOLERANCE of 1.
+
+    Unchanged where no tile is such (no dominant plane to refer to).
+    """
+    dominant = confident(found, confidence) & (np.abs(found - 1.0) <= DOMINANT_TOLERANCE)
+    if dominant.any():
+        return found / np.median(found[dominant])
+    return found
 
 
 def track_scales(events, t_ref_ns, theta_ref, omega, plane, tracks, width, height,
@@ -159,15 +172,13 @@ def track_scales(events, t_ref_ns, theta_ref, omega, plane, tracks, width, heigh
         local = events[inside]
         local['x'] -= x0
         local['y'] -= y0
-        if len(local) < 2:
-            continue
         # the whole window's images are the sums of its two halves'
         halves = [scale_images(part, t_ref_ns, theta_ref, omega, plane, side, side)
                   for part in (local[:len(local) // 2], local[len(local) // 2:])]
         found = []
         for images in ([a + b for a, b in zip(*halves)], *halves):
             scale, confidence = scales_of_images(images, side)
-            found.append(scale[0, 0] if confidence[0, 0] >= CONFIDENT else math.nan)
+            found.append(scale[0, 0] if confident(scale, confidence)[0, 0] else math.nan)
         if all(math.isfinite(value) for value in found):
             out[int(k)] = (float(found[0]), 0.5 * abs(found[1] - found[2]))
     return out
@@ -314,4 +325,4 @@ def _start_worker():
     # Ctrl-C reaches the whole process group: the parent stops the worker, or its exit does
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     exit_with_parent()
-    os.nice(WORKER_NICE - os.nice(0))
+    os.setpriority(os.PRIO_PROCESS, os.getpid(), WORKER_NICE)
