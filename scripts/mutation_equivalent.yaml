@@ -146,6 +146,35 @@ vibes_ros/core/compensation.py:
       event that lands exactly on column 0.0 (an event of column 0 under the zero plane), where
       the vote sits on the image's edge and a step of the plane either way moves it off the
       image or not, so no finite difference pins the slope there; listed with this reason."
+vibes_ros/core/codecs/evt3.py:
+  - function: <module>
+    before: PARALLEL_MIN_BYTES = 512 * 1024
+    after: PARALLEL_MIN_BYTES = 513 * 1024
+    reason: the size from which a payload is split over threads; pieces decode to the same
+      events and counters as one pass (test_evt3_threads.py), so it only moves the speed.
+  - function: <module>
+    before: PARALLEL_MIN_BYTES = 512 * 1024
+    after: PARALLEL_MIN_BYTES = 512 * 1025
+    reason: the size from which a payload is split over threads; pieces decode to the same
+      events and counters as one pass (test_evt3_threads.py), so it only moves the speed.
+  - function: <module>
+    before: _STATE_SIZE = 7
+    after: _STATE_SIZE = 8
+    reason: a state slot more that nothing reads or writes.
+  - function: <module>
+    before: _TRIGGERS_FULL = 3
+    after: _TRIGGERS_FULL = 4
+    reason: the statuses only need to differ from each other; 4 is no other one.
+  - function: _decode_evt3_kernel
+    before: events_capacity = out_events.size // 2 - words.VECT_12_WIDTH
+    after: events_capacity = out_events.size / 2 - words.VECT_12_WIDTH
+    reason: the flat output holds two words per event, so its size is even and the division
+      exact.
+  - function: _decode_evt3_kernel
+    before: if position == n_words or data[np.uint64(position)] >> words.CODE_SHIFT != \
+    after: if position == n_words or data[np.uint64(position)] << words.CODE_SHIFT != \
+    reason: the hand-over to the next block is a shortcut; without it (a left shift never
+      equals a code) the next word goes through the loop's own dispatch to the same block.
 vibes_ros/core/estimation/ekf.py:
   - function: _update_kernel
     before: 'if y * y > gate * gate * S:                 # outlier: the tracker slipped, skip it'

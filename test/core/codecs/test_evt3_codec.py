@@ -7,10 +7,10 @@ from naive.codecs import (
     assert_same_decoding, decode_with_oracle, naive_first_unencodable, NaiveEvt3Decoder,
     naive_evt3_encode)
 from vibes_ros.bench.decode import vibrating_scene_events
-from vibes_ros.core.codecs import evt3_words as words
-from vibes_ros.core.codecs.base import first_unencodable, packed_events
+from vibes_ros.core.codecs import evt3, evt3_words as words
+from vibes_ros.core.codecs.base import first_unencodable, new_stat_counters, packed_events
 from vibes_ros.core.codecs.evt3 import Evt3Decoder, Evt3Encoder
-from vibes_ros.core.events import empty_events, EVENT_DTYPE, make_events
+from vibes_ros.core.events import empty_events, EVENT_DTYPE, make_events, TRIGGER_DTYPE
 
 WIDTH, HEIGHT = 1280, 720
 CLOCK_US = 1 << 24
@@ -360,3 +360,60 @@ def test_the_encoder_ignores_what_the_padding_bytes_hold():
     dirty.view(np.uint8).reshape(-1, 16)[:, 5:8] = 0xA5
     expected, _ = naive_evt3_encode(events)
     np.testing.assert_array_equal(Evt3Encoder(WIDTH, HEIGHT).encode(dirty), expected)
+
+
+def kernel_run(data, event_slots, trigger_slots, limit_ns=np.iinfo(np.int64).max):
+    """Run the decoding kernel once over ``data`` into outputs of the given record counts.
+
+    Return (events, triggers, next position, status).
+    """
+    state = Evt3Decoder(WIDTH, HEIGHT)._state.copy()
+    out_events = np.empty(event_slots, EVENT_DTYPE)
+    out_triggers = np.empty(trigger_slots, TRIGGER_DTYPE)
+    return evt3._decode_evt3_kernel(data.view('<u2'), 0, state, new_stat_counters(), WIDTH,
+                                    HEIGHT, 0, limit_ns, out_events.view(np.int64),
+                                    out_triggers.view(np.int64), 0, 0)
+
+
+HEADER = ((words.TIME_HIGH, 0), (words.TIME_LOW, 1), (words.ADDR_Y, 0))
+
+
+def test_the_kernel_fills_its_output_to_the_vector_slack_and_then_stops():
+    slack = words.VECT_12_WIDTH
+    # 40 + 12 slots: a word starts while at most 40 events are out, so 41 single events fit
+    singles = HEADER + tuple((words.ADDR_X, x) for x in range(42))
+    data = word_bytes(*singles[:-1])
+    assert kernel_run(data, 40 + slack, 1) == (41, 0, data.size // 2, evt3._DONE)
+    assert kernel_run(word_bytes(*singles), 40 + slack, 1) == (
+        41, 0, len(singles) - 1, evt3._EVENTS_FULL)
+    # 36 + 12 slots: three full vectors, then a fourth still fits, a fifth does not
+    vectors = HEADER + ((words.VECT_BASE_X, 0),) + ((words.VECT_12, 0xFFF),) * 5
+    data = word_bytes(*vectors[:-1])
+    assert kernel_run(data, 36 + slack, 1) == (48, 0, data.size // 2, evt3._DONE)
+    assert kernel_run(word_bytes(*vectors), 36 + slack, 1) == (
+        48, 0, len(vectors) - 1, evt3._EVENTS_FULL)
+    # triggers fill their output exactly
+    triggers = HEADER + ((words.EXT_TRIGGER, 1),) * 4
+    data = word_bytes(*triggers[:-1])
+    assert kernel_run(data, slack, 3) == (0, 3, data.size // 2, evt3._DONE)
+    assert kernel_run(word_bytes(*triggers), slack, 3) == (
+        0, 3, len(triggers) - 1, evt3._TRIGGERS_FULL)
+
+
+def test_a_trigger_at_the_limit_waits_for_the_next_call():
+    data = word_bytes(*HEADER, (words.EXT_TRIGGER, 2 << 8 | 1), (words.ADDR_X, 4))
+    decoder = Evt3Decoder(WIDTH, HEIGHT)
+    result, reached, consumed = decoder.decode_until(data, 1000)
+    assert reached and result.triggers.size == 0 and consumed == 6
+    rest = decoder.decode(data[consumed:])
+    assert rest.triggers.tolist() == [(1000, 2, 1)] and rest.events['x'].tolist() == [4]
+    assert_same_decoding(*decode_both([data], limit=1000))
+    assert Evt3Decoder(WIDTH, HEIGHT).decode_until(data, 1001)[0].triggers.size == 1
+
+
+def test_a_monitoring_run_at_the_end_of_the_data_stops_there():
+    # the payload is a view whose memory goes on with more monitoring words
+    memory = word_bytes(*HEADER, (words.OTHERS, 0), (words.CONTINUED_12, 1),
+                        (words.CONTINUED_4, 2), (words.CONTINUED_12, 3))
+    data = memory[:-4]
+    assert kernel_run(data, 12, 1) == (0, 0, data.size // 2, evt3._DONE)
