@@ -142,10 +142,10 @@ vibes_ros/core/compensation.py:
   - function: _vote_gradient_kernel
     before: 'if fx < 0.0:'
     after: 'if fx <= 0.0:'
-    reason: "not equivalent in principle: besides the off-image flag (-1) it also skips an
+    reason: '"not equivalent in principle: besides the off-image flag (-1) it also skips an
       event that lands exactly on column 0.0 (an event of column 0 under the zero plane), where
-      the vote sits on the image's edge and a step of the plane either way moves it off the
-      image or not, so no finite difference pins the slope there; listed with this reason."
+      the vote sits on the image''s edge and a step of the plane either way moves it off the
+      image or not, so no finite difference pins the slope there; listed with this reason."'
 vibes_ros/core/codecs/evt3.py:
   - function: <module>
     before: PARALLEL_MIN_BYTES = 512 * 1024
@@ -175,6 +175,71 @@ vibes_ros/core/codecs/evt3.py:
     after: if position == n_words or data[np.uint64(position)] << words.CODE_SHIFT != \
     reason: the hand-over to the next block is a shortcut; without it (a left shift never
       equals a code) the next word goes through the loop's own dispatch to the same block.
+  - function: _decode_evt3_kernel
+    before: while (position + 1 < n_words
+    after: while (position + 2 < n_words
+    reason: 'the run skip is a shortcut: a monitoring word it leaves comes back through the
+      loop''s dispatch to the same skip.'
+  - function: _decode_evt3_kernel
+    before: 'and _is_skipped_code(data[np.uint64(position + 1)] >> words.CODE_SHIFT)):'
+    after: 'and _is_skipped_code(data[np.uint64(position + 1)] << words.CODE_SHIFT)):'
+    reason: 'the run skip is a shortcut: a monitoring word it leaves comes back through the
+      loop''s dispatch to the same skip.'
+  - function: _state_at_kernel
+    before: high = low = row = base = -1
+    after: high = low = row = base = - 2
+    reason: each is a "not found" value of which only the sign is read (found values and
+      positions are >= 0).
+  - function: _state_at_kernel
+    before: high_at = low_at = -1
+    after: high_at = low_at = - 2
+    reason: each is a "not found" value of which only the sign is read (found values and
+      positions are >= 0).
+  - function: _state_at_kernel
+    before: 'while position >= 0 and (high < 0 or low < 0 or row < 0):'
+    after: 'while position >= 0 and (high <= 0 or low < 0 or row < 0):'
+    reason: a field once found is never replaced (each test asks for < 0), so scanning on past a
+      found 0 only looks for the base and its vectors, as the next loop does the same way.
+  - function: _state_at_kernel
+    before: 'while position >= 0 and (high < 0 or low < 0 or row < 0):'
+    after: 'while position >= 0 and (high < 1 or low < 0 or row < 0):'
+    reason: a field once found is never replaced (each test asks for < 0), so scanning on past a
+      found 0 only looks for the base and its vectors, as the next loop does the same way.
+  - function: _state_at_kernel
+    before: 'while position >= 0 and (high < 0 or low < 0 or row < 0):'
+    after: 'while position >= 0 and (high < 0 or low <= 0 or row < 0):'
+    reason: a field once found is never replaced (each test asks for < 0), so scanning on past a
+      found 0 only looks for the base and its vectors, as the next loop does the same way.
+  - function: _state_at_kernel
+    before: 'while position >= 0 and (high < 0 or low < 0 or row < 0):'
+    after: 'while position >= 0 and (high < 0 or low < 1 or row < 0):'
+    reason: a field once found is never replaced (each test asks for < 0), so scanning on past a
+      found 0 only looks for the base and its vectors, as the next loop does the same way.
+  - function: _state_at_kernel
+    before: 'while position >= 0 and (high < 0 or low < 0 or row < 0):'
+    after: 'while position >= 0 and (high < 0 or low < 0 or row < 1):'
+    reason: a field once found is never replaced (each test asks for < 0), so scanning on past a
+      found 0 only looks for the base and its vectors, as the next loop does the same way.
+  - function: _state_at_kernel
+    before: 'while position >= 0 and (high < 0 or low < 0 or row < 0):'
+    after: 'while position >= 0 and (high < 0 or low < 0 or row <= 0):'
+    reason: a field once found is never replaced (each test asks for < 0), so scanning on past a
+      found 0 only looks for the base and its vectors, as the next loop does the same way.
+  - function: _state_at_kernel
+    before: high_before_low = (flags & _SEEN_HIGH) != 0 or 0 <= high_at < low_at
+    after: high_before_low = (flags & _SEEN_HIGH) != 0 or 1 <= high_at < low_at
+    reason: 'the test is a shortcut: where it fails, the scan below looks at every word before
+      the TIME_LOW, word 0 included; and a TIME_HIGH and a TIME_LOW are never one word.'
+  - function: _state_at_kernel
+    before: high_before_low = (flags & _SEEN_HIGH) != 0 or 0 <= high_at < low_at
+    after: high_before_low = (flags & _SEEN_HIGH) != 0 or 0 < high_at < low_at
+    reason: 'the test is a shortcut: where it fails, the scan below looks at every word before
+      the TIME_LOW, word 0 included; and a TIME_HIGH and a TIME_LOW are never one word.'
+  - function: _state_at_kernel
+    before: high_before_low = (flags & _SEEN_HIGH) != 0 or 0 <= high_at < low_at
+    after: high_before_low = (flags & _SEEN_HIGH) != 0 or 0 <= high_at <= low_at
+    reason: 'the test is a shortcut: where it fails, the scan below looks at every word before
+      the TIME_LOW, word 0 included; and a TIME_HIGH and a TIME_LOW are never one word.'
 vibes_ros/core/estimation/ekf.py:
   - function: _update_kernel
     before: 'if y * y > gate * gate * S:                 # outlier: the tracker slipped, skip it'

@@ -14,11 +14,15 @@ FLAG_NAMES = {'seen_high': evt3._SEEN_HIGH, 'time_known': evt3._TIME_KNOWN,
               'row_known': evt3._ROW_KNOWN, 'base_known': evt3._BASE_KNOWN}
 
 
-def random_word_array(rng, count):
-    """Return random words of every code, biased towards valid event streams."""
+def random_word_array(rng, count, zero_share=0.0):
+    """Return random words of every code, biased towards valid event streams.
+
+    ``zero_share`` of the values are 0 (a time, row or column of 0 is the edge of every field).
+    """
     codes = rng.choice(np.arange(16), size=count,
                        p=np.array([3, 1, 4, 2, 2, 2, 3, 1, 2, 1, 1, 1, 1, 1, 1, 1]) / 27)
-    return ((codes << words.CODE_SHIFT) | rng.integers(0, 4096, count)).astype('<u2')
+    values = np.where(rng.random(count) < zero_share, 0, rng.integers(0, 4096, count))
+    return ((codes << words.CODE_SHIFT) | values).astype('<u2')
 
 
 def state_dict(state):
@@ -76,8 +80,12 @@ def assert_threaded_matches_one_pass(payloads, threads, parallel_min_bytes, orac
 
 def test_state_scan_matches_the_oracle_and_one_pass():
     rng = np.random.default_rng(11)
-    for _ in range(400):
-        data = random_word_array(rng, int(rng.integers(0, 300)))
+    for trial in range(1200):
+        # long streams, then short ones with many zero values (fields found at word 0, and
+        # found values of 0, are where a scan's edges lie)
+        long = trial < 400
+        data = random_word_array(rng, int(rng.integers(0, 300 if long else 12)),
+                                 0.0 if long else 0.4)
         start = int(rng.integers(0, data.size + 1))
         state = random_state(rng)
         scanned = state.copy()
@@ -104,6 +112,16 @@ def test_state_scan_of_degenerate_streams():
     assert state_dict(scanned) == {'high': 1, 'low': 5, 'row': 0, 'base_x': 29, 'polarity': 1,
                                    'seen_high': True, 'time_known': False, 'row_known': False,
                                    'base_known': True}
+    # the time is known from a TIME_HIGH at word 0 before the TIME_LOW, though the last
+    # TIME_HIGH follows it; a base of 0 found late in the scan is the base
+    for data in ([0x8001, 0x6005, 0x8002, 0x0003],
+                 [0x3005, 0x4FFF, 0x8001, 0x6002, 0x0003, 0x3000, 0x4FFF]):
+        data = np.array(data, dtype='<u2')
+        scanned = np.zeros(evt3._STATE_SIZE, dtype=np.int64)
+        evt3._state_at_kernel(data, data.size, scanned)
+        assert state_dict(scanned) == naive_evt3_state_at(data, data.size, state_dict(
+            np.zeros(evt3._STATE_SIZE, dtype=np.int64)))
+    assert state_dict(scanned)['base_x'] == 12
 
 
 def test_random_words_threaded_match_one_pass_and_the_oracle():
