@@ -142,10 +142,10 @@ vibes_ros/core/compensation.py:
   - function: _vote_gradient_kernel
     before: 'if fx < 0.0:'
     after: 'if fx <= 0.0:'
-    reason: '"not equivalent in principle: besides the off-image flag (-1) it also skips an
+    reason: "not equivalent in principle: besides the off-image flag (-1) it also skips an
       event that lands exactly on column 0.0 (an event of column 0 under the zero plane), where
-      the vote sits on the image''s edge and a step of the plane either way moves it off the
-      image or not, so no finite difference pins the slope there; listed with this reason."'
+      the vote sits on the image's edge and a step of the plane either way moves it off the
+      image or not, so no finite difference pins the slope there; listed with this reason."
 vibes_ros/core/codecs/evt3.py:
   - function: <module>
     before: PARALLEL_MIN_BYTES = 512 * 1024
