@@ -230,3 +230,45 @@ def test_default_threads_follow_the_cpu_count(monkeypatch, cpus, want):
     assert want <= evt3.DEFAULT_MAX_THREADS
     assert Evt3Decoder(WIDTH, HEIGHT).threads == want
     assert Evt3Decoder(WIDTH, HEIGHT, threads=7).threads == 7
+
+
+def test_pieces_split_from_the_parallel_size_on_and_share_the_words_evenly():
+    assert evt3._piece_bounds(10, 3) == [0, 3, 6, 10]
+    assert evt3._piece_bounds(7, 1) == [0, 7]
+    decoder = Evt3Decoder(WIDTH, HEIGHT, threads=4, parallel_min_bytes=64)
+    # from the parallel size on, pieces of at least half of it, on up to 4 threads
+    assert [decoder._piece_count(n) for n in (63, 64, 95, 96, 1000)] == [1, 2, 2, 3, 4]
+    odd = Evt3Decoder(WIDTH, HEIGHT, threads=4, parallel_min_bytes=65)
+    assert [odd._piece_count(n) for n in (64, 65)] == [1, 2]
+    assert Evt3Decoder(WIDTH, HEIGHT, threads=1, parallel_min_bytes=64)._piece_count(1000) == 1
+
+
+def held_bytes(array):
+    """Return the bytes of the memory that ``array`` keeps alive (its root buffer)."""
+    while array.base is not None:
+        array = array.base
+    return array.nbytes
+
+
+def events_and_padding(events, padding):
+    """Return words of a header, ``events`` ADDR_X words (one event each), ``padding`` OTHERS."""
+    return [0x8000, 0x6001, 0x0002] + [0x2000 | x for x in range(events)] + [0xE000] * padding
+
+
+def test_a_result_keeps_its_decode_buffer_only_while_it_fills_half_of_it():
+    # 28 words: a buffer of 28 + 12 = 40 events on a first decode
+    for events, want_bytes in ((20, 40 * 16), (19, 19 * 16)):
+        data = np.array(events_and_padding(events, 25 - events), dtype='<u2')
+        result = Evt3Decoder(WIDTH, HEIGHT, threads=1).decode(data.view(np.uint8))
+        assert result.events.size == events and held_bytes(result.events) == want_bytes
+
+
+def test_joined_pieces_stay_in_the_first_buffer_only_while_they_fill_half_of_it():
+    # two pieces of 43 words; the first decodes into a buffer for all 86: 98 events
+    for first, second, reused in ((40, 40, True), (9, 40, True), (9, 30, False)):
+        data = np.array(events_and_padding(first, 40 - first)
+                        + events_and_padding(second, 40 - second), dtype='<u2')
+        decoder = Evt3Decoder(WIDTH, HEIGHT, threads=2, parallel_min_bytes=data.size)
+        result = decoder.decode(data.view(np.uint8))
+        assert result.events.size == first + second
+        assert held_bytes(result.events) == (98 if reused else first + second) * 16
