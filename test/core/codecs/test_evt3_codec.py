@@ -417,3 +417,28 @@ def test_a_monitoring_run_at_the_end_of_the_data_stops_there():
                         (words.CONTINUED_4, 2), (words.CONTINUED_12, 3))
     data = memory[:-4]
     assert kernel_run(data, 12, 1) == (0, 0, data.size // 2, evt3._DONE)
+
+
+def test_an_empty_payload_keeps_a_carried_byte_once():
+    data = word_bytes(*HEADER, (words.ADDR_X, 5), (words.ADDR_X, 6))
+    decoder = Evt3Decoder(WIDTH, HEIGHT)
+    decoder.decode(data[:7])
+    assert decoder.decode(data[:0]).events.size == 0
+    assert decoder.stats.truncated_bytes == 1
+    assert decoder.decode(data[7:]).events['x'].tolist() == [5, 6]
+
+
+@pytest.mark.parametrize('limit_ns, held_words', [(1000, 0), (2000, 1)])
+def test_a_limit_at_the_first_words_after_a_carried_byte(limit_ns, held_words):
+    # the payload's first word is the carried byte and the next one: an event at 1 us, or a
+    # time word (2 us) before an event
+    last = (words.ADDR_X, 5) if held_words == 0 else (words.TIME_LOW, 2)
+    data = word_bytes(*HEADER, last, (words.ADDR_X, 6))
+    decoder = Evt3Decoder(WIDTH, HEIGHT)
+    decoder.decode(data[:7])
+    result, reached, consumed = decoder.decode_until(data[7:], limit_ns)
+    assert reached and result.events.size == 0
+    assert consumed == max(2 * held_words - 1, 0)
+    rest = decoder.decode(data[7 + consumed:])
+    assert rest.events['x'].tolist() == ([5, 6] if held_words == 0 else [6])
+    assert decoder.stats.truncated_bytes == 1

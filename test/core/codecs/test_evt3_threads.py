@@ -241,6 +241,9 @@ def test_pieces_split_from_the_parallel_size_on_and_share_the_words_evenly():
     odd = Evt3Decoder(WIDTH, HEIGHT, threads=4, parallel_min_bytes=65)
     assert [odd._piece_count(n) for n in (64, 65)] == [1, 2]
     assert Evt3Decoder(WIDTH, HEIGHT, threads=1, parallel_min_bytes=64)._piece_count(1000) == 1
+    # tiny parallel sizes: pieces of at least 2 bytes
+    assert Evt3Decoder(WIDTH, HEIGHT, threads=4, parallel_min_bytes=1)._piece_count(1) == 1
+    assert Evt3Decoder(WIDTH, HEIGHT, threads=4, parallel_min_bytes=4)._piece_count(4) == 2
 
 
 def held_bytes(array):
@@ -270,5 +273,5 @@ def test_joined_pieces_stay_in_the_first_buffer_only_while_they_fill_half_of_it(
                         + events_and_padding(second, 40 - second), dtype='<u2')
         decoder = Evt3Decoder(WIDTH, HEIGHT, threads=2, parallel_min_bytes=data.size)
         result = decoder.decode(data.view(np.uint8))
-        assert result.events.size == first + second
+        assert result.events.size == first + second and len(decoder._piece_buffers) == 1
         assert held_bytes(result.events) == (98 if reused else first + second) * 16
