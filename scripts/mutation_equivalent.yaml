@@ -240,6 +240,109 @@ vibes_ros/core/codecs/evt3.py:
     after: high_before_low = (flags & _SEEN_HIGH) != 0 or 0 <= high_at <= low_at
     reason: 'the test is a shortcut: where it fails, the scan below looks at every word before
       the TIME_LOW, word 0 included; and a TIME_HIGH and a TIME_LOW are never one word.'
+  - function: _grown
+    before: bigger = np.empty(max(2 * array.size, used + needed), dtype=array.dtype)
+    after: bigger = np.empty(max(2 / array.size, used + needed), dtype=array.dtype)
+    reason: 'the growth factor: the kernel stops when the output is full and the wrapper grows
+      it, so only the number of copies changes; used + needed never binds (outputs start
+      at 12 events or more, 4 triggers, and grow by 12 and 1).'
+  - function: _grown
+    before: bigger = np.empty(max(2 * array.size, used + needed), dtype=array.dtype)
+    after: bigger = np.empty(max( 3 * array.size, used + needed), dtype=array.dtype)
+    reason: 'the growth factor: the kernel stops when the output is full and the wrapper grows
+      it, so only the number of copies changes; used + needed never binds (outputs start
+      at 12 events or more, 4 triggers, and grow by 12 and 1).'
+  - function: _grown
+    before: bigger = np.empty(max(2 * array.size, used + needed), dtype=array.dtype)
+    after: bigger = np.empty(max(2 * array.size, used - needed), dtype=array.dtype)
+    reason: 'the growth factor: the kernel stops when the output is full and the wrapper grows
+      it, so only the number of copies changes; used + needed never binds (outputs start
+      at 12 events or more, 4 triggers, and grow by 12 and 1).'
+  - function: _decode_run
+    before: triggers = np.empty(4, dtype=TRIGGER_DTYPE)
+    after: triggers = np.empty( 5, dtype=TRIGGER_DTYPE)
+    reason: 'the first trigger output size: a full output is grown, only the copies change.'
+  - function: _decode_run
+    before: triggers = _grown(triggers, n_triggers, 1)
+    after: triggers = _grown(triggers, n_triggers, 2)
+    reason: 'the growth factor: the kernel stops when the output is full and the wrapper grows
+      it, so only the number of copies changes; used + needed never binds (outputs start
+      at 12 events or more, 4 triggers, and grow by 12 and 1).'
+  - function: reset
+    before: self._state[_LAST_T] = -1
+    after: self._state[_LAST_T] = - 2
+    reason: a "none" value of which only the sign is read (times and bytes are >= 0).
+  - function: reset
+    before: self._state[_CARRY] = -1
+    after: self._state[_CARRY] = - 2
+    reason: a "none" value of which only the sign is read (times and bytes are >= 0).
+  - function: _decode
+    before: self._state[_CARRY] = -1
+    after: self._state[_CARRY] = - 2
+    reason: a "none" value of which only the sign is read (times and bytes are >= 0).
+  - function: reset
+    before: self._words_decoded = 0
+    after: self._words_decoded = 1
+    reason: 'the output size guessed before a decode: a low guess costs a copy, a high one is
+      cut back by the half-full rule (a result never holds more than twice its events''
+      memory, tested), so the events and counters are the same.'
+  - function: _expected_events
+    before: 'if self._words_decoded < max(n_words, 1):'
+    after: 'if self._words_decoded <= max(n_words, 1):'
+    reason: 'the output size guessed before a decode: a low guess costs a copy, a high one is
+      cut back by the half-full rule (a result never holds more than twice its events''
+      memory, tested), so the events and counters are the same.'
+  - function: _expected_events
+    before: 'if self._words_decoded < max(n_words, 1):'
+    after: 'if self._words_decoded < max(n_words, 2):'
+    reason: 'the output size guessed before a decode: a low guess costs a copy, a high one is
+      cut back by the half-full rule (a result never holds more than twice its events''
+      memory, tested), so the events and counters are the same.'
+  - function: _expected_events
+    before: return int(n_words * per_word * 1.25) + 4 * words.VECT_12_WIDTH
+    after: return int(n_words * per_word / 1.25) + 4 * words.VECT_12_WIDTH
+    reason: 'the output size guessed before a decode: a low guess costs a copy, a high one is
+      cut back by the half-full rule (a result never holds more than twice its events''
+      memory, tested), so the events and counters are the same.'
+  - function: _expected_events
+    before: return int(n_words * per_word * 1.25) + 4 * words.VECT_12_WIDTH
+    after: return int(n_words * per_word * 2.25) + 4 * words.VECT_12_WIDTH
+    reason: 'the output size guessed before a decode: a low guess costs a copy, a high one is
+      cut back by the half-full rule (a result never holds more than twice its events''
+      memory, tested), so the events and counters are the same.'
+  - function: _expected_events
+    before: return int(n_words * per_word * 1.25) + 4 * words.VECT_12_WIDTH
+    after: return int(n_words * per_word * 1.25) + 5 * words.VECT_12_WIDTH
+    reason: 'the output size guessed before a decode: a low guess costs a copy, a high one is
+      cut back by the half-full rule (a result never holds more than twice its events''
+      memory, tested), so the events and counters are the same.'
+  - function: _decode_in_pieces
+    before: capacity = self._expected_events(bounds[1])
+    after: capacity = self._expected_events(bounds[ 2])
+    reason: 'the output size guessed before a decode: a low guess costs a copy, a high one is
+      cut back by the half-full rule (a result never holds more than twice its events''
+      memory, tested), so the events and counters are the same.'
+  - function: _decode_in_pieces
+    before: pool = _thread_pool(self.threads - 1)
+    after: pool = _thread_pool(self.threads + 1)
+    reason: 'the pool size: one thread more than the later pieces leaves one idle.'
+  - function: _decode_in_pieces
+    before: 'if index and held_ns >= 0:'
+    after: 'if index or held_ns >= 0:'
+    reason: 'the first piece starts from the decoder''s own state, whose held time is this one:
+      decoding it again held there gives the same run.'
+  - function: _decode_in_pieces
+    before: 'if index and held_ns >= 0:'
+    after: 'if index and held_ns > 0:'
+    reason: a time held at 0 clamps nothing (no time is below 0) and counts no back step.
+  - function: _decode_in_pieces
+    before: 'if index and held_ns >= 0:'
+    after: 'if index and held_ns >= 1:'
+    reason: a time held at 0 clamps nothing (no time is below 0) and counts no back step.
+  - function: _decode
+    before: data = np.concatenate((self._state[_CARRY:_CARRY + 1].astype(np.uint8), data))
+    after: data = np.concatenate((self._state[_CARRY:_CARRY + 2].astype(np.uint8), data))
+    reason: 'the carry is the state''s last slot: the slice ends there either way.'
 vibes_ros/core/estimation/ekf.py:
   - function: _update_kernel
     before: 'if y * y > gate * gate * S:                 # outlier: the tracker slipped, skip it'

@@ -207,8 +207,9 @@ def test_decode_until_on_threads_stops_like_one_pass_and_the_rest_decodes_in_pie
         outcomes.append((head.events, tail.events, consumed, decoder.stats, decoder._state))
         np.testing.assert_array_equal(np.concatenate([head.events, tail.events]), events)
         assert head.events['t'].max() < limit_ns <= tail.events['t'][0]
-    # the threaded decoder went on from decode_until's state in pieces, on threads
-    assert len(decoder._piece_buffers) == 3
+    # the threaded decoder went on from decode_until's state in pieces, on threads, keeping
+    # each later piece's buffer under its index for the next payload
+    assert sorted(decoder._piece_buffers) == [1, 2, 3]
     (one_head, one_tail, *one_rest), (head, tail, *rest) = outcomes
     np.testing.assert_array_equal(head, one_head)
     np.testing.assert_array_equal(tail, one_tail)
