@@ -302,11 +302,14 @@ def test_a_subscriber_far_slower_than_the_publisher_drops_the_oldest_counted(ros
         received.append(receiver.receive(data).packet.seq)
         time.sleep(0.01)
     # the graph's event QoS on both sides, as between the ingest and a lagging consumer
-    ros.plain_node('slow').create_subscription(rclpy_type(EVENT_PACKET), '/fault/events', slow,
-                                               EVENT_QOS, raw=True)
+    subscription = ros.plain_node('slow').create_subscription(
+        rclpy_type(EVENT_PACKET), '/fault/events', slow, EVENT_QOS, raw=True)
     talker = EventPacketTalker(ros.plain_node('fast'), '/fault/events', WIDTH, HEIGHT,
                                EVENT_QOS)
-    ros.wait_for(lambda: talker.get_subscription_count() >= 1, 10, 'the slow subscriber')
+    # both ends matched: a reader that has not yet matched the writer is a late joiner, whose
+    # first messages are not gaps in what it saw
+    ros.wait_for(lambda: talker.get_subscription_count() >= 1
+                 and subscription.get_publisher_count() >= 1, 10, 'the slow subscriber')
     rng = np.random.default_rng(3)
     events = _packet_events(0, rng)[:200]
     published = 4 * EVENT_QOS.depth
