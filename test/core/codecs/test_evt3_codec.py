@@ -261,9 +261,52 @@ def test_encoder_rejects_time_going_backwards_within_and_across_calls():
     encoder = Evt3Encoder(WIDTH, HEIGHT)
     with pytest.raises(ValueError, match='time order'):
         encoder.encode(make_events([1, 2], [1, 1], [1, 1], [5000, 4000]))
+    with pytest.raises(ValueError, match='time order'):
+        encoder.encode(make_events([1, 2, 3], [1, 2, 3], [1, 1, 1], [5000, 4000, 6000]))
     encoder.encode(make_events([1], [1], [1], [9000]))
     with pytest.raises(ValueError, match='time order'):
         encoder.encode(make_events([1], [1], [1], [8000]))
+
+
+def edge_run(start_ns, count=20):
+    """Return ``count`` events of one row and microsecond up to the sensor's right edge."""
+    return make_events(np.arange(WIDTH - count, WIDTH), 7, 1, start_ns + np.arange(count))
+
+
+@pytest.mark.parametrize('fault, match', [
+    ('past_the_edge', 'outside'), ('past_the_edge_in_the_first_window', 'outside'),
+    ('polarity', 'polarity'), ('backwards', 'time order'),
+    ('far_ahead', 'time order'), ('before_the_stream', 'continue the stream')])
+def test_a_bad_event_inside_a_vector_run_is_rejected_and_the_stream_goes_on(fault, match):
+    encoder = Evt3Encoder(WIDTH, HEIGHT)
+    prefix = make_events([1], [1], [1], [9000])
+    expected, state = naive_evt3_encode(prefix)
+    np.testing.assert_array_equal(encoder.encode(prefix), expected)
+    count = 8 if fault == 'past_the_edge_in_the_first_window' else 20
+    bad = edge_run(8000 if fault == 'before_the_stream' else 20_000, count)
+    if fault.startswith('past_the_edge'):
+        bad['x'][-1] = WIDTH
+    elif fault == 'polarity':
+        bad['p'][10] = 2
+    elif fault == 'backwards':
+        bad['t'][10] = bad['t'][9] - 1
+    elif fault == 'far_ahead':
+        bad['t'][10] = 10**15
+    with pytest.raises(ValueError, match=match):
+        encoder.encode(bad)
+    # nothing of the rejected call is kept: the stream continues from the prefix
+    good = edge_run(20_000, count)
+    expected, _ = naive_evt3_encode(good, state)
+    np.testing.assert_array_equal(encoder.encode(good), expected)
+    assert (expected.view('<u2') >> 12).tolist().count(words.VECT_BASE_X) == 1
+
+
+def test_three_events_over_two_vector_windows_stay_addr_x_words_with_their_times():
+    # a vector would take as many words (VECT_BASE_X and two masks)
+    events = make_events([10, 23, 24], 3, 1, [5000, 5001, 5002])
+    expected, _ = naive_evt3_encode(events)
+    np.testing.assert_array_equal(Evt3Encoder(WIDTH, HEIGHT).encode(events), expected)
+    assert (expected.view('<u2') >> 12).tolist().count(words.ADDR_X) == 3
 
 
 def test_encoder_rejects_arrays_without_event_fields():
