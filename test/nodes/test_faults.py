@@ -306,17 +306,22 @@ def test_a_subscriber_far_slower_than_the_publisher_drops_the_oldest_counted(ros
         rclpy_type(EVENT_PACKET), '/fault/events', slow, EVENT_QOS, raw=True)
     talker = EventPacketTalker(ros.plain_node('fast'), '/fault/events', WIDTH, HEIGHT,
                                EVENT_QOS)
-    # both ends matched: a reader that has not yet matched the writer is a late joiner, whose
-    # first messages are not gaps in what it saw
     ros.wait_for(lambda: talker.get_subscription_count() >= 1
                  and subscription.get_publisher_count() >= 1, 10, 'the slow subscriber')
     rng = np.random.default_rng(3)
     events = _packet_events(0, rng)[:200]
     published = 4 * EVENT_QOS.depth
-    for index in range(published):
+
+    def publish(index):
         shifted = events.copy()
         shifted['t'] += index * 1_000_000
         talker.publish(shifted, index)
+    # the first message taken before the burst: drops before a reader's first message are
+    # not gaps it can see (its history may overwrite them before the executor takes one)
+    publish(0)
+    ros.wait_for(lambda: received == [0], 10, 'the first message')
+    for index in range(1, published):
+        publish(index)
     taken_while_publishing = len(received)
     ros.wait_for(lambda: received and received[-1] == published - 1, 60, 'the last message')
     # what waited was bounded by the queues (writer and reader), never the whole backlog
