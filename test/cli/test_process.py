@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from msg_adapters.bags import iter_messages
+from msg_adapters.event_packet import stamp_ns_of
 from vibes_ros.cli.main import main
 
 PARAMS_YAML = """vibes_tracker:
@@ -99,7 +100,11 @@ def test_process_writes_compensated_packets_motion_and_tracks(simulated, tmp_pat
         (160, 120)]
     motions = [r for _, _, _, r in iter_messages(out, ['/vibes/motion'])]
     assert len(motions) == len(outputs)
-    assert motions[-1].twist.twist.angular.z == pytest.approx(summary['omega_rad_s'])
+    # the summary's omega: the published ones of the last half second, averaged
+    last_ns = stamp_ns_of(motions[-1])
+    recent = [r.twist.twist.angular.z for r in motions
+              if stamp_ns_of(r) >= last_ns - 500_000_000]
+    assert min(recent) <= summary['omega_rad_s'] <= max(recent) and min(recent) < max(recent)
     tracks = [r for _, _, _, r in iter_messages(out, ['/vibes/tracks'])]
     assert tracks and tracks[-1].width == len(summary['tracks'])
     names = [field.name for field in tracks[-1].fields]

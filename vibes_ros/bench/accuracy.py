@@ -145,7 +145,7 @@ def evaluate_case(simulated, params, motor_hint=False):
             if pipeline.compensating and first_active is None:
                 first_active = int(packet['t'][0])
             output.add(out)
-        estimate = pipeline.estimate
+        estimate = pipeline.recording_estimate
         totals = pipeline.totals
     row = {'index': case.index, 'case': case.label, 'source': case.source,
            'resolution': f'{case.width}x{case.height}', 'frequency_hz': case.frequency_hz,

@@ -50,9 +50,10 @@ events under the final estimate (estimation/depth_map.py): a colour map with its
 OUT.npy beside it, the (rows, cols) float32 amplitude over the dominant plane per
 ``depth.tile_px`` tile (NaN where not confident).
 
-``--json`` prints frequency_hz, omega_rad_s, amplitude_px [x, y] and phase_rad [x, y] of the
-fundamental, harmonics (for each order k >= 2: order, amplitude_px [x, y], phase_rad [x, y] at
-the estimate's time), tracks (x, y, amplitude_px, phase_rad, quality, relative_depth: the
+``--json`` prints frequency_hz and omega_rad_s (the filter's, averaged over the last 0.5 s of
+compensation: ``VibesPipeline.recording_estimate``), amplitude_px [x, y] and phase_rad [x, y]
+of the fundamental, harmonics (for each order k >= 2: order, amplitude_px [x, y], phase_rad
+[x, y] at the estimate's time), tracks (x, y, amplitude_px, phase_rad, quality, relative_depth: the
 track's amplitude over the dominant plane's, the inverse-depth ratio Z_plane / Z_track, and
 relative_depth_std) and the event counts.
 """
@@ -230,7 +231,7 @@ def _number(value):
 
 def summary(pipeline, seconds):
     """Return the --json summary of a finished pipeline run."""
-    estimate = pipeline.estimate
+    estimate = pipeline.recording_estimate
     totals = pipeline.totals
     harmonics = []
     if estimate:

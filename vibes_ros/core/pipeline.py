@@ -95,6 +95,10 @@ from vibes_ros.core.undistort import lut_from_params
 HOUSEKEEPING_NS = 10_000_000
 #: Track fits are judged this often (ns of sensor time).
 QUALITY_NS = 50_000_000
+#: A recording's frequency is the filter's averaged over this much sensor time (ns): on the
+#: corpus 0.5 s took the 90th percentile of the steady cases' error from 0.034 to 0.020 Hz
+#: (0.25 s: 0.031; 1 s: 0.018, but it reached back into a motor's ramp after a step).
+RECORDING_SPAN_NS = 500_000_000
 #: A track is released after this many judgements in a row under ``seeding.min_quality``,
 #: while at least MIN_CARRYING other tracks fit well.
 POOR_CHECKS = 3
@@ -273,6 +277,9 @@ class VibesPipeline:
         self._filtered_since = 0
         #: (sensor time ns, updates used, updates gated) of recent filter calls.
         self._innovations = collections.deque()
+        #: (sensor time ns, omega) after each compensated packet since the filter's last start,
+        #: over the last RECORDING_SPAN_NS.
+        self._omega_trace = collections.deque()
         self._diverged_at = None
         self._next_recovery_ns = 0
         self._recovery_omega = None
@@ -419,7 +426,15 @@ class VibesPipeline:
         if housekeeping:
             self._next_housekeeping_ns = self._now_ns + HOUSEKEEPING_NS
             self._schedule_job()
+        if self.compensating:
+            self._note_omega()
         return emitted, stats
+
+    def _note_omega(self):
+        trace = self._omega_trace
+        trace.append((self.ekf.t_ns, self.ekf.omega))
+        while trace[0][0] < self.ekf.t_ns - RECORDING_SPAN_NS:
+            trace.popleft()
 
     # -- the trackers' frame -----------------------------------------------------------------
 
@@ -661,6 +676,7 @@ class VibesPipeline:
         self.track_depths = {}
         self.sharpened_gain = 1.0
         self.ekf.start(result.omega, result.t_ref_ns, result.track_ids, result.coefficients)
+        self._omega_trace.clear()
         # the start's own fit judges the tracks until the filter has run for a window
         self.quality[:] = 0.0
         self.quality[result.track_ids] = result.shares
@@ -864,6 +880,23 @@ class VibesPipeline:
         state = PROBATION if self.state == ACTIVE and self._on_probation else self.state
         return MotionEstimate(self.ekf.t_ns, self.ekf.omega, float(self.ekf.x[0]),
                               self._plane(ids, coefficients), state)
+
+    @property
+    def recording_estimate(self):
+        """Return the latest estimate with omega averaged over the last RECORDING_SPAN_NS.
+
+        A recording's summary (``vibes process --json``): the mean, weighted by time, of the
+        filter's omega after each packet it compensated since its last start. The filter's
+        omega wanders by 0.01-0.05 Hz over tenths of a second while the motor holds its
+        speed; the live estimate, which compensation extrapolates, stays the filter's own.
+        """
+        estimate = self.estimate
+        if estimate is None or not self._omega_trace:
+            return estimate
+        t_ns, omega = np.array(self._omega_trace).T
+        spans = np.diff(t_ns)
+        mean = np.average(omega[1:], weights=spans) if spans.sum() > 0 else omega.mean()
+        return dataclasses.replace(estimate, omega=float(mean))
 
     @property
     def tracks(self):
