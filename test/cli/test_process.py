@@ -39,6 +39,63 @@ def simulated(tmp_path_factory):
     return bag, params
 
 
+def with_motor_states(bag, out, states):
+    """Write a copy of ``bag`` to ``out`` with (seconds after its first message, voltage V)
+    motor states on /vibes/motor/state, as the graph's recorder writes them."""
+    from msg_adapters.bags import BagWriter
+    from msg_adapters.typestore import get_typestore
+    from vibes_ros.nodes import graph
+    types = get_typestore().types
+    messages = list(iter_messages(bag))
+    first_ns = min(t_ns for _, _, t_ns, _ in messages)
+    with BagWriter(out) as writer:
+        for topic, msgtype in dict((m[0], m[1]) for m in messages).items():
+            writer.add_topic(topic, msgtype)
+        for topic, _, t_ns, record in messages:
+            writer.write(topic, t_ns, record)
+        writer.add_topic(graph.MOTOR_STATE, 'std_msgs/msg/Float64MultiArray')
+        for seconds, voltage in states:
+            state = types['std_msgs/msg/Float64MultiArray'](
+                layout=types['std_msgs/msg/MultiArrayLayout'](dim=[], data_offset=0),
+                data=np.array([voltage, 0.0, 0.0, 0.0, 1.0]))
+            writer.write(graph.MOTOR_STATE, first_ns + int(seconds * 1e9), state)
+    return first_ns
+
+
+def test_recorded_motor_voltage_steps_tell_the_pipeline_as_the_tracker_node_is_told(
+        simulated, tmp_path, capsys):
+    from msg_adapters.bags import iter_event_packets
+    bag, params = simulated
+    # a millivolt's drift moves the motor's speed by less than init.jump_rad_s; 2.0 -> 2.4 V by
+    # about 100 rad/s (the node test's states)
+    states = [(0.1, 2.0), (0.2, 2.001), (0.45, 2.4), (5.0, 2.4)]
+    first_ns = with_motor_states(bag, tmp_path / 'in', states)
+    outputs = {}
+    for name, source in (('told', tmp_path / 'in'), ('plain', bag)):
+        capsys.readouterr()
+        assert main(['process', source.as_posix(), (tmp_path / name).as_posix(), '--params',
+                     params.as_posix(), '--json']) == 0
+        summary = json.loads(capsys.readouterr().out)
+        assert summary['motor_hints'] == (1 if name == 'told' else 0)
+        outputs[name] = [(t_ns, result.events) for t_ns, _, _, result in
+                         iter_event_packets(tmp_path / name, '/vibes/compensated')]
+    # the motor states are copied as recorded, the last one after the events included
+    copied = [(t_ns, record.data[0]) for _, _, t_ns, record in
+              iter_messages(tmp_path / 'told', ['/vibes/motor/state'])]
+    assert copied == [(first_ns + int(seconds * 1e9), voltage) for seconds, voltage in states]
+    inputs = np.concatenate([result.events for _, _, _, result in
+                             iter_event_packets(bag, '/event_camera/events')])
+    # from the first batch after the step the events pass through unchanged; unhinted, the
+    # same batches go out compensated
+    hint_ns = first_ns + 450_000_000
+    for name, passed in (('told', True), ('plain', False)):
+        after = [events for t_ns, events in outputs[name] if t_ns > hint_ns][:10]
+        start, end = int(after[0]['t'][0]), int(after[-1]['t'][-1])
+        window = inputs[(inputs['t'] >= start) & (inputs['t'] <= end)]
+        out = np.concatenate(after)
+        assert (len(out) == len(window) and np.array_equal(out, window)) == passed
+
+
 def test_process_writes_compensated_packets_motion_and_tracks(simulated, tmp_path, capsys):
     from msg_adapters.bags import iter_event_packets, iter_messages
     bag, params = simulated
@@ -49,7 +106,8 @@ def test_process_writes_compensated_packets_motion_and_tracks(simulated, tmp_pat
     summary = json.loads(capsys.readouterr().out)
     assert set(summary) == {'frequency_hz', 'omega_rad_s', 'amplitude_px', 'phase_rad',
                             'harmonics', 'state', 'tracks', 'events_in', 'events_out',
-                            'events_dropped', 'seconds', 'mev_per_s'}
+                            'events_dropped', 'motor_hints', 'seconds', 'mev_per_s'}
+    assert summary['motor_hints'] == 0      # the simulated bag holds no motor states
     # the default model holds three orders: the second and third harmonics are reported
     assert [h['order'] for h in summary['harmonics']] == [2, 3]
     assert all(len(h['amplitude_px']) == len(h['phase_rad']) == 2 for h in summary['harmonics'])

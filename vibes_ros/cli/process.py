@@ -55,7 +55,8 @@ compensation: ``VibesPipeline.recording_estimate``), amplitude_px [x, y] and pha
 of the fundamental, harmonics (for each order k >= 2: order, amplitude_px [x, y], phase_rad
 [x, y] at the estimate's time), tracks (x, y, amplitude_px, phase_rad, quality, relative_depth: the
 track's amplitude over the dominant plane's, the inverse-depth ratio Z_plane / Z_track, and
-relative_depth_std) and the event counts.
+relative_depth_std), the event counts and motor_hints (the recorded motor voltage steps that
+told the pipeline of a new speed, as the tracker node is told).
 """
 
 import json
@@ -73,6 +74,8 @@ DEFAULT_TOPIC = '/event_camera/events'
 #: Event time gathered into one pipeline call and one output message by default.
 DEFAULT_BATCH_S = 0.005
 FRAME_ID = 'event_camera'
+#: The motor node's state message (voltage first), copied from the input as recorded.
+MOTOR_STATE_TYPE = 'std_msgs/msg/Float64MultiArray'
 TRACKS_PERIOD_NS = 50_000_000
 RAW_CHUNK_BYTES = 1 << 20
 #: Bytes of an EVT 3.0 file's words per piece passed on as they are (whole 16-bit words).
@@ -124,6 +127,19 @@ def _stamp_ns(record, fallback):
     if header is None:
         return fallback
     return int(header.stamp.sec) * 1_000_000_000 + int(header.stamp.nanosec)
+
+
+def bag_motor_states(path):
+    """Return the (bag time ns, record) of the motor states in the bag at ``path``, in order.
+
+    The motor node's ``/vibes/motor/state`` as the graph records it (the voltage first); none
+    in a bag without it.
+    """
+    from msg_adapters.bags import iter_messages
+    from vibes_ros.nodes import graph
+    return [(t_ns, record)
+            for _, msgtype, t_ns, record in iter_messages(path, [graph.MOTOR_STATE])
+            if msgtype == MOTOR_STATE_TYPE and len(record.data)]
 
 
 def bag_packets(path, topic, resolution=None):
@@ -229,8 +245,8 @@ def _number(value):
     return float(value) if math.isfinite(value) else None
 
 
-def summary(pipeline, seconds):
-    """Return the --json summary of a finished pipeline run."""
+def summary(pipeline, seconds, motor_hints):
+    """Return the --json summary of a finished pipeline run (``motor_hints`` it was given)."""
     estimate = pipeline.recording_estimate
     totals = pipeline.totals
     harmonics = []
@@ -254,6 +270,7 @@ def summary(pipeline, seconds):
         'events_in': totals.events_in,
         'events_out': totals.events_out,
         'events_dropped': totals.events_dropped,
+        'motor_hints': motor_hints,
         'seconds': seconds,
         'mev_per_s': totals.events_in / seconds / 1e6 if seconds > 0 else math.inf,
     }
@@ -361,13 +378,17 @@ class _OrderedWriter:
 
 
 def process(input_path, output_path, params, packets, total, progress=True,
-            batch_s=DEFAULT_BATCH_S, imu=None, depth_path=None):
+            batch_s=DEFAULT_BATCH_S, imu=None, depth_path=None, motor_states=()):
     """Run the pipeline over ``packets`` in batches of ``batch_s`` into the bag ``output_path``.
 
     Reading and decoding run ahead on one worker thread, rewriting or encoding and writing
     behind on another; return the summary.
 
     ``imu`` (IMU_DTYPE samples of the input, if any) is copied to /vibes/imu in time order;
+    ``motor_states`` (bag time ns, record), the motor states recorded with the events, are
+    copied and taken before the batch they precede, as the tracker node takes them: a voltage
+    step that moves the motor's steady speed by more than ``init.jump_rad_s`` tells the
+    pipeline;
     ``depth_path``: where to write the depth map of the last ``depth.window_s`` of events
     (a PNG and the .npy beside it), under the final estimate.
     """
@@ -380,6 +401,7 @@ def process(input_path, output_path, params, packets, total, progress=True,
     from vibes_ros.core.compensation_evt3 import Evt3Shifter
     from vibes_ros.core.estimation.depth_map import DepthMapper
     from vibes_ros.core.events import event_buffer, join_events
+    from vibes_ros.core.motor_model import DcMotor
     from vibes_ros.core.pipeline import VibesPipeline
     from vibes_ros.nodes import graph
     from vibes_ros.nodes.graph import COMPENSATED, DEPTH, HARMONICS, IMU, MOTION, TRACKS
@@ -388,6 +410,7 @@ def process(input_path, output_path, params, packets, total, progress=True,
     pipeline = writer = input_writer = shifter = buffer = mapper = None
     next_tracks = None
     elapsed = 0.0
+    motor, voltage, next_motor, motor_hints = DcMotor(), None, 0, 0
     bar = progress_bar(total=total, unit='msg', disable=None if progress else True,
                        desc='process')
     imu = imu if imu is not None and imu.size else None
@@ -426,6 +449,8 @@ def process(input_path, output_path, params, packets, total, progress=True,
             bag.add_topic(TRACKS, 'sensor_msgs/msg/PointCloud2')
             if imu is not None:
                 bag.add_topic(IMU, IMU_TYPE)
+            if motor_states:
+                bag.add_topic(graph.MOTOR_STATE, MOTOR_STATE_TYPE)
             next_imu = 0
             writes = _OrderedWriter()
             try:
@@ -441,6 +466,15 @@ def process(input_path, output_path, params, packets, total, progress=True,
                         bag.write(graph.CAMERA_INFO, t_ns,
                                   camera_info(width, height, stamp_ns, FRAME_ID, record=True))
                         next_tracks = t_ns
+                    while next_motor < len(motor_states) and motor_states[next_motor][0] <= t_ns:
+                        state_ns, state = motor_states[next_motor]
+                        writes.submit(bag.write, graph.MOTOR_STATE, state_ns, state)
+                        previous, voltage = voltage, float(state.data[0])
+                        next_motor += 1
+                        if (previous is not None and motor.speed_change_rad_s(previous, voltage)
+                                > params.init.jump_rad_s):
+                            motor_hints += 1
+                            pipeline.frequency_changed()
                     writes.submit(write_input, bag, t_ns, stamp_ns, events, payload)
                     started = time.perf_counter()
                     buffer = event_buffer(len(events), buffer)
@@ -470,6 +504,8 @@ def process(input_path, output_path, params, packets, total, progress=True,
                     bar.update(messages)
                 if imu is not None and next_imu < len(imu):
                     writes.submit(write_imu, bag, imu[next_imu:])
+                for state_ns, state in motor_states[next_motor:]:
+                    writes.submit(bag.write, graph.MOTOR_STATE, state_ns, state)
             finally:
                 writes.close()
             if pipeline is not None:
@@ -489,7 +525,7 @@ def process(input_path, output_path, params, packets, total, progress=True,
     if pipeline is None or pipeline.totals.events_in == 0:
         shutil.rmtree(output_path, ignore_errors=True)
         raise CommandError(f'{input_path} holds no events')
-    result = summary(pipeline, elapsed)
+    result = summary(pipeline, elapsed, motor_hints)
     if mapper is not None:
         result['depth_map'] = write_depth_map(depth, mapper.width, mapper.height, depth_path)
     return result
@@ -547,7 +583,7 @@ def run(args):
     except ParameterError as error:
         raise CommandError(str(error)) from error
     try:
-        imu = None
+        imu, motor_states = None, ()
         if is_recording_file(args.input):
             recording = open_recording(args.input, args.resolution)
             packets, total = file_packets(recording), None
@@ -556,10 +592,12 @@ def run(args):
         else:
             topic, total = _choose_topic(args.input, args.topic)
             packets = bag_packets(args.input, topic, args.resolution)
+            motor_states = bag_motor_states(args.input)
         if args.batch_s < 0:
             raise CommandError(f'--batch-s must be >= 0 s, got {args.batch_s}')
         result = process(args.input, args.output, params, packets, total,
-                         batch_s=args.batch_s, imu=imu, depth_path=args.depth_map)
+                         batch_s=args.batch_s, imu=imu, depth_path=args.depth_map,
+                         motor_states=motor_states)
     except (BagError, ValueError) as error:
         shutil.rmtree(args.output, ignore_errors=True)
         raise CommandError(str(error)) from error

@@ -116,6 +116,15 @@ class DcMotor:
         current = (voltage_v - k * omega) / resistance
         return MotorState(voltage_v=voltage_v, omega_rad_s=omega, current_a=current)
 
+    def speed_change_rad_s(self, from_voltage_v, to_voltage_v):
+        """Return how far the steady shaft speed moves from one voltage to another (rad/s).
+
+        A voltage that does not turn the shaft stands for a speed of 0.
+        """
+        speeds = [self.steady_state(v).omega_rad_s if v > self.start_voltage_v else 0.0
+                  for v in (from_voltage_v, to_voltage_v)]
+        return abs(speeds[1] - speeds[0])
+
     def voltage_for_speed(self, omega_rad_s):
         """Return the armature voltage whose steady speed is ``omega_rad_s`` (inverse model)."""
         k, resistance = self.k_phi_v_s, self.resistance_ohm

@@ -157,9 +157,8 @@ class TrackerNode(Node):
         previous, self._motor_voltage = self._motor_voltage, voltage
         if previous is None or self.pipeline is None:
             return
-        speeds = [self._motor.steady_state(v).omega_rad_s
-                  if v > self._motor.start_voltage_v else 0.0 for v in (previous, voltage)]
-        if abs(speeds[1] - speeds[0]) > self.pipeline.params.init.jump_rad_s:
+        jump_rad_s = self.pipeline.params.init.jump_rad_s
+        if self._motor.speed_change_rad_s(previous, voltage) > jump_rad_s:
             self.counters['motor_hints'] += 1
             self.pipeline.frequency_changed()
 

@@ -22,6 +22,17 @@ def test_paper_table_values():
     assert motor.voltage_for_speed(state.omega_rad_s) == pytest.approx(2.0)
 
 
+def test_a_speed_change_is_the_closed_form_difference_with_a_stalled_shaft_at_rest():
+    motor = DcMotor()
+    # omega = V / k_phi - R T_q / k_phi^2 without friction: a volt moves it by 1 / k_phi
+    assert motor.speed_change_rad_s(2.0, 2.4) == pytest.approx(0.4 / 0.00374)
+    assert motor.speed_change_rad_s(2.4, 2.0) == pytest.approx(0.4 / 0.00374)
+    stall = 0.5 * motor.start_voltage_v
+    assert motor.speed_change_rad_s(stall, 2.0) == pytest.approx(motor.steady_state(2.0)
+                                                                 .omega_rad_s)
+    assert motor.speed_change_rad_s(stall, motor.start_voltage_v) == 0.0
+
+
 def test_motor_rejects_stall_voltage_and_bad_parameters():
     with pytest.raises(MotorModelError, match='does not turn'):
         DcMotor().steady_state(0.1)
