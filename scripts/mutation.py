@@ -104,6 +104,7 @@ TARGETS = {
     'vibes_ros/core/estimation/frequency.py': Target(
         ('test/core/estimation/test_depth_frequency.py',), jit=True),
     'vibes_ros/core/estimation/fusion.py': Target(('test/core/estimation/test_fusion.py',)),
+    'vibes_ros/core/pipeline.py': Target(('test/core/test_pipeline.py',), jit=True),
     'vibes_ros/core/estimation/harmonics.py': Target(
         ('test/core/estimation/test_harmonic_model.py', 'test/core/estimation/test_ekf.py',
          'test/core/estimation/test_nufft_init.py')),
