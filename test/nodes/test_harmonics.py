@@ -89,5 +89,5 @@ def test_a_voltage_step_is_a_frequency_change_hint(ros):
     # step from 2.0 to 2.4 V does (about 100 rad/s on the motor model)
     for voltage in (2.0, 2.001, 2.002, 2.003, 2.4, 2.4):
         motor.publish(Float64MultiArray(data=[voltage, 0.0, 0.0, 0.0, 1.0]))
-    ros.wait_for(lambda: tracker._motor_voltage == 2.4, 10, 'the motor states')
+    ros.wait_for(lambda: tracker._speed_watch.voltage_v == 2.4, 10, 'the motor states')
     assert tracker.counters['motor_hints'] == 1

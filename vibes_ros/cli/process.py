@@ -130,16 +130,16 @@ def _stamp_ns(record, fallback):
 
 
 def bag_motor_states(path):
-    """Return the (bag time ns, record) of the motor states in the bag at ``path``, in order.
+    """Yield the (bag time ns, record) of the motor states in the bag at ``path``, in order.
 
-    The motor node's ``/vibes/motor/state`` as the graph records it (the voltage first); none
-    in a bag without it.
+    The motor node's ``/vibes/motor/state`` as the graph records it (the voltage first), read
+    as the events are (it comes at 500 Hz); none in a bag without it.
     """
     from msg_adapters.bags import iter_messages
     from vibes_ros.nodes import graph
-    return [(t_ns, record)
-            for _, msgtype, t_ns, record in iter_messages(path, [graph.MOTOR_STATE])
-            if msgtype == MOTOR_STATE_TYPE and len(record.data)]
+    for _, msgtype, t_ns, record in iter_messages(path, [graph.MOTOR_STATE]):
+        if msgtype == MOTOR_STATE_TYPE and len(record.data):
+            yield t_ns, record
 
 
 def bag_packets(path, topic, resolution=None):
@@ -385,10 +385,10 @@ def process(input_path, output_path, params, packets, total, progress=True,
     behind on another; return the summary.
 
     ``imu`` (IMU_DTYPE samples of the input, if any) is copied to /vibes/imu in time order;
-    ``motor_states`` (bag time ns, record), the motor states recorded with the events, are
-    copied and taken before the batch they precede, as the tracker node takes them: a voltage
-    step that moves the motor's steady speed by more than ``init.jump_rad_s`` tells the
-    pipeline;
+    ``motor_states`` ((bag time ns, record) in time order), the motor states recorded with the
+    events, are copied and taken before the batch they precede, as the tracker node takes them:
+    a voltage step that moves the motor's steady speed by more than ``init.jump_rad_s`` tells
+    the pipeline;
     ``depth_path``: where to write the depth map of the last ``depth.window_s`` of events
     (a PNG and the .npy beside it), under the final estimate.
     """
@@ -401,7 +401,7 @@ def process(input_path, output_path, params, packets, total, progress=True,
     from vibes_ros.core.compensation_evt3 import Evt3Shifter
     from vibes_ros.core.estimation.depth_map import DepthMapper
     from vibes_ros.core.events import event_buffer, join_events
-    from vibes_ros.core.motor_model import DcMotor
+    from vibes_ros.core.motor_model import SpeedChangeWatch
     from vibes_ros.core.pipeline import VibesPipeline
     from vibes_ros.nodes import graph
     from vibes_ros.nodes.graph import COMPENSATED, DEPTH, HARMONICS, IMU, MOTION, TRACKS
@@ -410,7 +410,10 @@ def process(input_path, output_path, params, packets, total, progress=True,
     pipeline = writer = input_writer = shifter = buffer = mapper = None
     next_tracks = None
     elapsed = 0.0
-    motor, voltage, next_motor, motor_hints = DcMotor(), None, 0, 0
+    speed_watch, motor_hints = SpeedChangeWatch(), 0
+    # the next motor state not yet taken (None: no more)
+    motor_states = iter(motor_states)
+    next_state = next(motor_states, None)
     bar = progress_bar(total=total, unit='msg', disable=None if progress else True,
                        desc='process')
     imu = imu if imu is not None and imu.size else None
@@ -449,7 +452,7 @@ def process(input_path, output_path, params, packets, total, progress=True,
             bag.add_topic(TRACKS, 'sensor_msgs/msg/PointCloud2')
             if imu is not None:
                 bag.add_topic(IMU, IMU_TYPE)
-            if motor_states:
+            if next_state is not None:
                 bag.add_topic(graph.MOTOR_STATE, MOTOR_STATE_TYPE)
             next_imu = 0
             writes = _OrderedWriter()
@@ -466,15 +469,12 @@ def process(input_path, output_path, params, packets, total, progress=True,
                         bag.write(graph.CAMERA_INFO, t_ns,
                                   camera_info(width, height, stamp_ns, FRAME_ID, record=True))
                         next_tracks = t_ns
-                    while next_motor < len(motor_states) and motor_states[next_motor][0] <= t_ns:
-                        state_ns, state = motor_states[next_motor]
-                        writes.submit(bag.write, graph.MOTOR_STATE, state_ns, state)
-                        previous, voltage = voltage, float(state.data[0])
-                        next_motor += 1
-                        if (previous is not None and motor.speed_change_rad_s(previous, voltage)
-                                > params.init.jump_rad_s):
+                    while next_state is not None and next_state[0] <= t_ns:
+                        writes.submit(bag.write, graph.MOTOR_STATE, *next_state)
+                        if speed_watch.see(next_state[1].data[0], params.init.jump_rad_s):
                             motor_hints += 1
                             pipeline.frequency_changed()
+                        next_state = next(motor_states, None)
                     writes.submit(write_input, bag, t_ns, stamp_ns, events, payload)
                     started = time.perf_counter()
                     buffer = event_buffer(len(events), buffer)
@@ -504,8 +504,9 @@ def process(input_path, output_path, params, packets, total, progress=True,
                     bar.update(messages)
                 if imu is not None and next_imu < len(imu):
                     writes.submit(write_imu, bag, imu[next_imu:])
-                for state_ns, state in motor_states[next_motor:]:
-                    writes.submit(bag.write, graph.MOTOR_STATE, state_ns, state)
+                while next_state is not None:
+                    writes.submit(bag.write, graph.MOTOR_STATE, *next_state)
+                    next_state = next(motor_states, None)
             finally:
                 writes.close()
             if pipeline is not None:

@@ -132,6 +132,26 @@ class DcMotor:
                 + resistance * self.load_torque_n_m) / k
 
 
+class SpeedChangeWatch:
+    """Tell from successive motor voltages which ones move the steady speed past a jump.
+
+    The frequency-change hint that the tracker node and ``vibes process`` take from the motor
+    state.
+    """
+
+    def __init__(self, motor=None):
+        """Watch the voltages of ``motor`` (default: the paper's :class:`DcMotor`)."""
+        self.motor = DcMotor() if motor is None else motor
+        #: The last voltage seen (V); None before the first.
+        self.voltage_v = None
+
+    def see(self, voltage_v, jump_rad_s):
+        """Take the next voltage; return whether it moves the speed by more than ``jump_rad_s``."""
+        previous, self.voltage_v = self.voltage_v, float(voltage_v)
+        return (previous is not None
+                and self.motor.speed_change_rad_s(previous, self.voltage_v) > jump_rad_s)
+
+
 @dataclasses.dataclass(frozen=True)
 class MassSpringDamper:
     """The camera body on its foam mount: mass, and stiffness / damping per camera axis (x, y)."""

@@ -41,7 +41,7 @@ from vibes_ros.core.budget import EventBudget
 from vibes_ros.core.estimation import harmonics
 from vibes_ros.core.estimation.depth_map import DepthMapper
 from vibes_ros.core.events import join_events
-from vibes_ros.core.motor_model import DcMotor
+from vibes_ros.core.motor_model import SpeedChangeWatch
 from vibes_ros.core.params import (
     AMPLITUDE_MODES, LIMITS, params_from_dict, params_to_dict, VibesParams)
 from vibes_ros.core.pipeline import ACTIVE, VibesPipeline
@@ -134,8 +134,7 @@ class TrackerNode(Node):
         self._receiver = PacketReceiver()
         self.create_subscription(rclpy_type(EVENT_PACKET), self.params.config[0]['events_topic'],
                                  self._on_events, EVENT_QOS, raw=True)
-        self._motor = DcMotor()
-        self._motor_voltage = None
+        self._speed_watch = SpeedChangeWatch()
         self.create_subscription(Float64MultiArray, graph.MOTOR_STATE, self._on_motor_state,
                                  STATE_QOS)
         self.create_timer(1.0, self._publish_diagnostics)
@@ -153,12 +152,8 @@ class TrackerNode(Node):
         """Take a voltage step that changes the motor's speed as a frequency-change hint."""
         if not message.data:
             return
-        voltage = float(message.data[0])
-        previous, self._motor_voltage = self._motor_voltage, voltage
-        if previous is None or self.pipeline is None:
-            return
-        jump_rad_s = self.pipeline.params.init.jump_rad_s
-        if self._motor.speed_change_rad_s(previous, voltage) > jump_rad_s:
+        jump_rad_s = self.params.config[1].init.jump_rad_s
+        if self._speed_watch.see(message.data[0], jump_rad_s) and self.pipeline is not None:
             self.counters['motor_hints'] += 1
             self.pipeline.frequency_changed()
 

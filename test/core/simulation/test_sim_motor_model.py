@@ -7,7 +7,8 @@ import pytest
 from naive.simulation import integrate_vibration_naive
 
 from vibes_ros.core.motor_model import (DcMotor, MassSpringDamper, MotorModelError,
-                                        integrate_vibration, steady_vibration)
+                                        SpeedChangeWatch, integrate_vibration,
+                                        steady_vibration)
 
 
 def test_paper_table_values():
@@ -31,6 +32,13 @@ def test_a_speed_change_is_the_closed_form_difference_with_a_stalled_shaft_at_re
     assert motor.speed_change_rad_s(stall, 2.0) == pytest.approx(motor.steady_state(2.0)
                                                                  .omega_rad_s)
     assert motor.speed_change_rad_s(stall, motor.start_voltage_v) == 0.0
+
+
+def test_the_speed_watch_flags_steps_past_the_jump_never_the_first_voltage_or_a_drift():
+    watch = SpeedChangeWatch()
+    jump = 0.3 / 0.00374        # 0.3 V on the paper's motor
+    seen = [watch.see(voltage, jump) for voltage in (2.4, 2.0, 2.001, 2.2, 2.6, 0.0)]
+    assert seen == [False, True, False, False, True, True] and watch.voltage_v == 0.0
 
 
 def test_motor_rejects_stall_voltage_and_bad_parameters():
