@@ -23,7 +23,6 @@ PARAMS_YAML = """vibes_tracker:
       window_s: 0.2
       omega_min: 40.0
       min_samples: 100
-      background: false
 """
 
 
@@ -214,7 +213,7 @@ def test_the_compensated_topic_holds_what_the_pipeline_put_out(simulated, tmp_pa
     written = [r.events for _, _, _, r in iter_event_packets(out, '/vibes/compensated')]
     params = load_params(params_path_mode)
     compensated = 0
-    with VibesPipeline(params, 160, 120) as pipeline:
+    with VibesPipeline(params, 160, 120, replay=True) as pipeline:
         batched = list(batches(bag_packets(bag, DEFAULT_TOPIC), int(DEFAULT_BATCH_S * 1e9)))
         assert len(batched) == len(written)
         for batch, events in zip(batched, written):

@@ -406,3 +406,41 @@ def test_a_running_refinement_does_not_hold_back_the_recovery(monkeypatch):
     finally:
         held.set()
         pipeline.close()
+
+
+def test_a_replay_gives_the_same_output_however_fast_its_workers_run(vev, monkeypatch):
+    # a replay takes each worker's result init.replay_delay_s of sensor time after handing it
+    # over, so neither a slow worker nor one run inline changes what comes out
+    import time
+
+    from vibes_ros.core import pipeline as module
+    initialise, refine = module.initialise, module._refinement
+    delays = iter(np.random.default_rng(3).uniform(0.0, 0.05, 1000))
+
+    def slowly(function):
+        def run_late(*args):
+            time.sleep(next(delays))
+            return function(*args)
+        return run_late
+
+    def replayed(background, slow):
+        monkeypatch.setattr(module, 'initialise', slowly(initialise) if slow else initialise)
+        monkeypatch.setattr(module, '_refinement', slowly(refine) if slow else refine)
+        params = dataclasses.replace(PARAMS, init=dataclasses.replace(
+            PARAMS.init, background=background, replay_delay_s=0.03))
+        with VibesPipeline(params, WIDTH, HEIGHT, replay=True) as pipeline:
+            outputs = [(out.copy(), state) for _, out, state in run(pipeline, vev.events)]
+            pipeline.settle()
+            return outputs, pipeline.estimate, pipeline.totals
+
+    inline, estimate, totals = replayed(background=False, slow=False)
+    assert inline[-1][1] == ACTIVE and estimate.frequency_hz == pytest.approx(40.0, abs=0.05)
+    for background in (True, False):
+        outputs, other_estimate, other_totals = replayed(background, slow=True)
+        assert [state for _, state in outputs] == [state for _, state in inline]
+        for (out, _), (want, _) in zip(outputs, inline):
+            np.testing.assert_array_equal(out, want)
+        assert other_totals == totals
+        assert (other_estimate.t_ns, other_estimate.omega, other_estimate.theta) == (
+            estimate.t_ns, estimate.omega, estimate.theta)
+        np.testing.assert_array_equal(other_estimate.plane, estimate.plane)

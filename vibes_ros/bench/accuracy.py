@@ -136,7 +136,7 @@ def evaluate_case(simulated, params, motor_hint=False):
     output = WindowVariance(case.width, case.height, count, WINDOW_NS)
     first_active = None
     hint_ns = int(round(case.step[0] * 1e9)) if motor_hint and case.step else None
-    with VibesPipeline(params, case.width, case.height) as pipeline:
+    with VibesPipeline(params, case.width, case.height, replay=True) as pipeline:
         for packet in _packets(simulated.events):
             if hint_ns is not None and int(packet['t'][0]) >= hint_ns:
                 pipeline.frequency_changed(hint_ns)
@@ -219,7 +219,7 @@ def run_depth(params, width, height, seconds, threads, ratio, seed):
                     'error': 'fewer than two textured seeds on a plane'}
     params = dataclasses.replace(params, seeding=dataclasses.replace(params.seeding,
                                                                      seeds=tuple(seeds)))
-    with VibesPipeline(params, width, height) as pipeline:
+    with VibesPipeline(params, width, height, replay=True) as pipeline:
         for packet in _packets(vev.events):
             pipeline.process(packet)
         tracks = {track.id: math.hypot(*track.amplitude_px) for track in pipeline.tracks}
@@ -326,7 +326,6 @@ def run(args):
     from vibes_ros.cli.progress import progress_bar
     from vibes_ros.core.params import default_config_path, load_params
     params = load_params(args.params or default_config_path())
-    params = dataclasses.replace(params, init=dataclasses.replace(params.init, background=False))
     cases = draw_cases(args.cases, args.steps, args.seed)
     if args.only:
         cases = [cases[i] for i in args.only]

@@ -107,7 +107,7 @@ def run_pipeline(params, events, width, height, mapper=None):
     from vibes_ros.core.pipeline import ACTIVE, VibesPipeline
     packets = _packets(events)
     buffer = event_buffer(max(len(packet) for packet in packets))
-    with VibesPipeline(params, width, height) as pipeline:
+    with VibesPipeline(params, width, height, replay=True) as pipeline:
         start, cpu = time.perf_counter(), time.thread_time()
         for packet in packets:
             pipeline.process(packet, buffer)

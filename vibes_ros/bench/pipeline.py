@@ -48,10 +48,10 @@ def time_pipeline(params, width, height, packets):
     from vibes_ros.core.events import event_buffer
     from vibes_ros.core.pipeline import VibesPipeline
     buffer = event_buffer(max(len(packet) for packet in packets))
-    with VibesPipeline(params, width, height) as warm:
+    with VibesPipeline(params, width, height, replay=True) as warm:
         for packet in packets[:50]:
             warm.process(packet, buffer)
-    with VibesPipeline(params, width, height) as pipeline:
+    with VibesPipeline(params, width, height, replay=True) as pipeline:
         start = time.perf_counter()
         for packet in packets:
             pipeline.process(packet, buffer)

@@ -460,7 +460,7 @@ def process(input_path, output_path, params, packets, total, progress=True,
                 for t_ns, stamp_ns, width, height, events, messages, payload in prefetched(
                         batches(packets, int(batch_s * 1e9))):
                     if pipeline is None:
-                        pipeline = VibesPipeline(params, width, height)
+                        pipeline = VibesPipeline(params, width, height, replay=True)
                         mapper = (DepthMapper(params.depth, width, height, background=False)
                                   if depth_path is not None else None)
                         writer = PacketWriter(width, height, 'evt3', FRAME_ID)

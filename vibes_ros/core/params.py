@@ -99,6 +99,8 @@ class InitParams:
     refine_window_s: float = 0.05     # the latest this many seconds of events are used
     refine_interval_s: float = 0.5    # seconds between refinements
     recovery_window_s: float = 0.1    # samples gathered after a lost vibration before a start
+    # offline (a replay): sensor seconds from handing a worker its job to taking its result
+    replay_delay_s: float = 0.0
 
     def validate(self):
         """Raise ParameterError when a value is out of range."""
@@ -120,6 +122,7 @@ class InitParams:
                'long enough for one period at omega_min', self.window_s)
         _check(0.0 < self.recovery_window_s <= self.window_s, 'init.recovery_window_s',
                'in (0, init.window_s]', self.recovery_window_s)
+        _check(self.replay_delay_s >= 0.0, 'init.replay_delay_s', '>= 0', self.replay_delay_s)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -259,6 +262,7 @@ LIMITS = {
     'init.min_amplitude_px': (0.0, 1000.0), 'init.recheck_s': (0.0, 3600.0),
     'init.jump_rad_s': (0.0, 1e5), 'init.eps': (1e-15, 0.1), 'init.refine_events': (0, 10**8),
     'init.refine_window_s': (0.0, 60.0), 'init.refine_interval_s': (0.0, 3600.0),
+    'init.replay_delay_s': (0.0, 60.0),
     'init.recovery_window_s': (0.0, 600.0),
     'ekf.p0_theta': (0.0, 1e12), 'ekf.p0_omega': (0.0, 1e12), 'ekf.p0_ab': (0.0, 1e12),
     'ekf.p0_c': (0.0, 1e12), 'ekf.q_theta': (0.0, 1e12), 'ekf.q_omega': (0.0, 1e12),

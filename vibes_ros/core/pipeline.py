@@ -33,6 +33,13 @@ the ramp holds a frequency it has left.
 ``frequency_changed(t_ns)`` (a motor node that knows its command changed) starts the same
 recovery at once.
 
+Replays (``replay=True``: ``vibes process``, ``vibes eval``, the benchmarks): a live stream
+takes a worker's result at the first packet after it finishes, so where it lands depends on
+the machine's speed and load. A replay takes it at the first packet ``init.replay_delay_s``
+of sensor time after the hand-off, waiting for the worker there if need be: the same
+recording and parameters give the same output on every run and machine, while the worker
+still runs beside the stream for that long.
+
 Tracking in the compensated frame: while compensating, the trackers see the compensated events
 (the scene at rest, so HASTE follows any amplitude and its templates are sharp) and measure the
 residual motion; the displacement that was removed is added back to their samples, so the
@@ -240,8 +247,13 @@ class PipelineStats:
 class VibesPipeline:
     """Streaming vibration estimation and compensation (see the module docstring)."""
 
-    def __init__(self, params, width=None, height=None):
-        """Build the trackers, filter and worker for ``params`` (sensor size given or in it)."""
+    def __init__(self, params, width=None, height=None, replay=False):
+        """Build the trackers, filter and worker for ``params`` (sensor size given or in it).
+
+        ``replay``: a recording, not a live stream (module docstring): each worker's result is
+        taken ``init.replay_delay_s`` of sensor time after its hand-off, so a run gives the
+        same output every time.
+        """
         if width is not None:
             params = params.with_sensor(width, height)
         params.validate()
@@ -260,7 +272,9 @@ class VibesPipeline:
         self._lut = None if lut is None else interleaved_lut(lut)
         self._history = []
         self._seeded_at = np.zeros(capacity, np.int64)
+        self._replay_delay_ns = int(params.init.replay_delay_s * 1e9) if replay else None
         self._job = None
+        self._job_due_ns = 0
         self._job_recovers = False
         self._last_check_ns = None
         self._now_ns = None
@@ -269,6 +283,7 @@ class VibesPipeline:
         self._filter_started = False
         self._recent = []
         self._refine_job = None
+        self._refine_due_ns = 0
         self._next_refine_ns = 0
         self._searched_since_start = False
         #: Per track slot and axis: the share of its recent variance the fit explains.
@@ -601,11 +616,24 @@ class VibesPipeline:
 
     def _submit(self, function, *args):
         self._last_check_ns = self._now_ns
+        self._job_due_ns = self._due_ns()
         self._job_recovers = self.state == RECOVERING
         if self._executor is None:
             self._job = _Done(self._timed(function, *args))
         else:
             self._job = self._executor.submit(self._timed, function, *args)
+
+    def _due_ns(self):
+        """Return the sensor time from which a job handed to a worker now is taken."""
+        return self._now_ns + (self._replay_delay_ns or 0)
+
+    def _ready(self, job, due_ns):
+        """Return whether to take ``job``'s result now: live, once it is done; in a replay,
+        from its due sensor time on, waiting for it there (the result does not depend on how
+        fast the machine ran the worker)."""
+        if self._replay_delay_ns is None:
+            return job.done()
+        return self._now_ns >= due_ns
 
     def _timed(self, function, *args):
         started = time.perf_counter()
@@ -630,7 +658,7 @@ class VibesPipeline:
         self._submit(initialise, self._window(init.window_s), init, reference, self.orders)
 
     def _collect_job(self):
-        if self._job is None or not self._job.done():
+        if self._job is None or not self._ready(self._job, self._job_due_ns):
             return 0
         result = self._job.result()
         self._job = None
@@ -769,7 +797,7 @@ class VibesPipeline:
     def _refine(self):
         """Collect a finished sharpness refinement; start the next one when it is due."""
         if self._refine_job is not None:
-            if not self._refine_job.done():
+            if not self._ready(self._refine_job, self._refine_due_ns):
                 return
             (plane, gain), per_track, depths = self._refine_job.result()
             self._refine_job = None
@@ -815,6 +843,7 @@ class VibesPipeline:
         job = (_refinement, events, stride, self.ekf.t_ns, float(self.ekf.x[0]),
                self.ekf.omega, self._plane(ids, coefficients), scales, tracks,
                self.params.haste.patch_size // 2, self.params.width, self.params.height)
+        self._refine_due_ns = self._due_ns()
         self._refine_job = (_Done(job[0](*job[1:])) if self._refine_executor is None
                             else self._refine_executor.submit(*job))
 
@@ -961,6 +990,7 @@ class VibesPipeline:
             return
         if isinstance(self._refine_job, concurrent.futures.Future):
             concurrent.futures.wait([self._refine_job])
+        self._refine_due_ns = min(self._refine_due_ns, self._now_ns)
         if self.state == ACTIVE:
             self._refine()
 

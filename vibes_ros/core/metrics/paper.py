@@ -100,7 +100,7 @@ def compare_scene(scene, run, params, config=MetricsConfig(), progress=None):
         evaluators['S-EV'].add(chunk)
         if progress:
             progress()
-    with VibesPipeline(params, run.width, run.height) as pipeline:
+    with VibesPipeline(params, run.width, run.height, replay=True) as pipeline:
         for chunk in _simulator(run, scene=scene, recording='vev', seed=run.seed).chunks():
             evaluators['V-EV'].add(chunk)
             compensated, _ = pipeline.process(chunk)
@@ -165,7 +165,7 @@ def depth_ratio_estimate(ratio, run, params, progress=None):
     from vibes_ros.core.estimation.depth import cluster_depth_ratio
     from vibes_ros.core.pipeline import ACTIVE, VibesPipeline
     ratios = []
-    with VibesPipeline(params, run.width, run.height) as pipeline:
+    with VibesPipeline(params, run.width, run.height, replay=True) as pipeline:
         for chunk in _simulator(run, scene='stagger', recording='vev', seed=run.seed,
                                 depth_ratio=ratio).chunks():
             pipeline.process(chunk)
