@@ -89,3 +89,16 @@ def test_a_step_case_told_of_the_step_blurs_the_stream_less_than_one_left_to_fin
     assert judged['hinted_worst_to_raw'][0] == [row['motor_hint']['worst_to_raw_during_step']]
     assert judged['step_worst_to_raw'][0] == [row['worst_to_raw_during_step']]
     assert judged['hinted_settled_ratio'][1] == judged['step_settled_ratio'][1] == 0
+
+
+def test_accuracy_at_other_replay_delays_counts_failures_per_delay(tmp_path, capsys):
+    # the same schedule gives the same counts; another one is run and counted beside it
+    assert main(['bench', 'accuracy', '--cases', '1', '--steps', '0', '--no-depth', '--cache',
+                 str(tmp_path), '--delays', '0,0.05', '--json']) == 0
+    report = json.loads(capsys.readouterr().out)
+    counts = {name: failures for name, (_, failures, _, _) in accuracy.judge(
+        report['rows']).items()}
+    assert report['failures_by_delay']['0'] == counts
+    assert set(report['failures_by_delay']['0.05']) == set(counts)
+    assert main(['bench', 'accuracy', '--delays', '0.1,-1']) == 2
+    assert '--delays must be finite and >= 0' in capsys.readouterr().err

@@ -55,6 +55,10 @@ def configure(parser):
     parser.add_argument('--params', default=None, help='ROS parameter file')
     parser.add_argument('--figure', default=None, metavar='PNG',
                         help='write the errors against amplitude and frequency as a PNG')
+    parser.add_argument('--delays', default=None, metavar='S,S,...',
+                        help='run the corpus again at each of these init.replay_delay_s (s) '
+                             'and print every metric\'s failures at each: how far a change '
+                             'of schedule alone moves them')
     parser.add_argument('--json', action='store_true', help='print the rows as JSON')
 
 
@@ -330,19 +334,30 @@ def run(args):
     if args.only:
         cases = [cases[i] for i in args.only]
     cache = args.cache or default_cache()
-    rows = []
-    for case in progress_bar(cases, desc='accuracy', unit='case', mininterval=10):
-        simulated = simulate_case(case, cache, args.threads)
-        rows.append(evaluate_case(simulated, params))
-        if case.step:
-            rows[-1]['motor_hint'] = evaluate_case(simulated, params, motor_hint=True)
+    delays = _delays(args.delays)
+
+    def corpus_rows(chosen, label):
+        rows = []
+        for case in progress_bar(cases, desc=label, unit='case', mininterval=10):
+            simulated = simulate_case(case, cache, args.threads)
+            rows.append(evaluate_case(simulated, chosen))
+            if case.step:
+                rows[-1]['motor_hint'] = evaluate_case(simulated, chosen, motor_hint=True)
+        return rows
+
+    rows = corpus_rows(params, 'accuracy')
+    # the same corpus under other schedules: how much of a count is chance
+    by_delay = {delay: judge(corpus_rows(dataclasses.replace(params, init=dataclasses.replace(
+        params.init, replay_delay_s=delay)), f'delay {delay:g} s')) for delay in delays}
     if not args.no_depth and not args.only:
         for index, ratio in enumerate(DEPTH_RATIOS):
             rows.append(run_depth(params, 320, 240, 1.5, args.threads, ratio, 200 + index))
     if args.figure:
         _figure(rows, args.figure)
     if args.json:
-        print(json.dumps(rows, indent=1))
+        print(json.dumps({'rows': rows, 'failures_by_delay': {
+            f'{delay:g}': {name: failures for name, (_, failures, _, _) in judged.items()}
+            for delay, judged in by_delay.items()}} if delays else rows, indent=1))
         return worst_figures(rows)
     print(f'accuracy on {len(cases)} corpus cases (seed {args.seed}):')
     for row in rows:
@@ -378,7 +393,35 @@ def run(args):
         worst, p90 = _worst(name, values)
         print(f'{name:<22}{np.median(values):>10.4g}{p90:>10.4g}{worst:>10.4g}'
               f'{f"{failures}/{judged}":>10}  {floor}')
+    if delays:
+        _print_failures_by_delay(params.init.replay_delay_s, judge(rows), by_delay)
     return worst_figures(rows)
+
+
+def _delays(text):
+    """Return the replay delays (s) of ``--delays``, or a CommandError naming the bad one."""
+    from vibes_ros.cli.main import CommandError
+    if not text:
+        return []
+    try:
+        delays = [float(value) for value in text.split(',')]
+    except ValueError:
+        raise CommandError(f'--delays takes seconds separated by commas, got {text!r}') from None
+    if not all(math.isfinite(delay) and delay >= 0.0 for delay in delays):
+        raise CommandError(f'--delays must be finite and >= 0, got {text!r}')
+    return delays
+
+
+def _print_failures_by_delay(delay, judged, by_delay):
+    """Print each metric's failures at ``delay`` and at each delay of ``by_delay``."""
+    delays = [delay, *by_delay]
+    print('failures by init.replay_delay_s (s): ' + ', '.join(f'{d:g}' for d in delays))
+    for name, (values, failures, count, _) in judged.items():
+        if not values:
+            continue
+        counts = [failures] + [by_delay[d][name][1] for d in by_delay]
+        print(f'{name:<22}' + ''.join(f'{f"{c}/{count}":>10}' for c in counts)
+              + f'   range {min(counts)}-{max(counts)}')
 
 
 def _worst(name, values):
