@@ -18,7 +18,8 @@ planes); median per-tile error < 0.05 over confident tiles, >= 70 % of textured 
 confident, the tilted plane's map falling monotonically along the tilt (median of the confident
 tiles of each band of BAND_COLUMNS tile columns; each single column's is printed too). Cost
 against accuracy: the same recordings with ``--trackers`` trackers each (pipeline Mev/s beside
-the accuracy). Throughput: the pipeline with the map computed every
+the accuracy). Throughput (live, as the tracker node runs: workers' results taken as they finish):
+the pipeline with the map computed every
 ``--map-period`` s beside it and without, in the same run.
 """
 
@@ -97,17 +98,20 @@ def simulate_scene(scene, width, height, seconds, amplitude, threads):
     return events, inverse, simulator.plane_map(), np.hypot(gx, gy) > EDGE_GRADIENT
 
 
-def run_pipeline(params, events, width, height, mapper=None):
+def run_pipeline(params, events, width, height, mapper=None, replay=True):
     """Return (pipeline Mev/s, final tracks, final estimate, stream CPU s) of one run.
 
     ``mapper``: a DepthMapper fed beside the stream, as the tracker node does; the CPU time
     is the calling thread's (the stream's own work, whatever else the machine runs).
+    ``replay``: results the same on every run; False takes the workers' results as they
+    finish, as the tracker node does (a replay's stream waits for its workers, whose cores
+    the map's process shares).
     """
     from vibes_ros.core.events import event_buffer
     from vibes_ros.core.pipeline import ACTIVE, VibesPipeline
     packets = _packets(events)
     buffer = event_buffer(max(len(packet) for packet in packets))
-    with VibesPipeline(params, width, height, replay=True) as pipeline:
+    with VibesPipeline(params, width, height, replay=replay) as pipeline:
         start, cpu = time.perf_counter(), time.thread_time()
         for packet in packets:
             pipeline.process(packet, buffer)
@@ -224,19 +228,20 @@ def run(args):
     # throughput with the map beside the stream and without, on the side-by-side recording
     events = simulate_scene(PLANE_SCENES[0], width, height, args.seconds, args.amplitude,
                             args.threads)[0]
-    run_pipeline(params, events[:len(events) // 4], width, height)        # warm-up
+    run_pipeline(params, events[:len(events) // 4], width, height, replay=False)  # warm-up
     # best of alternated runs: the machine's other load varies; the stream thread's CPU time
     # is the stream's own work
     off = on = 0.0
     cpu_off, cpu_on = math.inf, math.inf
     computed = skipped = 0
     for _ in range(args.repeats):
-        rate, _, _, cpu = run_pipeline(params, events, width, height)
+        rate, _, _, cpu = run_pipeline(params, events, width, height, replay=False)
         off, cpu_off = max(off, rate), min(cpu_off, cpu)
         mapper = DepthMapper(dataclasses.replace(params.depth, period_s=args.map_period),
                              width, height)
         try:
-            rate, _, _, cpu = run_pipeline(params, events, width, height, mapper)
+            rate, _, _, cpu = run_pipeline(params, events, width, height, mapper,
+                                           replay=False)
             on, cpu_on = max(on, rate), min(cpu_on, cpu)
             mapper.wait()
             mapper.collect()
