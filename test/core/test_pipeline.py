@@ -444,3 +444,44 @@ def test_a_replay_gives_the_same_output_however_fast_its_workers_run(vev, monkey
         assert (other_estimate.t_ns, other_estimate.omega, other_estimate.theta) == (
             estimate.t_ns, estimate.omega, estimate.theta)
         np.testing.assert_array_equal(other_estimate.plane, estimate.plane)
+
+
+def test_at_the_end_of_a_recording_every_track_takes_the_events_depth_scale():
+    # a recording that ends before the first refinement of the tracks' own scales: settle()
+    # measures each track on the latest events, as a refinement's track_scales would
+    from vibes_ros.core.estimation.depth_map import track_scales
+    from vibes_ros.core.simulation import SimulationConfig, simulate as run_simulation
+    recording = run_simulation(SimulationConfig(
+        scene='side_by_side', recording='vev', width=320, height=240, seconds=0.6, seed=1,
+        frequency_hz=44.0, amplitude_px=(2.4, 1.8), threads=2))
+    params = dataclasses.replace(PARAMS, seeding=dataclasses.replace(PARAMS.seeding,
+                                                                     num_trackers=12))
+
+    def replayed(until_ns):
+        with VibesPipeline(params, 320, 240, replay=True) as pipeline:
+            started, seen = None, []
+            for packet in packets(recording.events):
+                if packet['t'][0] >= until_ns:
+                    break
+                pipeline.process(packet)
+                seen.append(packet)
+                if started is None and pipeline.state == ACTIVE:
+                    started = int(packet['t'][-1])
+            measured = dict(pipeline.track_depths)
+            estimate, tracks = pipeline.estimate, pipeline.tracks
+            pipeline.settle()
+            return started, seen, measured, estimate, tracks, pipeline
+
+    started, *_ = replayed(math.inf)
+    _, seen, measured, estimate, tracks, pipeline = replayed(started + 60_000_000)
+    assert measured == {}
+    # the pipeline keeps the packets of the last init.refine_window_s
+    horizon = int(seen[-1]['t'][-1]) - int(params.init.refine_window_s * 1e9)
+    recent = np.concatenate([packet for packet in seen if int(packet['t'][-1]) >= horizon])
+    want = track_scales(recent, estimate.t_ns, estimate.theta, estimate.omega, estimate.plane,
+                        [(t.id, t.x, t.y) for t in tracks], 320, 240)
+    assert len(want) >= 6 and pipeline.track_depths == want
+    # the left half lies at half the depth of the right
+    by_side = [[t.relative_depth for t in pipeline.tracks if t.id in want and (
+        t.x < 140 if near else t.x >= 180)] for near in (True, False)]
+    assert np.median(by_side[1]) / np.median(by_side[0]) == pytest.approx(0.5, abs=0.07)

@@ -145,7 +145,8 @@ class Track:
     recent sample variance its fit explains, per axis (0 until first judged);
     ``relative_depth``: its amplitude over the dominant plane's (the inverse-depth ratio
     Z_plane / Z_track: 2 is twice as near) and ``relative_depth_std`` its standard deviation:
-    once the events around the track showed their sharpest amplitude scale (each refinement,
+    once the events around the track showed their sharpest amplitude scale (each refinement
+    and, for tracks none measured, ``settle`` at the end of a recording;
     estimation/depth_map.py ``track_scales``), that scale over the median of the dominant
     plane's tracks, with the spread of the window's two halves; before, or where the events
     do not say, the filter's amplitude ratio with its covariance (estimation/depth.py
@@ -794,6 +795,11 @@ class VibesPipeline:
         while int(self._recent[0]['t'][-1]) < horizon:
             self._recent.pop(0)
 
+    def _recent_events(self):
+        """Return the events of the last ``init.refine_window_s``, oldest first."""
+        return np.concatenate([chunk.view(np.uint8) for chunk in self._recent]).view(
+            self._recent[0].dtype)
+
     def _refine(self):
         """Collect a finished sharpness refinement; start the next one when it is due."""
         if self._refine_job is not None:
@@ -829,8 +835,7 @@ class VibesPipeline:
                   else self.params.init.refine_interval_s)
         self._next_refine_ns = self._now_ns + int(wait_s * 1e9)
         self._searched_since_start = True
-        events = np.concatenate([chunk.view(np.uint8) for chunk in self._recent]).view(
-            self._recent[0].dtype)
+        events = self._recent_events()
         stride = max(len(events) // self.params.init.refine_events, 1)
         ids, blocks = self.ekf.blocks()
         if not len(ids):
@@ -982,17 +987,37 @@ class VibesPipeline:
             concurrent.futures.wait([self._job], timeout)
 
     def settle(self):
-        """Wait for a running refinement and take its result (offline tools, at the end).
+        """Take a running refinement's result and give every track the events' depth scale
+        (offline tools, at the end of a recording).
 
-        A stream takes it at a later packet; a recording's last refinement would be lost.
+        A stream takes a refinement at a later packet, so a recording's last one would be lost.
+        Tracks seeded since the last refinement would keep the filter's ratio, which trackers
+        in the compensated frame pull towards the dominant plane's: they get their scale from
+        the latest events, brought to the refinement's reference plane by the median ratio of
+        the tracks measured both ways.
         """
-        if self._refine_job is None:
+        if self._refine_job is not None:
+            if isinstance(self._refine_job, concurrent.futures.Future):
+                concurrent.futures.wait([self._refine_job])
+            self._refine_due_ns = min(self._refine_due_ns, self._now_ns)
+            if self.state == ACTIVE:
+                self._refine()
+        ids, blocks = self.ekf.blocks()
+        missing = [k for k in ids if int(k) not in self.track_depths]
+        if self.state != ACTIVE or not self._recent or not missing:
             return
-        if isinstance(self._refine_job, concurrent.futures.Future):
-            concurrent.futures.wait([self._refine_job])
-        self._refine_due_ns = min(self._refine_due_ns, self._now_ns)
-        if self.state == ACTIVE:
-            self._refine()
+        coefficients, rest = harmonics.split_blocks(blocks, self.orders)
+        latest = track_scales(
+            self._recent_events(), self.ekf.t_ns, float(self.ekf.x[0]), self.ekf.omega,
+            self._plane(ids, coefficients), [(int(k), x, y) for k, (x, y) in zip(ids, rest)],
+            self.params.width, self.params.height)
+        both = [k for k in latest if k in self.track_depths]
+        factor = (float(np.median([self.track_depths[k][0] / latest[k][0] for k in both]))
+                  if both else 1.0)
+        for k in missing:
+            if int(k) in latest:
+                scale, std = latest[int(k)]
+                self.track_depths[int(k)] = (factor * scale, factor * std)
 
 
 def explained_share(samples, ekf, plane):
