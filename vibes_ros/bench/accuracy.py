@@ -335,20 +335,18 @@ def run(args):
         cases = [cases[i] for i in args.only]
     cache = args.cache or default_cache()
     delays = _delays(args.delays)
-
-    def corpus_rows(chosen, label):
-        rows = []
-        for case in progress_bar(cases, desc=label, unit='case', mininterval=10):
-            simulated = simulate_case(case, cache, args.threads)
+    # the same corpus under other schedules too: how much of a count is chance
+    schedules = [params] + [dataclasses.replace(params, init=dataclasses.replace(
+        params.init, replay_delay_s=delay)) for delay in delays]
+    rows_by_schedule = [[] for _ in schedules]
+    for case in progress_bar(cases, desc='accuracy', unit='case', mininterval=10):
+        simulated = simulate_case(case, cache, args.threads)
+        for chosen, rows in zip(schedules, rows_by_schedule):
             rows.append(evaluate_case(simulated, chosen))
             if case.step:
                 rows[-1]['motor_hint'] = evaluate_case(simulated, chosen, motor_hint=True)
-        return rows
-
-    rows = corpus_rows(params, 'accuracy')
-    # the same corpus under other schedules: how much of a count is chance
-    by_delay = {delay: judge(corpus_rows(dataclasses.replace(params, init=dataclasses.replace(
-        params.init, replay_delay_s=delay)), f'delay {delay:g} s')) for delay in delays}
+    rows = rows_by_schedule[0]
+    by_delay = {delay: judge(others) for delay, others in zip(delays, rows_by_schedule[1:])}
     if not args.no_depth and not args.only:
         for index, ratio in enumerate(DEPTH_RATIOS):
             rows.append(run_depth(params, 320, 240, 1.5, args.threads, ratio, 200 + index))
