@@ -223,6 +223,17 @@ def test_two_close_events_stay_addr_x_words():
                               words.ADDR_X]
 
 
+def test_a_run_whose_third_event_lies_two_windows_on_still_takes_vectors():
+    # One event in the first window, one in the second, three in the third: five events in
+    # four words, though the third event is 24 columns past the first.
+    events = make_events([97, 120, 121, 122, 123], [3] * 5, [1] * 5, [5000] * 5)
+    data = Evt3Encoder(WIDTH, HEIGHT).encode(events)
+    assert (data.view('<u2') >> 12).tolist()[3:] == [words.VECT_BASE_X, words.VECT_12,
+                                                     words.VECT_12, words.VECT_8]
+    np.testing.assert_array_equal(data, naive_evt3_encode(events, None)[0])
+    np.testing.assert_array_equal(Evt3Decoder(WIDTH, HEIGHT).decode(data).events, events)
+
+
 def test_encoder_matches_the_oracle_across_calls():
     rng = np.random.default_rng(9)
     events = np.concatenate([burst_events(rng, 200, 30 * CLOCK_US),

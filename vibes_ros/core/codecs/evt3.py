@@ -648,6 +648,20 @@ def _encode_evt3_kernel(packed, state, out):
         # Find the run of same-time, same-row, same-polarity events in rising, unbroken windows.
         key = head & _RUN_KEY_MASK
         end_ns = (t + 1) * NS_PER_US
+        polarity_bits = ((head >> HEAD_P_SHIFT) & 1) << _POLARITY_SHIFT
+        # Only runs of three or more events take vectors. Two events widen the run to at most
+        # three windows, so a third lies before x + 36: a branch-free test most events fail.
+        may_run = False
+        if i + 2 < n:
+            third = packed[2 * i + 4]
+            column = third & FIELD_MASK_16
+            may_run = ((((third & _RUN_KEY_MASK) == key) & (packed[2 * i + 5] < end_ns))
+                       & ((column > x) & (column < x + 3 * words.VECT_12_WIDTH)))
+        if not may_run:
+            out[n_words] = _word(words.ADDR_X, polarity_bits | x)
+            n_words += 1
+            i += 1
+            continue
         column_limit = x + 2 * words.VECT_12_WIDTH
         window_end = x + words.VECT_12_WIDTH
         windows = 1
@@ -666,7 +680,6 @@ def _encode_evt3_kernel(packed, state, out):
                 column_limit = window_end + words.VECT_12_WIDTH
             last_x = column
             j += 1
-        polarity_bits = ((head >> HEAD_P_SHIFT) & 1) << _POLARITY_SHIFT
         if j - i <= windows + 1:
             out[n_words] = _word(words.ADDR_X, polarity_bits | x)
             n_words += 1
