@@ -123,23 +123,32 @@ def count_frames(events, width, height, window_ns, t_start_ns=None):
     return np.array([start for start, _ in completed], dtype=np.int64), frames
 
 
+#: A running frame's pixel holds its generation from this bit on and its count below it.
+_GENERATION_SHIFT = 32
+
+
 @kernel
-def _running_counts_kernel(x, y, width, height, generation, stamps, counts, totals):
+def _running_counts_kernel(x, y, width, height, generation, cells, totals):
     """Add events to counts of the current generation; keep (events, sum of squared counts).
 
-    A pixel last touched in another generation starts from zero, so nothing is ever cleared.
+    A pixel last touched in an older generation holds less than this one's stamp and starts
+    from zero, so nothing is ever cleared; one word per pixel is one memory access per event.
     """
+    stamp = np.int64(generation) << _GENERATION_SHIFT
+    # Totals in locals: stores to the frame cannot force their reloads.
+    events = 0
+    squares = 0
     for i in range(x.size):
         column, row = np.int64(x[i]), np.int64(y[i])
         if column >= width or row >= height:
             continue
         pixel = row * width + column
-        if stamps[pixel] != generation:
-            stamps[pixel] = generation
-            counts[pixel] = 0
-        totals[1] += 2 * counts[pixel] + 1          # (c + 1)^2 - c^2
-        counts[pixel] += 1
-        totals[0] += 1
+        count = max(cells[pixel] - stamp, 0)
+        squares += 2 * count + 1          # (c + 1)^2 - c^2
+        cells[pixel] = stamp + count + 1
+        events += 1
+    totals[0] += events
+    totals[1] += squares
 
 
 class RunningCountVariance:
@@ -153,15 +162,14 @@ class RunningCountVariance:
     def __init__(self, width, height):
         """Prepare a frame of ``width`` x ``height`` pixels."""
         self.width, self.height = int(width), int(height)
-        self._stamps = np.zeros(self.width * self.height, np.int64)
-        self._counts = np.zeros(self.width * self.height, np.int64)
+        self._cells = np.zeros(self.width * self.height, np.int64)
         self._totals = np.zeros(2, np.int64)
         self._generation = 1
 
     def add(self, events):
         """Count ``events`` (EVENT_DTYPE) into the frame."""
         _running_counts_kernel(events['x'], events['y'], self.width, self.height,
-                               self._generation, self._stamps, self._counts, self._totals)
+                               self._generation, self._cells, self._totals)
 
     def take(self):
         """Return the frame's count variance and start an empty frame."""
