@@ -1,7 +1,9 @@
 """``vibes bench pipeline``: the whole offline pipeline's speed on a simulated recording.
 
 Tracking, seeding, EKF and compensation together (decoding excluded), packet by packet in 1 ms
-packets as a driver sends them, timed after a warm-up; in the same run the compensation kernel
+packets as a driver sends them, timed after a warm-up, as a replay (``vibes process``: the
+stream waits for its workers' results where they are due) and live (the tracker node: it takes
+them as they finish); in the same run the compensation kernel
 alone on the same events and a plain copy into the same output buffer give the floor of the
 cost. The NUFFT initialisation's own latency (it runs on a worker thread, beside the stream) is
 printed beside the paper's.
@@ -39,19 +41,20 @@ def simulated_packets(scene, seconds, width, height, threads):
     return recording, [events[a:b] for a, b in zip(edges[:-1], edges[1:]) if b > a]
 
 
-def time_pipeline(params, width, height, packets):
+def time_pipeline(params, width, height, packets, replay=True):
     """Return (seconds, totals, state, init seconds) of the pipeline over ``packets``.
 
     A warm-up run over the first packets compiles the kernels first; one output buffer serves
-    every packet, as ``vibes process`` runs it.
+    every packet, as ``vibes process`` runs it. ``replay=False`` takes the workers' results as
+    they finish, as the tracker node does.
     """
     from vibes_ros.core.events import event_buffer
     from vibes_ros.core.pipeline import VibesPipeline
     buffer = event_buffer(max(len(packet) for packet in packets))
-    with VibesPipeline(params, width, height, replay=True) as warm:
+    with VibesPipeline(params, width, height, replay=replay) as warm:
         for packet in packets[:50]:
             warm.process(packet, buffer)
-    with VibesPipeline(params, width, height, replay=True) as pipeline:
+    with VibesPipeline(params, width, height, replay=replay) as pipeline:
         start = time.perf_counter()
         for packet in packets:
             pipeline.process(packet, buffer)
@@ -75,6 +78,7 @@ def run(args):
     events = recording.events
     params = load_params(args.params or default_config_path())
     seconds, totals, state, init_seconds = time_pipeline(params, width, height, packets)
+    live = time_pipeline(params, width, height, packets, replay=False)[0]
     buffer = event_buffer(max(len(packet) for packet in packets))
     grid = global_grid(1.0, 0.5, -0.5, 1.0)
     compensate(events[:1000], 0, 0.0, 300.0, grid, width, height)
@@ -91,12 +95,16 @@ def run(args):
           f'({rate:.1f} Mev/s of sensor time) in {len(packets)} packets; final state {state}, '
           f'{totals.events_passed_through / len(events):.0%} passed through before the '
           f'estimate started:')
-    for label, value in (('whole pipeline', seconds), ('compensation kernel alone', kernel),
-                         ('copying the packets', copy)):
+    for label, value in (('whole pipeline (replay)', seconds),
+                         ('whole pipeline (live)', live),
+                         ('compensation kernel alone', kernel), ('copying the packets', copy)):
         print(f'  {label:<28} {len(events) / value / 1e6:8.1f} Mev/s   '
               f'x{value / seconds:5.2f} the pipeline time')
     figures = {f'pipeline_{width}x{height}_1ms': Figure(
         len(events) / seconds / 1e6, 'Mev/s', 'compensation kernel alone',
+        len(events) / kernel / 1e6),
+        f'pipeline_{width}x{height}_1ms_live': Figure(
+        len(events) / live / 1e6, 'Mev/s', 'compensation kernel alone',
         len(events) / kernel / 1e6)}
     if init_seconds:
         print(f'  NUFFT initialisation (on its worker thread): first {1e3 * init_seconds[0]:.1f}'
