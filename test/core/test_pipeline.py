@@ -354,9 +354,9 @@ def test_the_first_refinement_searches_the_events_before_the_start(vev, monkeypa
     from vibes_ros.core import pipeline as module
     refine, windows = module._refinement, []
 
-    def recorded(events, *args):
+    def recorded(helper, events, *args):
         windows.append((int(events['t'][0]), int(events['t'][-1]), len(args[6])))
-        return refine(events, *args)
+        return refine(helper, events, *args)
     monkeypatch.setattr(module, '_refinement', recorded)
     params = dataclasses.replace(PARAMS, init=dataclasses.replace(PARAMS.init, background=False))
     started_ns = None

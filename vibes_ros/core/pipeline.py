@@ -329,12 +329,15 @@ class VibesPipeline:
         #: Refinements take a second or so: on their own worker, no (re)start waits for one.
         self._refine_executor = (concurrent.futures.ThreadPoolExecutor(1, 'vibes-refine')
                                  if params.init.background else None)
+        #: A refinement's global search runs here, beside its tracks' searches.
+        self._refine_helper = (concurrent.futures.ThreadPoolExecutor(1, 'vibes-refine-plane')
+                               if params.init.background else None)
         #: Wall seconds each of the last 100 initialisation jobs took, in the order they ended.
         self.init_seconds = collections.deque(maxlen=100)
 
     def close(self):
         """Stop the initialisation and refinement workers."""
-        for executor in (self._executor, self._refine_executor):
+        for executor in (self._executor, self._refine_executor, self._refine_helper):
             if executor is not None:
                 executor.shutdown(wait=True)
 
@@ -845,7 +848,8 @@ class VibesPipeline:
             (int(k), xy[0], xy[1], plane) for k, xy, plane in zip(ids, rest, coefficients)]
         # the first search after a start may begin far from the motion: coarse images first
         scales = SHARPEN_SCALES if self.sharpened_gain == 1.0 else SHARPEN_SCALES[-1:]
-        job = (_refinement, events, stride, self.ekf.t_ns, float(self.ekf.x[0]),
+        job = (_refinement, self._refine_helper, events, stride, self.ekf.t_ns,
+               float(self.ekf.x[0]),
                self.ekf.omega, self._plane(ids, coefficients), scales, tracks,
                self.params.haste.patch_size // 2, self.params.width, self.params.height)
         self._refine_due_ns = self._due_ns()
@@ -1073,15 +1077,22 @@ def _recovery_fits(window, params, orders):
     return result, (later.omega if later.vibrating else None)
 
 
-def _refinement(events, stride, t_ref_ns, theta_ref, omega, plane, scales, tracks, radius,
-                width, height):
+def _refinement(helper, events, stride, t_ref_ns, theta_ref, omega, plane, scales, tracks,
+                radius, width, height):
     """Return the sharpest global plane (every stride-th event), each track's correction and
-    each track's sharpest amplitude scale over the plane's (estimation/depth_map.py)."""
-    return (sharpen_plane(events[::stride], t_ref_ns, theta_ref, omega, plane, width, height,
-                          scales),
-            refine_tracks(events, t_ref_ns, theta_ref, omega, tracks, radius, width, height),
-            track_scales(events, t_ref_ns, theta_ref, omega, plane,
-                         [(k, x, y) for k, x, y, _ in tracks], width, height))
+    each track's sharpest amplitude scale over the plane's (estimation/depth_map.py).
+
+    The global search runs on ``helper`` (an executor; None: in this thread) beside the
+    tracks' searches: they share nothing, and a replay waits for the slower of the two only.
+    """
+    search = (sharpen_plane, events[::stride], t_ref_ns, theta_ref, omega, plane, width, height,
+              scales)
+    sharpened = helper.submit(*search) if helper is not None else None
+    per_track = refine_tracks(events, t_ref_ns, theta_ref, omega, tracks, radius, width, height)
+    depths = track_scales(events, t_ref_ns, theta_ref, omega, plane,
+                          [(k, x, y) for k, x, y, _ in tracks], width, height)
+    return (search[0](*search[1:]) if sharpened is None else sharpened.result(), per_track,
+            depths)
 
 
 class _Done:
