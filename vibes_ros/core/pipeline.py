@@ -329,8 +329,8 @@ class VibesPipeline:
         #: Refinements take a second or so: on their own worker, no (re)start waits for one.
         self._refine_executor = (concurrent.futures.ThreadPoolExecutor(1, 'vibes-refine')
                                  if params.init.background else None)
-        #: A refinement's global search runs here, beside its tracks' searches.
-        self._refine_helper = (concurrent.futures.ThreadPoolExecutor(1, 'vibes-refine-plane')
+        #: A refinement's global search and depth squares run here, beside its tracks' searches.
+        self._refine_helper = (concurrent.futures.ThreadPoolExecutor(2, 'vibes-refine-part')
                                if params.init.background else None)
         #: Wall seconds each of the last 100 initialisation jobs took, in the order they ended.
         self.init_seconds = collections.deque(maxlen=100)
@@ -1082,17 +1082,19 @@ def _refinement(helper, events, stride, t_ref_ns, theta_ref, omega, plane, scale
     """Return the sharpest global plane (every stride-th event), each track's correction and
     each track's sharpest amplitude scale over the plane's (estimation/depth_map.py).
 
-    The global search runs on ``helper`` (an executor; None: in this thread) beside the
-    tracks' searches: they share nothing, and a replay waits for the slower of the two only.
+    The global search and the depth squares run on ``helper`` (an executor with two workers;
+    None: in this thread) beside the tracks' searches: the three share nothing, and a replay
+    waits for the slowest only.
     """
-    search = (sharpen_plane, events[::stride], t_ref_ns, theta_ref, omega, plane, width, height,
-              scales)
-    sharpened = helper.submit(*search) if helper is not None else None
+    parts = [(sharpen_plane, events[::stride], t_ref_ns, theta_ref, omega, plane, width, height,
+              scales),
+             (track_scales, events, t_ref_ns, theta_ref, omega, plane,
+              [(k, x, y) for k, x, y, _ in tracks], width, height)]
+    running = [helper.submit(*part) for part in parts] if helper is not None else None
     per_track = refine_tracks(events, t_ref_ns, theta_ref, omega, tracks, radius, width, height)
-    depths = track_scales(events, t_ref_ns, theta_ref, omega, plane,
-                          [(k, x, y) for k, x, y, _ in tracks], width, height)
-    return (search[0](*search[1:]) if sharpened is None else sharpened.result(), per_track,
-            depths)
+    sharpened, depths = ([part[0](*part[1:]) for part in parts] if running is None
+                         else [future.result() for future in running])
+    return sharpened, per_track, depths
 
 
 class _Done:
