@@ -1,10 +1,10 @@
-"""The event model's helpers: the time-order check against numpy and the reusable buffer."""
+"""The event model's helpers: the time-order check and the boxes against numpy, the buffer."""
 
 import numpy as np
 import pytest
 
 from vibes_ros.core.events import (
-    EVENT_DTYPE, event_buffer, first_backwards, join_events, make_events)
+    EVENT_DTYPE, event_buffer, EventsByBox, first_backwards, join_events, make_events)
 
 
 def numpy_first_backwards(t):
@@ -54,3 +54,24 @@ def test_join_events_equals_concatenation_with_padding_zeroed():
         np.testing.assert_array_equal(joined[name], np.concatenate([c[name] for c in chunks]))
     assert not joined.view(np.uint8).reshape(8, 16)[:, 5:8].any()
     assert join_events([]).size == 0
+
+
+def numpy_inside(events, x0, y0, x1, y1):
+    return events[(events['x'] >= x0) & (events['x'] < x1)
+                  & (events['y'] >= y0) & (events['y'] < y1)]
+
+
+@pytest.mark.parametrize('box', [(10, 20, 50, 45), (0, 0, 64, 48), (-5, -5, 3, 2),
+                                 (30, 30, 30, 40), (60, 40, 200, 200), (70, 0, 80, 48)])
+def test_events_in_a_box_are_numpys_in_their_order(box):
+    rng = np.random.default_rng(5)
+    events = make_events(rng.integers(0, 64, 3000), rng.integers(0, 48, 3000),
+                         rng.integers(0, 2, 3000), np.sort(rng.integers(0, 10**6, 3000)))
+    boxes = EventsByBox(events)
+    for _ in range(2):
+        inside = boxes.inside(*box)
+        np.testing.assert_array_equal(inside, numpy_inside(events, *box))
+    # a copy: moving it into the box's coordinates leaves the events as they were
+    inside['x'] -= 1
+    np.testing.assert_array_equal(boxes.inside(*box), numpy_inside(events, *box))
+    assert EventsByBox(events[:0]).inside(*box).size == 0

@@ -99,6 +99,40 @@ def as_events(array):
 
 
 @kernel
+def _box_index_kernel(xs, ys, x0, y0, x1, y1, index):
+    """Write the indices of the events with x0 <= x < x1, y0 <= y < y1 into ``index``.
+
+    Return their count. Every index is written and only those inside are kept: no branch
+    per event.
+    """
+    count = 0
+    for i in range(xs.shape[0]):
+        x, y = xs[i], ys[i]
+        index[count] = i
+        count += (x >= x0) & (x < x1) & (y >= y0) & (y < y1)
+    return count
+
+
+class EventsByBox:
+    """The events inside boxes of the sensor, one pass per box with no temporary arrays.
+
+    For searches around many tracks in one window of events (four numpy comparisons and their
+    masks per box took three times as long).
+    """
+
+    def __init__(self, events):
+        """Hold ``events`` (EVENT_DTYPE) and an index buffer of their length."""
+        self.events = events
+        self._index = np.empty(len(events), np.int64)
+
+    def inside(self, x0, y0, x1, y1):
+        """Return a copy of the events with x0 <= x < x1 and y0 <= y < y1, in their order."""
+        count = _box_index_kernel(self.events['x'], self.events['y'], int(x0), int(y0),
+                                  int(x1), int(y1), self._index)
+        return self.events[self._index[:count]]
+
+
+@kernel
 def first_backwards(t):
     """Return the index of the first time earlier than its predecessor, or -1 if in order.
 

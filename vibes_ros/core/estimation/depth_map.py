@@ -29,7 +29,7 @@ from concurrent.futures.process import BrokenProcessPool
 import numpy as np
 
 from vibes_ros.core.compensation import EventWarp
-from vibes_ros.core.events import empty_events
+from vibes_ros.core.events import empty_events, EventsByBox
 from vibes_ros.core.estimation.refine import parabola_vertex
 from vibes_ros.core.processes import exit_with_parent
 
@@ -163,13 +163,12 @@ def track_scales(events, t_ref_ns, theta_ref, omega, plane, tracks, width, heigh
     if not np.any(plane):
         return out
     half = side // 2
+    boxes = EventsByBox(events)
     for k, x, y in tracks:
         x0, y0 = int(round(x)) - half, int(round(y)) - half
         if x0 < 0 or y0 < 0 or x0 + side > width or y0 + side > height:
             continue
-        inside = ((events['x'] >= x0) & (events['x'] < x0 + side)
-                  & (events['y'] >= y0) & (events['y'] < y0 + side))
-        local = events[inside]
+        local = boxes.inside(x0, y0, x0 + side, y0 + side)
         local['x'] -= x0
         local['y'] -= y0
         # the whole window's images are the sums of its two halves'

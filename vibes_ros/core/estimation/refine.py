@@ -24,6 +24,7 @@ import numpy as np
 
 from vibes_ros.core.compensation import EventWarp
 from vibes_ros.core.estimation import harmonics
+from vibes_ros.core.events import EventsByBox
 
 #: Image resolution over the sensor's at each stage of the ascent: wide basin first.
 SHARPEN_SCALES = (0.25, 0.5, 1.0)
@@ -142,13 +143,12 @@ def refine_tracks(events, t_ref_ns, theta_ref, omega, tracks, radius, width, hei
     pixels (plus the track's amplitudes) of its rest position are refined in a local image.
     """
     corrections = {}
+    boxes = EventsByBox(events)
     for k, x, y, coefficients in tracks:
         reach = radius + int(math.ceil(harmonics.amplitudes(coefficients).sum())) + 1
         x0, y0 = max(int(round(x)) - reach, 0), max(int(round(y)) - reach, 0)
         x1, y1 = min(int(round(x)) + reach, width - 1), min(int(round(y)) + reach, height - 1)
-        inside = ((events['x'] >= x0) & (events['x'] <= x1)
-                  & (events['y'] >= y0) & (events['y'] <= y1))
-        local = events[inside]
+        local = boxes.inside(x0, y0, x1 + 1, y1 + 1)
         # a copy in the region's own coordinates: the local image is small
         local['x'] -= x0
         local['y'] -= y0
