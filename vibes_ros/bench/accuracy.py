@@ -385,14 +385,15 @@ def run(args):
                 print(f'  stagger depth ratio {row["depth_ratio"]:.3f} vs {row["true_ratio"]:.3f}'
                       f' (error {row["depth_ratio_error"]:.3f})')
     print(f'{"metric":<22}{"median":>10}{"p90":>10}{"worst":>10}{"failures":>10}  floor')
-    for name, (values, failures, judged, floor) in judge(rows).items():
+    judged_rows = judge(rows)
+    for name, (values, failures, judged, floor) in judged_rows.items():
         if not values:
             continue
         worst, p90 = _worst(name, values)
         print(f'{name:<22}{np.median(values):>10.4g}{p90:>10.4g}{worst:>10.4g}'
               f'{f"{failures}/{judged}":>10}  {floor}')
     if delays:
-        _print_failures_by_delay(params.init.replay_delay_s, judge(rows), by_delay)
+        _print_failures_by_delay(params.init.replay_delay_s, judged_rows, by_delay)
     return worst_figures(rows)
 
 

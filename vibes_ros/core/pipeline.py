@@ -622,10 +622,7 @@ class VibesPipeline:
         self._last_check_ns = self._now_ns
         self._job_due_ns = self._due_ns()
         self._job_recovers = self.state == RECOVERING
-        if self._executor is None:
-            self._job = _Done(self._timed(function, *args))
-        else:
-            self._job = self._executor.submit(self._timed, function, *args)
+        self._job = _run_on(self._executor, self._timed, function, *args)
 
     def _due_ns(self):
         """Return the sensor time from which a job handed to a worker now is taken."""
@@ -848,13 +845,12 @@ class VibesPipeline:
             (int(k), xy[0], xy[1], plane) for k, xy, plane in zip(ids, rest, coefficients)]
         # the first search after a start may begin far from the motion: coarse images first
         scales = SHARPEN_SCALES if self.sharpened_gain == 1.0 else SHARPEN_SCALES[-1:]
-        job = (_refinement, self._refine_helper, events, stride, self.ekf.t_ns,
-               float(self.ekf.x[0]),
-               self.ekf.omega, self._plane(ids, coefficients), scales, tracks,
-               self.params.haste.patch_size // 2, self.params.width, self.params.height)
         self._refine_due_ns = self._due_ns()
-        self._refine_job = (_Done(job[0](*job[1:])) if self._refine_executor is None
-                            else self._refine_executor.submit(*job))
+        self._refine_job = _run_on(
+            self._refine_executor, _refinement, self._refine_helper, events, stride,
+            self.ekf.t_ns, float(self.ekf.x[0]), self.ekf.omega, self._plane(ids, coefficients),
+            scales, tracks, self.params.haste.patch_size // 2, self.params.width,
+            self.params.height)
 
     def _restart_lost_tracks(self, plane):
         """Restart at ``plane`` the track blocks that missed as much of it as the trackers did.
@@ -1086,15 +1082,17 @@ def _refinement(helper, events, stride, t_ref_ns, theta_ref, omega, plane, scale
     None: in this thread) beside the tracks' searches: the three share nothing, and a replay
     waits for the slowest only.
     """
-    parts = [(sharpen_plane, events[::stride], t_ref_ns, theta_ref, omega, plane, width, height,
-              scales),
-             (track_scales, events, t_ref_ns, theta_ref, omega, plane,
-              [(k, x, y) for k, x, y, _ in tracks], width, height)]
-    running = [helper.submit(*part) for part in parts] if helper is not None else None
+    sharpened = _run_on(helper, sharpen_plane, events[::stride], t_ref_ns, theta_ref, omega,
+                        plane, width, height, scales)
+    depths = _run_on(helper, track_scales, events, t_ref_ns, theta_ref, omega, plane,
+                     [(k, x, y) for k, x, y, _ in tracks], width, height)
     per_track = refine_tracks(events, t_ref_ns, theta_ref, omega, tracks, radius, width, height)
-    sharpened, depths = ([part[0](*part[1:]) for part in parts] if running is None
-                         else [future.result() for future in running])
-    return sharpened, per_track, depths
+    return sharpened.result(), per_track, depths.result()
+
+
+def _run_on(executor, function, *args):
+    """Return a future of ``function(*args)`` on ``executor`` (None: run here, a _Done)."""
+    return _Done(function(*args)) if executor is None else executor.submit(function, *args)
 
 
 class _Done:
