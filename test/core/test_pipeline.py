@@ -289,10 +289,13 @@ def test_a_motor_hint_stops_the_compensation_at_once(vev):
         assert out is following and stats.events_passed_through == len(following)
 
 
-def test_after_a_motor_hint_the_filter_restarts_once_the_speed_has_settled():
+@pytest.mark.parametrize('new_hz, restart_s', [(34.0, 0.3), (48.0, 0.23)])
+def test_after_a_motor_hint_the_filter_restarts_once_the_speed_has_settled(new_hz, restart_s):
     # the motor ramps from 40 to 34 Hz over about 0.1 s: a start on the ramp would hold a
-    # frequency the motor has left (36.3 Hz, 10 rad/s off) and blur the stream until it fails
-    recording, oracle = simulate_with_truth(frequency_hz=40.0, frequency_step=(0.6, 34.0),
+    # frequency the motor has left (36.3 Hz, 10 rad/s off) and blur the stream until it fails;
+    # a fit that the next must confirm is confirmed once that window holds its periods (a
+    # fixed recovery window and retry interval restarted 0.31 and 0.25 s after the step)
+    recording, oracle = simulate_with_truth(frequency_hz=40.0, frequency_step=(0.6, new_hz),
                                             amplitude_px=(2.0, 1.5), seed=5, seconds=1.3)
     truth = recording.ground_truth
     params = dataclasses.replace(PARAMS, init=dataclasses.replace(PARAMS.init, background=False))
@@ -308,6 +311,7 @@ def test_after_a_motor_hint_the_filter_restarts_once_the_speed_has_settled():
                 restart = int(packet['t'][-1]), pipeline.ekf.omega
     at = np.searchsorted(truth.sample_t_ns, restart[0])
     assert abs(restart[1] - truth.sample_omega_rad_s[at]) < params.init.jump_rad_s
+    assert restart[0] - 600_000_000 <= restart_s * 1e9
     compensated = np.concatenate(outputs)
     for start in range(600_000_000, 1_000_000_000, 10_000_000):
         assert window_variance_ratio(compensated, recording.events, start,

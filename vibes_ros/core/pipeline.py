@@ -29,7 +29,8 @@ the vibration (the motor changed speed): the pipeline passes events through and 
 NUFFT on the samples since then as soon as ``init.recovery_window_s`` of them are in. The
 filter restarts once the window's fit agrees within ``init.jump_rad_s`` with the fit of its
 later half or with the last window's: a motor's speed ramps to its new value, and a start on
-the ramp holds a frequency it has left.
+the ramp holds a frequency it has left. A window that must confirm a fit is fitted as soon as
+it holds ``RECOVERY_PERIODS`` periods of that fit (half a recovery window at least).
 ``frequency_changed(t_ns)`` (a motor node that knows its command changed) starts the same
 recovery at once.
 
@@ -110,12 +111,19 @@ RECORDING_SPAN_NS = 500_000_000
 #: while at least MIN_CARRYING other tracks fit well.
 POOR_CHECKS = 3
 MIN_CARRYING = 3
-#: A new recovery NUFFT is tried this often while recovering (ns of sensor time).
+#: A new recovery NUFFT is tried this often while recovering (ns of sensor time) while no
+#: fit waits to be confirmed.
 RECOVERY_RETRY_NS = 50_000_000
+#: After a recovery fit that the next must confirm, that next window need only hold this many
+#: periods of the fit's frequency (and half of ``init.recovery_window_s``): a motor's ramp is
+#: over sooner than a fixed window shows it.
+RECOVERY_PERIODS = 3.5
 #: The output's sharpness over the input's that means the estimate went wrong: under this
 #: share of its running value, or under the floor, in this many checks in a row.
 SHARPNESS_DROP = 0.75
-SHARPNESS_FLOOR = 0.95
+#: Where compensating sharpens little (slow vibrations under scene motion: about 1.15), the
+#: output dips under its input by chance; at 0.95 two such periods diverged a sound filter.
+SHARPNESS_FLOOR = 0.85
 SHARPNESS_CHECKS = 2
 #: Under this share of its running value in one check the output has collapsed (the motor
 #: stepped): no second check is awaited.
@@ -606,8 +614,11 @@ class VibesPipeline:
     def _schedule_recovery(self):
         init = self.params.init
         since = self._diverged_at
-        if (self._now_ns - since < init.recovery_window_s * 1e9
-                or self._now_ns < self._next_recovery_ns):
+        needed_s = init.recovery_window_s
+        if self._recovery_omega is not None:
+            needed_s = max(0.5 * needed_s,
+                           RECOVERY_PERIODS * 2.0 * math.pi / self._recovery_omega)
+        if self._now_ns - since < needed_s * 1e9 or self._now_ns < self._next_recovery_ns:
             return
         self._next_recovery_ns = self._now_ns + RECOVERY_RETRY_NS
         window = self._window(init.window_s, since_ns=since)
@@ -687,6 +698,7 @@ class VibesPipeline:
             self._recovery_omega = result.omega
             first = max(self._diverged_at, self._last_check_ns - int(init.window_s * 1e9))
             self._diverged_at = (first + self._last_check_ns) // 2
+            self._next_recovery_ns = 0      # the next fit waits for its periods alone
             return 0
         restarted = int(self.state in (ACTIVE, RECOVERING))
         self._start_filter(result)
