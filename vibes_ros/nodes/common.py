@@ -3,6 +3,7 @@
 import faulthandler
 import gc
 import os
+import signal
 import threading
 import time
 
@@ -60,8 +61,8 @@ SHUTDOWN_GRACE_S = 1.0
 def _exit_when_stuck(context, spun):
     """Exit the process if a signal shut ``context`` down and spinning did not end in time.
 
-    A callback inside a first Numba compile cannot be interrupted (llvmlite ignores the
-    KeyboardInterrupt that lands in its ctypes callbacks), and launch escalates after 5 s.
+    A callback runs to its end after the signal, and one inside a first Numba compile can take
+    seconds; launch escalates after 5 s.
     """
     while context.ok():
         if spun.wait(0.1):
@@ -80,10 +81,17 @@ def _shut_down_within(context, seconds):
     return True
 
 
+def _leave_interrupt_to_rclpy(signum, frame):
+    """Take Ctrl-C quietly: rclpy's own handler, which calls this one, shuts the context down."""
+
+
 def spin_node(node_class, args=None):
     """Run one node until Ctrl-C / SIGTERM / external shutdown (the Jazzy idiom), then clean up."""
     # a node that crashes in native code logs every thread's Python stack
     faulthandler.enable()
+    # Ctrl-C then ends spinning between callbacks, as SIGTERM does: Python's default handler
+    # raised KeyboardInterrupt mid-callback (the recorder's MCAP record half written)
+    signal.signal(signal.SIGINT, _leave_interrupt_to_rclpy)
     rclpy.init(args=args)
     spun = threading.Event()
     threading.Thread(target=_exit_when_stuck, args=(rclpy.get_default_context(), spun),
@@ -94,7 +102,7 @@ def spin_node(node_class, args=None):
         # Start-up objects (modules, type support) live on: collections skip them from now on.
         gc.freeze()
         rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
+    except ExternalShutdownException:
         pass
     except Exception:
         # A signal that shuts the context down mid-wait can surface as another rclpy error,
