@@ -4,8 +4,6 @@ import logging
 import os
 import pathlib
 import signal
-import subprocess
-import sys
 import time
 
 import numpy as np
@@ -36,54 +34,6 @@ def _packet_events(index, rng):
 def _written(diagnostics, topic):
     """Return the messages the recorder reported written on ``topic`` (0 before its first)."""
     return int(diagnostics.get('vibes_recorder', {}).get(f'messages {topic}', 0))
-
-
-#: A node whose timer callback takes half a second of Python: a Ctrl-C lands inside it.
-BUSY_NODE = """
-import pathlib, sys, time
-from rclpy.node import Node
-from vibes_ros.nodes.common import spin_node
-
-folder = pathlib.Path(sys.argv[1])
-
-
-class BusyNode(Node):
-    def __init__(self):
-        super().__init__('busy')
-        self.started = self.finished = 0
-        self.create_timer(0.05, self.work)
-
-    def work(self):
-        self.started += 1
-        (folder / 'started').touch()
-        deadline = time.monotonic() + 0.5
-        while time.monotonic() < deadline:
-            pass
-        self.finished += 1
-
-    def close(self):
-        (folder / 'closed').write_text(f'{self.started} {self.finished}')
-
-
-spin_node(BusyNode)
-"""
-
-
-def test_ctrl_c_lets_the_running_callback_finish_before_the_node_closes(ros, tmp_path):
-    # a KeyboardInterrupt mid-callback left the recorder's last MCAP record half written
-    script = tmp_path / 'busy.py'
-    script.write_text(BUSY_NODE)
-    process = subprocess.Popen([sys.executable, str(script), str(tmp_path)])
-    try:
-        ros.wait_for(lambda: (tmp_path / 'started').exists(), 30, 'the busy callback')
-        process.send_signal(signal.SIGINT)
-        code = process.wait(timeout=20)
-    finally:
-        if process.poll() is None:
-            process.kill()
-    started, finished = map(int, (tmp_path / 'closed').read_text().split())
-    # the callback the signal landed in ran to its end, and the node closed after it
-    assert code == 0 and started == finished >= 1
 
 
 @pytest.mark.parametrize('stop_signal', [signal.SIGINT, signal.SIGTERM, signal.SIGKILL],

@@ -13,12 +13,13 @@ pytestmark = pytest.mark.ros
 
 #: A node run by spin_node: ``busy`` makes its first callback ignore KeyboardInterrupt for a
 #: minute (as a Numba compile does), ``raise`` turns the interrupt into a RuntimeError (as
-#: rclpy's bindings do when it lands in a take), ``fail`` raises one without a signal; its
-#: close() takes 3 s, then writes the file named last.
+#: rclpy's bindings do when it lands in a take), ``fail`` raises one without a signal, ``held``
+#: sleeps a second inside ``uninterrupted()`` (as the recorder writes) and then writes the
+#: file named last with ``.held``; its close() takes 3 s, then writes the file named last.
 NODE_SCRIPT = '''
 import pathlib, sys, time
 from rclpy.node import Node
-from vibes_ros.nodes.common import spin_node
+from vibes_ros.nodes.common import spin_node, uninterrupted
 mode, closed = sys.argv[1], pathlib.Path(sys.argv[2])
 
 class Node_(Node):
@@ -31,6 +32,10 @@ class Node_(Node):
         print('spinning', flush=True)
         if mode == 'fail':
             raise RuntimeError('a callback failed')
+        if mode == 'held':
+            with uninterrupted():
+                time.sleep(1.0)
+                closed.with_suffix('.held').write_text('held')
         if mode == 'raise':
             try:
                 time.sleep(60.0)
@@ -88,6 +93,13 @@ def test_an_error_that_the_sigint_raised_is_a_clean_exit(tmp_path):
     # (seen once in the launch test); this run need not hit that moment
     code, _, closed, stderr = _run(tmp_path, 'raise')
     assert code == 0 and closed and 'Traceback' not in stderr, stderr
+
+
+def test_a_held_section_runs_to_its_end_before_the_sigint_ends_the_node(tmp_path):
+    # the recorder's bag write: a KeyboardInterrupt inside it left an MCAP record of size 0
+    code, seconds, closed, stderr = _run(tmp_path, 'held')
+    assert code == 0 and closed and 'Traceback' not in stderr, stderr
+    assert (tmp_path / 'closed.held').is_file() and seconds >= 0.4, seconds
 
 
 def test_an_error_without_a_signal_still_ends_the_node_with_its_traceback(tmp_path):

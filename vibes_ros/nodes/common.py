@@ -1,5 +1,6 @@
 """Quality-of-service profiles and the process boilerplate shared by every vibes_ros node."""
 
+import contextlib
 import faulthandler
 import gc
 import os
@@ -61,8 +62,8 @@ SHUTDOWN_GRACE_S = 1.0
 def _exit_when_stuck(context, spun):
     """Exit the process if a signal shut ``context`` down and spinning did not end in time.
 
-    A callback runs to its end after the signal, and one inside a first Numba compile can take
-    seconds; launch escalates after 5 s.
+    A callback inside a first Numba compile cannot be interrupted (llvmlite ignores the
+    KeyboardInterrupt that lands in its ctypes callbacks), and launch escalates after 5 s.
     """
     while context.ok():
         if spun.wait(0.1):
@@ -81,17 +82,44 @@ def _shut_down_within(context, seconds):
     return True
 
 
-def _leave_interrupt_to_rclpy(signum, frame):
-    """Take Ctrl-C quietly: rclpy's own handler, which calls this one, shuts the context down."""
+class _Interrupts:
+    """Ctrl-C as Python raises it, held back while a section runs that a cut would break."""
+
+    def __init__(self):
+        self.holding = 0
+        self.pending = False
+
+    def handle(self, signum, frame):
+        """Raise KeyboardInterrupt now, or at the end of the section being held."""
+        if self.holding:
+            self.pending = True
+            return
+        raise KeyboardInterrupt
+
+    @contextlib.contextmanager
+    def held(self):
+        """Run the with-block to its end; a Ctrl-C that came meanwhile is raised after it."""
+        self.holding += 1
+        try:
+            yield
+        finally:
+            self.holding -= 1
+            if not self.holding and self.pending:
+                self.pending = False
+                raise KeyboardInterrupt
+
+
+_INTERRUPTS = _Interrupts()
+#: ``with uninterrupted(): ...`` (a bag write) runs to its end before Ctrl-C interrupts it.
+uninterrupted = _INTERRUPTS.held
 
 
 def spin_node(node_class, args=None):
     """Run one node until Ctrl-C / SIGTERM / external shutdown (the Jazzy idiom), then clean up."""
     # a node that crashes in native code logs every thread's Python stack
     faulthandler.enable()
-    # Ctrl-C then ends spinning between callbacks, as SIGTERM does: Python's default handler
-    # raised KeyboardInterrupt mid-callback (the recorder's MCAP record half written)
-    signal.signal(signal.SIGINT, _leave_interrupt_to_rclpy)
+    # before rclpy.init, whose signal handler calls the Python one it finds
+    signal.signal(signal.SIGINT, _INTERRUPTS.handle)
     rclpy.init(args=args)
     spun = threading.Event()
     threading.Thread(target=_exit_when_stuck, args=(rclpy.get_default_context(), spun),
@@ -102,7 +130,7 @@ def spin_node(node_class, args=None):
         # Start-up objects (modules, type support) live on: collections skip them from now on.
         gc.freeze()
         rclpy.spin(node)
-    except ExternalShutdownException:
+    except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except Exception:
         # A signal that shuts the context down mid-wait can surface as another rclpy error,

@@ -28,7 +28,8 @@ from msg_adapters.event_packet import cdr_to_packet, PacketError, SequenceGaps
 from msg_adapters.typestore import (
     EVENT_PACKET, get_typestore, MessagePackageMissingError, rclpy_type)
 from vibes_ros.nodes import graph
-from vibes_ros.nodes.common import diagnostics, spin_node, STATE_QOS, warn_missing
+from vibes_ros.nodes.common import (
+    diagnostics, spin_node, STATE_QOS, uninterrupted, warn_missing)
 from vibes_ros.nodes.parameters import ParameterSet, Spec
 
 NODE_NAME = 'vibes_recorder'
@@ -132,8 +133,11 @@ class RecorderNode(Node):
         """Write one serialized message stamped with its reception time."""
         if self._writer is None:
             return
-        self._writer.write_raw(topic, self.get_clock().now().nanoseconds, data)
-        self.counts[topic] += 1
+        stamp = self.get_clock().now().nanoseconds
+        # a KeyboardInterrupt inside the MCAP writer left a record of size 0 in the bag
+        with uninterrupted():
+            self._writer.write_raw(topic, stamp, data)
+            self.counts[topic] += 1
         gaps = self._gaps.get(topic)
         if gaps is not None:
             self._count_gap(topic, gaps, data)
