@@ -147,11 +147,11 @@ def refine_tracks(events, t_ref_ns, theta_ref, omega, tracks, radius, width, hei
     for k, x, y, coefficients in tracks:
         reach = radius + int(math.ceil(harmonics.amplitudes(coefficients).sum())) + 1
         x0, y0 = max(int(round(x)) - reach, 0), max(int(round(y)) - reach, 0)
-        x1, y1 = min(int(round(x)) + reach, width - 1), min(int(round(y)) + reach, height - 1)
-        local = boxes.inside(x0, y0, x1 + 1, y1 + 1)
+        x1, y1 = min(int(round(x)) + reach + 1, width), min(int(round(y)) + reach + 1, height)
+        local = boxes.inside(x0, y0, x1, y1)
         # a copy in the region's own coordinates: the local image is small
         local['x'] -= x0
         local['y'] -= y0
         corrections[k] = refine_plane(local, t_ref_ns, theta_ref, omega, coefficients,
-                                      x1 - x0 + 1, y1 - y0 + 1)
+                                      x1 - x0, y1 - y0)
     return corrections
