@@ -94,7 +94,7 @@ class _Interrupts:
         if self.holding:
             self.pending = True
             return
-        raise KeyboardInterrupt
+        signal.default_int_handler(signum, frame)
 
     @contextlib.contextmanager
     def held(self):
