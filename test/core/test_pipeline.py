@@ -112,35 +112,34 @@ def test_frequency_jump_restarts_the_filter(vev):
     assert pipeline.estimate.frequency_hz == pytest.approx(55.0, abs=0.1)
 
 
-def averaged_omega(trace):
-    """Return the time-weighted mean omega of (t ns, omega) pairs over the last 0.5 s."""
-    t_ns, omega = np.array(trace).T
-    kept = t_ns >= t_ns[-1] - 500_000_000
-    t_ns, omega = t_ns[kept], omega[kept]
-    return (omega[1:] * np.diff(t_ns)).sum() / (t_ns[-1] - t_ns[0])
+def phase_slope(trace):
+    """Return the least-squares slope (rad/s) of (t ns, theta) pairs over the last 1 s."""
+    t_ns, theta = np.array(trace).T
+    kept = t_ns >= t_ns[-1] - 1_000_000_000
+    return np.polyfit((t_ns[kept] - t_ns[-1]) * 1e-9, theta[kept], 1)[0]
 
 
-def test_a_recordings_frequency_is_the_filters_over_its_last_half_second_since_its_start():
-    longer = simulate('vev', seconds=1.4)
+def test_a_recordings_frequency_is_the_slope_of_the_filters_phase_since_its_start():
+    longer = simulate('vev', seconds=1.8)
     params = dataclasses.replace(PARAMS, init=dataclasses.replace(PARAMS.init, background=False))
     trace, restarts, before_the_hint = [], 0, None
     with VibesPipeline(params, WIDTH, HEIGHT) as pipeline:
         for packet in packets(longer.events):
-            if packet['t'][0] >= 1_000_000_000 and before_the_hint is None:
-                # more than half a second compensated: the average's span shows
-                assert trace[-1][0] - trace[0][0] > 600_000_000
-                before_the_hint = pipeline.recording_estimate.omega, averaged_omega(trace)
+            if packet['t'][0] >= 1_400_000_000 and before_the_hint is None:
+                # more than a second compensated: the slope's span shows
+                assert trace[-1][0] - trace[0][0] > 1_050_000_000
+                before_the_hint = pipeline.recording_estimate.omega, phase_slope(trace)
                 pipeline.frequency_changed()    # the motor's hint: a restart at the same speed
             pipeline.process(packet)
             if pipeline.totals.reinitialisations > restarts:
                 trace, restarts = [], pipeline.totals.reinitialisations
-            if pipeline.compensating:
-                trace.append((pipeline.ekf.t_ns, pipeline.ekf.omega))
+            if pipeline.compensating and (not trace or trace[-1][0] != pipeline.ekf.t_ns):
+                trace.append((pipeline.ekf.t_ns, pipeline.ekf.x[0]))
         live, recording = pipeline.estimate, pipeline.recording_estimate
-    assert before_the_hint[0] == pytest.approx(before_the_hint[1], rel=1e-12)
-    # after the restart only the new filter's omega counts
+    assert before_the_hint[0] == pytest.approx(before_the_hint[1], rel=1e-9)
+    # after the restart only the new filter's phase counts
     assert restarts == 1 and len(trace) > 10
-    assert recording.omega == pytest.approx(averaged_omega(trace), rel=1e-12)
+    assert recording.omega == pytest.approx(phase_slope(trace), rel=1e-9)
     assert recording.omega != live.omega
     assert recording.frequency_hz == pytest.approx(longer.ground_truth.frequency_hz, abs=0.05)
     assert (recording.t_ns, recording.theta, recording.state) == (live.t_ns, live.theta,

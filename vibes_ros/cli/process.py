@@ -50,9 +50,9 @@ events under the final estimate (estimation/depth_map.py): a colour map with its
 OUT.npy beside it, the (rows, cols) float32 amplitude over the dominant plane per
 ``depth.tile_px`` tile (NaN where not confident).
 
-``--json`` prints frequency_hz and omega_rad_s (the filter's, averaged over the last 0.5 s of
-compensation: ``VibesPipeline.recording_estimate``), amplitude_px [x, y] and phase_rad [x, y]
-of the fundamental, harmonics (for each order k >= 2: order, amplitude_px [x, y], phase_rad
+``--json`` prints frequency_hz and omega_rad_s (the slope of the filter's phase over the last
+1 s of compensation: ``VibesPipeline.recording_estimate``), amplitude_px [x, y] and phase_rad
+[x, y] of the fundamental, harmonics (for each order k >= 2: order, amplitude_px [x, y], phase_rad
 [x, y] at the estimate's time), tracks (x, y, amplitude_px, phase_rad, quality, relative_depth: the
 track's amplitude over the dominant plane's, the inverse-depth ratio Z_plane / Z_track, and
 relative_depth_std), the event counts and motor_hints (the recorded motor voltage steps that

@@ -103,10 +103,10 @@ from vibes_ros.core.undistort import lut_from_params
 HOUSEKEEPING_NS = 10_000_000
 #: Track fits are judged this often (ns of sensor time).
 QUALITY_NS = 50_000_000
-#: A recording's frequency is the filter's averaged over this much sensor time (ns): on the
-#: corpus 0.5 s took the 90th percentile of the steady cases' error from 0.034 to 0.020 Hz
-#: (0.25 s: 0.031; 1 s: 0.018, but it reached back into a motor's ramp after a step).
-RECORDING_SPAN_NS = 500_000_000
+#: A recording's frequency is the slope of the filter's phase over this much sensor time (ns)
+#: since its last start: on the corpus 1 s halved the steady cases failing the 0.02 Hz floor
+#: against the filter's omega averaged over 0.5 s (6 -> 3 of 52).
+RECORDING_SPAN_NS = 1_000_000_000
 #: A track is released after this many judgements in a row under ``seeding.min_quality``,
 #: while at least MIN_CARRYING other tracks fit well.
 POOR_CHECKS = 3
@@ -301,9 +301,9 @@ class VibesPipeline:
         self._filtered_since = 0
         #: (sensor time ns, updates used, updates gated) of recent filter calls.
         self._innovations = collections.deque()
-        #: (sensor time ns, omega) after each compensated packet since the filter's last start,
-        #: over the last RECORDING_SPAN_NS.
-        self._omega_trace = collections.deque()
+        #: (sensor time ns, theta) at each filter time a compensated packet ended on, since the
+        #: filter's last start, over the last RECORDING_SPAN_NS.
+        self._phase_trace = collections.deque()
         self._diverged_at = None
         self._next_recovery_ns = 0
         self._recovery_omega = None
@@ -454,12 +454,14 @@ class VibesPipeline:
             self._next_housekeeping_ns = self._now_ns + HOUSEKEEPING_NS
             self._schedule_job()
         if self.compensating:
-            self._note_omega()
+            self._note_phase()
         return emitted, stats
 
-    def _note_omega(self):
-        trace = self._omega_trace
-        trace.append((self.ekf.t_ns, self.ekf.omega))
+    def _note_phase(self):
+        trace = self._phase_trace
+        if trace and trace[-1][0] == self.ekf.t_ns:
+            return
+        trace.append((self.ekf.t_ns, float(self.ekf.x[0])))
         while trace[0][0] < self.ekf.t_ns - RECORDING_SPAN_NS:
             trace.popleft()
 
@@ -717,7 +719,7 @@ class VibesPipeline:
         self.track_depths = {}
         self.sharpened_gain = 1.0
         self.ekf.start(result.omega, result.t_ref_ns, result.track_ids, result.coefficients)
-        self._omega_trace.clear()
+        self._phase_trace.clear()
         # the start's own fit judges the tracks until the filter has run for a window
         self.quality[:] = 0.0
         self.quality[result.track_ids] = result.shares
@@ -929,20 +931,21 @@ class VibesPipeline:
 
     @property
     def recording_estimate(self):
-        """Return the latest estimate with omega averaged over the last RECORDING_SPAN_NS.
+        """Return the latest estimate with omega the slope of its phase over RECORDING_SPAN_NS.
 
-        A recording's summary (``vibes process --json``): the mean, weighted by time, of the
-        filter's omega after each packet it compensated since its last start. The filter's
-        omega wanders by 0.01-0.05 Hz over tenths of a second while the motor holds its
-        speed; the live estimate, which compensation extrapolates, stays the filter's own.
+        A recording's summary (``vibes process --json``): the least-squares slope of the
+        filter's theta against sensor time since its last start, the mean rate of the phase
+        the compensation removed. The filter's omega wanders by 0.01-0.05 Hz over tenths of a
+        second while the motor holds its speed, and its theta takes up part of that wander;
+        the live estimate, which compensation extrapolates, stays the filter's own.
         """
         estimate = self.estimate
-        if estimate is None or not self._omega_trace:
+        if estimate is None or len(self._phase_trace) < 3:
             return estimate
-        t_ns, omega = np.array(self._omega_trace).T
-        spans = np.diff(t_ns)
-        mean = np.average(omega[1:], weights=spans) if spans.sum() > 0 else omega.mean()
-        return dataclasses.replace(estimate, omega=float(mean))
+        t_ns = np.array([t for t, _ in self._phase_trace], np.int64)
+        theta = np.array([theta for _, theta in self._phase_trace])
+        slope = np.polyfit((t_ns - t_ns[-1]) * 1e-9, theta - theta[-1], 1)[0]
+        return dataclasses.replace(estimate, omega=float(slope))
 
     @property
     def tracks(self):
