@@ -36,9 +36,10 @@ def _written(diagnostics, topic):
     return int(diagnostics.get('vibes_recorder', {}).get(f'messages {topic}', 0))
 
 
-@pytest.mark.parametrize('stop_signal', [signal.SIGINT, signal.SIGTERM, signal.SIGKILL],
-                         ids=['SIGINT', 'SIGTERM', 'SIGKILL'])
-def test_recorder_process_stopped_mid_stream_leaves_a_readable_bag(ros, tmp_path, stop_signal,
+@pytest.mark.parametrize('stop_signals', [(signal.SIGINT,), (signal.SIGINT, signal.SIGINT),
+                                          (signal.SIGTERM,), (signal.SIGKILL,)],
+                         ids=['SIGINT', 'SIGINT twice', 'SIGTERM', 'SIGKILL'])
+def test_recorder_process_stopped_mid_stream_leaves_a_readable_bag(ros, tmp_path, stop_signals,
                                                                    caplog):
     out = tmp_path / 'bag'
     node = ros.plain_node('talker')
@@ -57,7 +58,10 @@ def test_recorder_process_stopped_mid_stream_leaves_a_readable_bag(ros, tmp_path
         for index in range(before, before + 100):
             talker.publish(_packet_events(index, rng), index)
             if index == before + 50:
-                recorder.send_signal(stop_signal)
+                for stop_signal in stop_signals:
+                    # a user pressing Ctrl-C twice: the second may land in the bag's close
+                    recorder.send_signal(stop_signal)
+                    time.sleep(0.01)
         code = recorder.wait(timeout=20)
     log = (tmp_path / 'recorder.log').read_text()
     with caplog.at_level(logging.WARNING, logger='msg_adapters.bags'):
@@ -65,7 +69,7 @@ def test_recorder_process_stopped_mid_stream_leaves_a_readable_bag(ros, tmp_path
     seqs = [record.seq for record in records]
     # what the bag holds is the stream from its start, nothing missing in between
     assert seqs == list(range(len(seqs))), log
-    if stop_signal == signal.SIGKILL:
+    if signal.SIGKILL in stop_signals:
         assert code == -signal.SIGKILL and not (out / 'metadata.yaml').exists()
         # the complete chunks are read; the one being filled is lost
         assert 'was not closed' in caplog.text

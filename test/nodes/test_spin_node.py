@@ -56,8 +56,11 @@ spin_node(Node_)
 '''
 
 
-def _run(tmp_path, mode, interrupt=True):
-    """Run the node, SIGINT it once it spins; return (exit code, seconds to exit, closed)."""
+def _run(tmp_path, mode, interrupt=True, again_after_s=None):
+    """Run the node, SIGINT it once it spins; return (exit code, seconds to exit, closed).
+
+    ``again_after_s``: a second SIGINT that long after the first (a user pressing Ctrl-C twice).
+    """
     closed = tmp_path / 'closed'
     process = subprocess.Popen([sys.executable, '-c', NODE_SCRIPT, mode, str(closed)],
                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
@@ -67,6 +70,9 @@ def _run(tmp_path, mode, interrupt=True):
         if interrupt:
             process.send_signal(signal.SIGINT)
         sent = time.monotonic()
+        if again_after_s is not None:
+            time.sleep(again_after_s)
+            process.send_signal(signal.SIGINT)
         code = process.wait(timeout=90)
         return code, time.monotonic() - sent, closed.is_file(), process.stderr.read()
     finally:
@@ -86,6 +92,13 @@ def test_node_that_left_spinning_finishes_its_cleanup(tmp_path):
     code, seconds, closed, _ = _run(tmp_path, 'idle')
     # close() takes longer than STUCK_CALLBACK_S: the guard leaves it alone
     assert code == 0 and closed and seconds >= 3.0, (code, seconds)
+
+
+def test_a_second_sigint_while_the_node_closes_lets_the_close_finish(tmp_path):
+    # the recorder's close writes the MCAP summary and metadata.yaml: cut, the bag is unclosed
+    code, seconds, closed, stderr = _run(tmp_path, 'idle', again_after_s=1.0)
+    assert code == 0 and closed and 'Traceback' not in stderr, stderr
+    assert seconds >= 3.0, seconds
 
 
 def test_an_error_that_the_sigint_raised_is_a_clean_exit(tmp_path):

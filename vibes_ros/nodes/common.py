@@ -97,8 +97,11 @@ class _Interrupts:
         signal.default_int_handler(signum, frame)
 
     @contextlib.contextmanager
-    def held(self):
-        """Run the with-block to its end; a Ctrl-C that came meanwhile is raised after it."""
+    def held(self, raise_after=True):
+        """Run the with-block to its end; a Ctrl-C that came meanwhile is raised after it.
+
+        With ``raise_after`` False it is dropped instead: the process is ending anyway.
+        """
         self.holding += 1
         try:
             yield
@@ -106,7 +109,8 @@ class _Interrupts:
             self.holding -= 1
             if not self.holding and self.pending:
                 self.pending = False
-                raise KeyboardInterrupt
+                if raise_after:
+                    raise KeyboardInterrupt
 
 
 _INTERRUPTS = _Interrupts()
@@ -139,10 +143,12 @@ def spin_node(node_class, args=None):
             raise
     finally:
         spun.set()
-        if node is not None:
-            node.close()
-            node.destroy_node()
-        rclpy.try_shutdown()
+        # a second Ctrl-C must not cut the clean-up short (the recorder's bag summary)
+        with _INTERRUPTS.held(raise_after=False):
+            if node is not None:
+                node.close()
+                node.destroy_node()
+            rclpy.try_shutdown()
 
 
 def watch_diagnostics(node):
