@@ -273,6 +273,22 @@ def test_a_motor_step_is_recovered_without_blurring_the_stream():
     assert 'recovering' in states
 
 
+def test_a_lost_vibration_is_caught_within_a_few_periods_of_output():
+    # the output's sharpness is checked after each vibration period of it (22 ms at 45 Hz),
+    # not at the first 10 ms housekeeping after one (30 ms apart): this step was caught 67 ms
+    # after it, now 52 ms
+    recording, _ = simulate_with_truth(frequency_step=(0.6, 34.0), seconds=0.9)
+    params = dataclasses.replace(PARAMS, init=dataclasses.replace(PARAMS.init, background=False))
+    caught_ns = None
+    with VibesPipeline(params, WIDTH, HEIGHT) as pipeline:
+        for packet in packets(recording.events):
+            pipeline.process(packet)
+            if packet['t'][0] >= 600_000_000 and pipeline.state == 'recovering':
+                caught_ns = int(packet['t'][-1])
+                break
+    assert caught_ns is not None and caught_ns - 600_000_000 <= 60_000_000, caught_ns
+
+
 def test_a_motor_hint_stops_the_compensation_at_once(vev):
     params = dataclasses.replace(PARAMS, init=dataclasses.replace(PARAMS.init, background=False))
     with VibesPipeline(params, WIDTH, HEIGHT) as pipeline:

@@ -437,7 +437,7 @@ class VibesPipeline:
         if self.state == ACTIVE:
             used = self.ekf.filter(samples)
             stats.divergences += self._watch_innovations(used)
-        if (self.state == ACTIVE and housekeeping and compensating
+        if (self.state == ACTIVE and compensating
                 and self._now_ns - self._sharpness_since_ns >= self._period_ns()):
             stats.divergences += self._watch_sharpness()
         if self.state == ACTIVE and housekeeping:
