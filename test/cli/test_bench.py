@@ -66,6 +66,16 @@ def test_a_case_that_never_compensates_is_judged_on_the_stream_it_passed_through
     assert row['variance_ratio'] == pytest.approx(0.5, rel=1e-12)
 
 
+def test_a_stagger_row_gives_the_papers_ratio_and_the_tracks_relative_depth():
+    # two trackers per plane, the far plane at twice the near one's depth
+    row = accuracy.run_depth(load_params(default_config_path()), 320, 240, 1.5, 2, 0.5, 201)
+    assert 'error' not in row and row['tracks'] == 4, row
+    assert row['true_ratio'] == pytest.approx(0.5)
+    for name in ('depth_ratio', 'relative_depth_ratio'):
+        assert row[name] == pytest.approx(0.5, abs=0.03), row
+        assert row[f'{name}_error'] == pytest.approx(abs(row[name] - 0.5))
+
+
 def test_a_step_case_told_of_the_step_blurs_the_stream_less_than_one_left_to_find_it():
     from vibes_ros.core.params import HasteParams, InitParams, SeedingParams, VibesParams
     params = VibesParams(

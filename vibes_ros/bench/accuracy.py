@@ -199,7 +199,11 @@ def evaluate_case(simulated, params, motor_hint=False):
 
 
 def run_depth(params, width, height, seconds, threads, ratio, seed):
-    """Return the depth-ratio row of one stagger scene (two trackers per plane, as the paper)."""
+    """Return the depth-ratio row of one stagger scene (two trackers per plane, as the paper).
+
+    ``depth_ratio`` is the paper's, the far tracks' amplitude over the near ones';
+    ``relative_depth_ratio`` the package's own, from each track's ``relative_depth``.
+    """
     from vibes_ros.core.estimation.depth import depth_ratio
     from vibes_ros.core.pipeline import VibesPipeline
     from vibes_ros.core.simulation import SimulationConfig, simulate
@@ -226,18 +230,22 @@ def run_depth(params, width, height, seconds, threads, ratio, seed):
     with VibesPipeline(params, width, height, replay=True) as pipeline:
         for packet in _packets(vev.events):
             pipeline.process(packet)
-        tracks = {track.id: math.hypot(*track.amplitude_px) for track in pipeline.tracks}
+        tracks = {track.id: (math.hypot(*track.amplitude_px), track.relative_depth)
+                  for track in pipeline.tracks}
     row = {'scene': 'stagger', 'true_ratio': ratio, 'seed': seed, 'tracks': len(tracks)}
-    near_amplitudes = [tracks[k] for k in (0, 1) if k in tracks]
-    far_amplitudes = [tracks[k] for k in (2, 3) if k in tracks]
-    if not near_amplitudes or not far_amplitudes:
+    near = np.array([tracks[k] for k in (0, 1) if k in tracks]).reshape(-1, 2)
+    far = np.array([tracks[k] for k in (2, 3) if k in tracks]).reshape(-1, 2)
+    if not len(near) or not len(far):
         row['error'] = 'a plane lost both of its tracks'
         return row
     planes = vev.ground_truth.planes
     true_ratio = planes[0].depth_m / planes[1].depth_m
-    estimate = depth_ratio(float(np.mean(near_amplitudes)), float(np.mean(far_amplitudes)))
+    estimate = depth_ratio(float(near[:, 0].mean()), float(far[:, 0].mean()))
+    by_events = float(far[:, 1].mean() / near[:, 1].mean())
     row.update({'true_ratio': true_ratio, 'depth_ratio': estimate,
-                'depth_ratio_error': abs(estimate - true_ratio)})
+                'depth_ratio_error': abs(estimate - true_ratio),
+                'relative_depth_ratio': by_events,
+                'relative_depth_ratio_error': abs(by_events - true_ratio)})
     return row
 
 
@@ -383,7 +391,9 @@ def run(args):
                 print(f'  stagger FAILED: {row["error"]}')
             else:
                 print(f'  stagger depth ratio {row["depth_ratio"]:.3f} vs {row["true_ratio"]:.3f}'
-                      f' (error {row["depth_ratio_error"]:.3f})')
+                      f' (error {row["depth_ratio_error"]:.3f}); by the tracks\' relative_depth'
+                      f' {row["relative_depth_ratio"]:.3f} (error '
+                      f'{row["relative_depth_ratio_error"]:.3f})')
     print(f'{"metric":<22}{"median":>10}{"p90":>10}{"worst":>10}{"failures":>10}  floor')
     judged_rows = judge(rows)
     for name, (values, failures, judged, floor) in judged_rows.items():
