@@ -15,7 +15,9 @@ pytestmark = pytest.mark.ros
 #: minute (as a Numba compile does), ``raise`` turns the interrupt into a RuntimeError (as
 #: rclpy's bindings do when it lands in a take), ``fail`` raises one without a signal, ``held``
 #: sleeps a second inside ``uninterrupted()`` (as the recorder writes) and then writes the
-#: file named last with ``.held``; its close() takes 3 s, then writes the file named last.
+#: file named last with ``.held``; its close() takes 3 s, then writes the file named last;
+#: ``linger`` goes on for a second after spin_node returns (an interpreter's slow exit), then
+#: writes it with ``.exited``.
 NODE_SCRIPT = '''
 import pathlib, sys, time
 from rclpy.node import Node
@@ -53,6 +55,9 @@ class Node_(Node):
         closed.write_text('closed')
 
 spin_node(Node_)
+if mode == 'linger':
+    time.sleep(1.0)
+    closed.with_suffix('.exited').write_text('exited')
 '''
 
 
@@ -99,6 +104,14 @@ def test_a_second_sigint_while_the_node_closes_lets_the_close_finish(tmp_path):
     code, seconds, closed, stderr = _run(tmp_path, 'idle', again_after_s=1.0)
     assert code == 0 and closed and 'Traceback' not in stderr, stderr
     assert seconds >= 3.0, seconds
+
+
+def test_a_sigint_after_the_clean_up_does_not_end_the_exiting_process(tmp_path):
+    # Python restores SIGINT's default action as it exits: a second Ctrl-C there ended the
+    # recorder with -2 after its bag had closed
+    code, seconds, closed, stderr = _run(tmp_path, 'linger', again_after_s=3.5)
+    assert code == 0 and closed and 'Traceback' not in stderr, (code, stderr)
+    assert (tmp_path / 'closed.exited').is_file() and seconds >= 4.0, seconds
 
 
 def test_an_error_that_the_sigint_raised_is_a_clean_exit(tmp_path):

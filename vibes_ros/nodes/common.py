@@ -149,6 +149,9 @@ def spin_node(node_class, args=None):
                 node.close()
                 node.destroy_node()
             rclpy.try_shutdown()
+            # nor end the process with SIGINT's default action as the interpreter exits (it
+            # restores that action where a Python handler was set, but leaves an ignored one)
+            signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
 def watch_diagnostics(node):
