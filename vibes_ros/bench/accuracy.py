@@ -241,7 +241,8 @@ def run_depth(params, width, height, seconds, threads, ratio, seed):
     planes = vev.ground_truth.planes
     true_ratio = planes[0].depth_m / planes[1].depth_m
     estimate = depth_ratio(float(near[:, 0].mean()), float(far[:, 0].mean()))
-    by_events = float(far[:, 1].mean() / near[:, 1].mean())
+    # relative_depth is each track's amplitude over the dominant plane's: the same ratio
+    by_events = depth_ratio(float(near[:, 1].mean()), float(far[:, 1].mean()))
     row.update({'true_ratio': true_ratio, 'depth_ratio': estimate,
                 'depth_ratio_error': abs(estimate - true_ratio),
                 'relative_depth_ratio': by_events,
