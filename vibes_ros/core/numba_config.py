@@ -6,7 +6,9 @@ Kernels are cached on disk (``NUMBA_CACHE_DIR`` or ``__pycache__``) so a second 
 from numba import njit
 
 #: Flags shared by all kernels: on-disk cache, no GIL (nodes run kernels beside rclpy threads).
-JIT_OPTIONS = {'cache': True, 'nogil': True}
+#: fastmath is set explicitly: Numba gives a kernel that leaves it unset the flags of the first
+#: kernel that calls it, so its rounding (and every replay) would hang on compile order.
+JIT_OPTIONS = {'cache': True, 'nogil': True, 'fastmath': False}
 
 #: Kernels whose floating-point maths may be reordered (trigonometry in compensation, metrics).
 FAST_OPTIONS = {**JIT_OPTIONS, 'fastmath': True}
