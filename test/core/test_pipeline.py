@@ -504,3 +504,26 @@ def test_at_the_end_of_a_recording_every_track_takes_the_events_depth_scale():
     by_side = [[t.relative_depth for t in pipeline.tracks if t.id in want and (
         t.x < 140 if near else t.x >= 180)] for near in (True, False)]
     assert np.median(by_side[1]) / np.median(by_side[0]) == pytest.approx(0.5, abs=0.07)
+
+
+def test_a_filter_drifting_off_the_motors_frequency_is_caught_once_the_output_blurs():
+    # the filter's omega pulled 2 Hz/s off a steady motor (a corpus case under scene motion
+    # drifted about so) where compensating sharpens little: the output blurs slowly, its
+    # running sharpness followed it down to 0.79 of the input's, and the floor under it fell
+    # too, so the blurred output ran on to the end; now caught 0.7 s after the pull began
+    recording, _ = simulate_with_truth(seconds=1.6, amplitude_px=(1.0, 0.8), scene_motion='robot')
+    params = dataclasses.replace(PARAMS, init=dataclasses.replace(PARAMS.init, background=False))
+    pulled_from, caught_ns = None, None
+    with VibesPipeline(params, WIDTH, HEIGHT) as pipeline:
+        for packet in packets(recording.events):
+            t = int(packet['t'][0])
+            if pulled_from is None and pipeline.state == ACTIVE and t >= 400_000_000:
+                pulled_from = (t, pipeline.ekf.omega)
+            if pulled_from is not None and pipeline.state == ACTIVE:
+                pipeline.ekf.x[1] = pulled_from[1] - 2 * np.pi * 2.0 * (t - pulled_from[0]) * 1e-9
+            pipeline.process(packet)
+            if pulled_from is not None and pipeline.state == 'recovering':
+                caught_ns = t
+                break
+    assert pulled_from is not None
+    assert caught_ns is not None and caught_ns - pulled_from[0] <= 900_000_000, caught_ns

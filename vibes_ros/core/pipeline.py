@@ -123,6 +123,8 @@ RECOVERY_PERIODS = 3.5
 SHARPNESS_DROP = 0.75
 #: Where compensating sharpens little (slow vibrations under scene motion: about 1.15), the
 #: output dips under its input by chance; at 0.95 two such periods diverged a sound filter.
+#: The floor does not follow the running value down: a filter drifting off the motor's
+#: frequency blurs the output slowly, and a running value takes that for the usual.
 SHARPNESS_FLOOR = 0.85
 SHARPNESS_CHECKS = 2
 #: Under this share of its running value in one check the output has collapsed (the motor
@@ -590,7 +592,7 @@ class VibesPipeline:
             return 0
         ratio = after / before
         usual = 1.0 if self._sharpness_ratio is None else self._sharpness_ratio
-        if ratio < max(SHARPNESS_FLOOR * min(usual, 1.0), SHARPNESS_DROP * usual):
+        if ratio < max(SHARPNESS_FLOOR, SHARPNESS_DROP * usual):
             self._blurred_checks += 1
             if self._blurred_checks >= SHARPNESS_CHECKS or ratio < SHARPNESS_COLLAPSE * usual:
                 self._diverge(self._now_ns - SHARPNESS_CHECKS * self._period_ns())
