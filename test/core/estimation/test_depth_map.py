@@ -262,3 +262,21 @@ def test_a_busy_worker_skips_requests_and_one_that_dies_mid_map_is_replaced():
     finally:
         mapper.close()
     assert not _alive(replacement)          # closing waits for the worker to end
+
+
+def test_closing_ends_a_worker_that_is_busy_at_once():
+    # a map was requested while the worker still starts (imports, its warm-up: 4 s on the
+    # 2-core development machine); close() waited for both, holding a node's Ctrl-C
+    rng = np.random.default_rng(5)
+    events = empty_events(200_000)
+    events['t'] = np.arange(len(events)) * 10
+    events['x'], events['y'] = rng.integers(0, 64, len(events)), rng.integers(0, 48, len(events))
+    before = set(_workers_of(os.getpid()))
+    mapper = DepthMapper(DepthParams(period_s=1e-6), 64, 48)
+    worker = _new_worker(before)
+    mapper.add(events)
+    assert mapper.request(_Estimate(np.array([[1.0, 0.5, -0.5, 1.0]])))
+    started = time.monotonic()
+    mapper.close()
+    assert time.monotonic() - started < 1.0
+    assert not _alive(worker)

@@ -283,9 +283,16 @@ class DepthMapper:
             concurrent.futures.wait([self._job], timeout)
 
     def close(self):
-        """Stop the worker."""
+        """Stop the worker at once: a map or warm-up still running would only be dropped.
+
+        Waiting for it held a node's Ctrl-C for seconds (the worker runs at WORKER_NICE, so
+        on a busy machine for longer than launch's 5 s before SIGTERM).
+        """
         if self._executor is not None:
-            self._executor.shutdown(wait=True)
+            # ProcessPoolExecutor ends its workers only between jobs (before Python 3.14)
+            for worker in list(self._executor._processes.values()):
+                worker.terminate()
+            self._executor.shutdown(wait=True, cancel_futures=True)
 
 
 def joined(chunks):
