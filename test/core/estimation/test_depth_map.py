@@ -280,3 +280,4 @@ def test_closing_ends_a_worker_that_is_busy_at_once():
     mapper.close()
     assert time.monotonic() - started < 1.0
     assert not _alive(worker)
+    mapper.close()      # a second close (a node's clean-up after an error) is harmless

@@ -290,7 +290,7 @@ class DepthMapper:
         """
         if self._executor is not None:
             # ProcessPoolExecutor ends its workers only between jobs (before Python 3.14)
-            for worker in list(self._executor._processes.values()):
+            for worker in list((self._executor._processes or {}).values()):
                 worker.terminate()
             self._executor.shutdown(wait=True, cancel_futures=True)
 
