@@ -7,7 +7,7 @@ from numba import njit
 
 #: Flags shared by all kernels: on-disk cache, no GIL (nodes run kernels beside rclpy threads).
 #: fastmath is set explicitly: Numba gives a kernel that leaves it unset the flags of the first
-#: kernel that calls it, so its rounding (and every replay) would hang on compile order.
+#: kernel that calls it, so its rounding (and every replay) would depend on compile order.
 JIT_OPTIONS = {'cache': True, 'nogil': True, 'fastmath': False}
 
 #: Kernels whose floating-point maths may be reordered (trigonometry in compensation, metrics).
