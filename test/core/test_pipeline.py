@@ -15,6 +15,8 @@ PARAMS = VibesParams(
     haste=HasteParams(rotation_deg=0.0),
     seeding=SeedingParams(num_trackers=4, seed_events=30000, min_separation=30, border=16),
     init=InitParams(window_s=0.2, omega_min=40.0, min_samples=100, recheck_s=0.2))
+#: the same with the start run in the calling thread: results land at the packet they are due
+INLINE = dataclasses.replace(PARAMS, init=dataclasses.replace(PARAMS.init, background=False))
 
 
 def simulate(recording='vev', frequency_hz=40.0, seconds=0.8):
@@ -91,9 +93,7 @@ def test_estimate_matches_truth_and_stream_passes_until_initialised(vev, backgro
 
 def test_still_camera_passes_every_event_through_unchanged():
     sev = simulate('sev', seconds=0.5)
-    with VibesPipeline(dataclasses.replace(
-            PARAMS, init=dataclasses.replace(PARAMS.init, background=False)),
-            WIDTH, HEIGHT) as pipeline:
+    with VibesPipeline(INLINE, WIDTH, HEIGHT) as pipeline:
         outputs = run(pipeline, sev.events)
     assert all(state != ACTIVE for _, _, state in outputs)
     assert all(out is packet for packet, out, _ in outputs)
@@ -105,7 +105,7 @@ def test_frequency_jump_restarts_the_filter(vev):
     faster = simulate('vev', frequency_hz=55.0, seconds=0.8).events.copy()
     faster['t'] += int(vev.events['t'][-1]) + 1000
     events = np.concatenate([vev.events, faster])
-    params = dataclasses.replace(PARAMS, init=dataclasses.replace(PARAMS.init, background=False))
+    params = INLINE
     with VibesPipeline(params, WIDTH, HEIGHT) as pipeline:
         run(pipeline, events)
     assert pipeline.totals.reinitialisations >= 1
@@ -121,7 +121,7 @@ def phase_slope(trace):
 
 def test_a_recordings_frequency_is_the_slope_of_the_filters_phase_since_its_start():
     longer = simulate('vev', seconds=1.8)
-    params = dataclasses.replace(PARAMS, init=dataclasses.replace(PARAMS.init, background=False))
+    params = INLINE
     trace, restarts, before_the_hint = [], 0, None
     with VibesPipeline(params, WIDTH, HEIGHT) as pipeline:
         for packet in packets(longer.events):
@@ -159,7 +159,7 @@ def test_unsorted_and_empty_packets(vev):
 
 
 def test_update_estimates_like_process_and_process_writes_into_the_given_buffer(vev):
-    params = dataclasses.replace(PARAMS, init=dataclasses.replace(PARAMS.init, background=False))
+    params = INLINE
     buffer = empty_events(100_000)
     compensated = 0
     with VibesPipeline(params, WIDTH, HEIGHT) as compensating, \
@@ -232,7 +232,7 @@ def test_harmonics_are_estimated_and_removed_with_the_fundamental():
     recording, oracle = simulate_with_truth(harmonics=(0.5, 0.3), harmonic_phases=(1.0, -0.5),
                                             phase_rad=(0.3, 1.2))
     truth = recording.ground_truth
-    params = dataclasses.replace(PARAMS, init=dataclasses.replace(PARAMS.init, background=False))
+    params = INLINE
     with VibesPipeline(params, WIDTH, HEIGHT) as pipeline:
         outputs = run(pipeline, recording.events)
         estimate = pipeline.estimate
@@ -253,7 +253,7 @@ def test_harmonics_are_estimated_and_removed_with_the_fundamental():
 
 def test_a_motor_step_is_recovered_without_blurring_the_stream():
     recording, oracle = simulate_with_truth(frequency_step=(0.6, 58.0), seconds=1.3)
-    params = dataclasses.replace(PARAMS, init=dataclasses.replace(PARAMS.init, background=False))
+    params = INLINE
     states = []
     with VibesPipeline(params, WIDTH, HEIGHT) as pipeline:
         outputs = run(pipeline, recording.events)
@@ -278,7 +278,7 @@ def test_a_lost_vibration_is_caught_within_a_few_periods_of_output():
     # not at the first 10 ms housekeeping after one (30 ms apart): this step was caught 67 ms
     # after it, now 52 ms
     recording, _ = simulate_with_truth(frequency_step=(0.6, 34.0), seconds=0.9)
-    params = dataclasses.replace(PARAMS, init=dataclasses.replace(PARAMS.init, background=False))
+    params = INLINE
     caught_ns = None
     with VibesPipeline(params, WIDTH, HEIGHT) as pipeline:
         for packet in packets(recording.events):
@@ -290,7 +290,7 @@ def test_a_lost_vibration_is_caught_within_a_few_periods_of_output():
 
 
 def test_a_motor_hint_stops_the_compensation_at_once(vev):
-    params = dataclasses.replace(PARAMS, init=dataclasses.replace(PARAMS.init, background=False))
+    params = INLINE
     with VibesPipeline(params, WIDTH, HEIGHT) as pipeline:
         chunks = packets(vev.events)
         for index, packet in enumerate(chunks):
@@ -313,7 +313,7 @@ def test_after_a_motor_hint_the_filter_restarts_once_the_speed_has_settled(new_h
     recording, oracle = simulate_with_truth(frequency_hz=40.0, frequency_step=(0.6, new_hz),
                                             amplitude_px=(2.0, 1.5), seed=5, seconds=1.3)
     truth = recording.ground_truth
-    params = dataclasses.replace(PARAMS, init=dataclasses.replace(PARAMS.init, background=False))
+    params = INLINE
     restart, hinted, outputs = None, False, []
     with VibesPipeline(params, WIDTH, HEIGHT) as pipeline:
         for packet in packets(recording.events):
@@ -338,7 +338,7 @@ def test_after_a_motor_hint_the_filter_restarts_once_the_speed_has_settled(new_h
 def test_at_a_steady_speed_the_filter_restarts_on_the_first_recovery_window():
     # 90 Hz: half a recovery window holds 4.5 periods, and its fit agrees with the window's
     recording = simulate(frequency_hz=90.0, seconds=0.9)
-    params = dataclasses.replace(PARAMS, init=dataclasses.replace(PARAMS.init, background=False))
+    params = INLINE
     hinted_ns, restart_ns = None, None
     with VibesPipeline(params, WIDTH, HEIGHT) as pipeline:
         for packet in packets(recording.events):
@@ -357,7 +357,7 @@ def test_a_gap_in_the_stream_is_bridged_without_a_false_divergence():
     # 0.3 s without events: the refinement due at the resume waits for a full window
     recording, oracle = simulate_with_truth(seconds=1.4)
     kept = (recording.events['t'] < 600_000_000) | (recording.events['t'] >= 900_000_000)
-    params = dataclasses.replace(PARAMS, init=dataclasses.replace(PARAMS.init, background=False))
+    params = INLINE
     with VibesPipeline(params, WIDTH, HEIGHT) as pipeline:
         outputs = run(pipeline, recording.events[kept])
     assert pipeline.totals.divergences == 0 and pipeline.state == ACTIVE
@@ -377,7 +377,7 @@ def test_the_first_refinement_searches_the_events_before_the_start(vev, monkeypa
         windows.append((int(events['t'][0]), int(events['t'][-1]), len(args[6])))
         return refine(helper, events, *args)
     monkeypatch.setattr(module, '_refinement', recorded)
-    params = dataclasses.replace(PARAMS, init=dataclasses.replace(PARAMS.init, background=False))
+    params = INLINE
     started_ns = None
     with VibesPipeline(params, WIDTH, HEIGHT) as pipeline:
         for packet in packets(vev.events):
@@ -512,7 +512,7 @@ def test_a_filter_drifting_off_the_motors_frequency_is_caught_once_the_output_bl
     # running sharpness followed it down to 0.79 of the input's, and the floor under it fell
     # too, so the blurred output ran on to the end; now caught 0.7 s after the pull began
     recording, _ = simulate_with_truth(seconds=1.6, amplitude_px=(1.0, 0.8), scene_motion='robot')
-    params = dataclasses.replace(PARAMS, init=dataclasses.replace(PARAMS.init, background=False))
+    params = INLINE
     pulled_from, caught_ns = None, None
     with VibesPipeline(params, WIDTH, HEIGHT) as pipeline:
         for packet in packets(recording.events):

@@ -235,12 +235,21 @@ def test_a_dead_worker_is_replaced_and_maps_again():
         mapper.close()
 
 
-def test_a_busy_worker_skips_requests_and_one_that_dies_mid_map_is_replaced():
+#: The plane of the maps that keep a 64x48 worker busy.
+BUSY_PLANE = np.array([[1.0, 0.5, -0.5, 1.0]])
+
+
+def _busy_events():
+    """Return 200,000 random 64x48 events over 2 ms: a map that keeps the worker busy."""
     rng = np.random.default_rng(5)
     events = empty_events(200_000)
     events['t'] = np.arange(len(events)) * 10
     events['x'], events['y'] = rng.integers(0, 64, len(events)), rng.integers(0, 48, len(events))
-    plane = np.array([[1.0, 0.5, -0.5, 1.0]])
+    return events
+
+
+def test_a_busy_worker_skips_requests_and_one_that_dies_mid_map_is_replaced():
+    events = _busy_events()
     before = set(_workers_of(os.getpid()))
     mapper = DepthMapper(DepthParams(period_s=1e-6), 64, 48)
     try:
@@ -248,16 +257,16 @@ def test_a_busy_worker_skips_requests_and_one_that_dies_mid_map_is_replaced():
         mapper.add(events.copy())
         # the worker is still starting (imports, its warm-up) when the map and the next
         # request come
-        assert mapper.request(_Estimate(plane))
+        assert mapper.request(_Estimate(BUSY_PLANE))
         events['t'] += 2_000_000
         mapper.add(events.copy())
-        assert not mapper.request(_Estimate(plane)) and mapper.skipped == 1
+        assert not mapper.request(_Estimate(BUSY_PLANE)) and mapper.skipped == 1
         os.kill(worker, signal.SIGKILL)
         assert _wait_until_ended(worker)
         mapper.wait(30.0)
         assert mapper.collect() is None and (mapper.restarts, mapper.computed) == (1, 0)
         replacement = _new_worker(before)
-        assert _map_again(mapper, events, plane) is not None and mapper.computed == 1
+        assert _map_again(mapper, events, BUSY_PLANE) is not None and mapper.computed == 1
         assert _niceness(replacement) == 19
     finally:
         mapper.close()
@@ -267,15 +276,12 @@ def test_a_busy_worker_skips_requests_and_one_that_dies_mid_map_is_replaced():
 def test_closing_ends_a_worker_that_is_busy_at_once():
     # a map was requested while the worker still starts (imports, its warm-up: 4 s on the
     # 2-core development machine); close() waited for both, holding a node's Ctrl-C
-    rng = np.random.default_rng(5)
-    events = empty_events(200_000)
-    events['t'] = np.arange(len(events)) * 10
-    events['x'], events['y'] = rng.integers(0, 64, len(events)), rng.integers(0, 48, len(events))
+    events = _busy_events()
     before = set(_workers_of(os.getpid()))
     mapper = DepthMapper(DepthParams(period_s=1e-6), 64, 48)
     worker = _new_worker(before)
     mapper.add(events)
-    assert mapper.request(_Estimate(np.array([[1.0, 0.5, -0.5, 1.0]])))
+    assert mapper.request(_Estimate(BUSY_PLANE))
     started = time.monotonic()
     mapper.close()
     assert time.monotonic() - started < 1.0
