@@ -527,3 +527,44 @@ def test_a_filter_drifting_off_the_motors_frequency_is_caught_once_the_output_bl
                 break
     assert pulled_from is not None
     assert caught_ns is not None and caught_ns - pulled_from[0] <= 900_000_000, caught_ns
+
+
+def test_a_recovery_whose_trackers_see_no_motion_starts_from_the_event_rate():
+    # raw-frame trackers that cannot follow a fast swing report none of it (a 3.4 px swing at
+    # 134 Hz read under 0.2 px), while the event rate and the events' sharpness still show it
+    from vibes_ros.core.estimation import harmonics
+    from vibes_ros.core.estimation.event_rate import EventRate
+    from vibes_ros.core.pipeline import RateStart, _recovery_fits
+    from vibes_ros.core.tracking.haste import SAMPLE_DTYPE
+    from vibes_ros.bench.accuracy import true_plane
+    recording, _ = simulate_with_truth(frequency_hz=134.0, seconds=0.25)
+    events = recording.events
+    rate = EventRate(0.25)
+    for packet in packets(events):
+        rate.add(packet['t'])
+    line = rate.line(100_000_000, PARAMS.init.omega_min, 2.0 * PARAMS.init.omega_max)
+    assert line.omega / (4 * math.pi) == pytest.approx(134.0, abs=0.3)
+    latest = events[events['t'] >= events['t'][-1] - 50_000_000]
+    start = RateStart(0.5 * line.omega, None, line.prominence, latest, WIDTH, HEIGHT)
+    # four trackers that stood still at their spots over the window
+    rng = np.random.default_rng(2)
+    window = np.zeros(400, SAMPLE_DTYPE)
+    window['id'] = np.repeat(np.arange(4), 100)
+    window['t'] = np.tile(np.linspace(100_000_000, 249_000_000, 100).astype(np.int64), 4)
+    window['x'] = np.repeat([40.0, 120.0, 40.0, 120.0], 100) + rng.normal(0, 0.05, 400)
+    window['y'] = np.repeat([30.0, 30.0, 90.0, 90.0], 100) + rng.normal(0, 0.05, 400)
+    alone, _ = _recovery_fits(window, PARAMS.init, 3)
+    assert not alone.vibrating
+    result, _ = _recovery_fits(window, PARAMS.init, 3, start)
+    assert result.vibrating and result.omega == start.omega
+    assert list(result.track_ids) == [0, 1, 2, 3]
+    coefficients, rest = result.plane()
+    np.testing.assert_allclose(rest, [[40, 30], [120, 30], [40, 90], [120, 90]], atol=0.1)
+    # every track starts on the plane that sharpens the events: the motion, within a quarter
+    truth = harmonics.amplitudes(true_plane(recording.ground_truth, 3))[0]
+    np.testing.assert_allclose(harmonics.amplitudes(coefficients[0])[0], truth, rtol=0.25)
+    # a stream with no vibration in it sharpens under no plane: the start waits
+    still = dataclasses.replace(start, events=simulate_with_truth(
+        frequency_hz=134.0, amplitude_px=(0.0, 0.0), seconds=0.1)[0].events)
+    waiting, _ = _recovery_fits(window, PARAMS.init, 3, still)
+    assert not waiting.vibrating and 'event rate' in waiting.reason

@@ -32,7 +32,12 @@ later half or with the last window's: a motor's speed ramps to its new value, an
 the ramp holds a frequency it has left. A window that must confirm a fit is fitted as soon as
 it holds ``RECOVERY_PERIODS`` periods of that fit (half a recovery window at least).
 ``frequency_changed(t_ns)`` (a motor node that knows its command changed) starts the same
-recovery at once.
+recovery at once. Raw-frame trackers can miss a fast swing entirely (the events of a 3.4 px
+swing at 134 Hz move 2.9 px per ms); where a recovery window's trackers show no vibration,
+the event rate (estimation/event_rate.py) still does: its line lies at twice the frequency
+or at it (of the two, the one nearer the frequency lost), and the plane that makes the latest
+events sharpest at that frequency, searched from no motion, starts the filter. Its
+confirmation and probation are a tracker start's.
 
 Replays (``replay=True``: ``vibes process``, ``vibes eval``, the benchmarks): a live stream
 takes a worker's result at the first packet after it finishes, so where it lands depends on
@@ -88,8 +93,9 @@ from vibes_ros.core.estimation import harmonics
 from vibes_ros.core.estimation.depth import relative_to_plane
 from vibes_ros.core.estimation.depth_map import track_scales
 from vibes_ros.core.estimation.ekf import SharedPhaseEkf
+from vibes_ros.core.estimation.event_rate import EventRate
 from vibes_ros.core.estimation.fusion import fuse, fusion_weights
-from vibes_ros.core.estimation.nufft_init import fit_coefficients, initialise
+from vibes_ros.core.estimation.nufft_init import InitResult, fit_coefficients, initialise
 from vibes_ros.core.estimation.refine import (
     PlaneCorrection, refine_tracks, sharpen_plane, SHARPEN_SCALES)
 from vibes_ros.core.events import event_buffer, first_backwards
@@ -136,6 +142,12 @@ REFINE_COVER = 0.9
 #: The sharpest plane overrides the trackers' beyond this change (px, and share of the motion).
 RESCUE_PX = 0.3
 RESCUE_SHARE = 0.25
+
+#: A recovery whose trackers show no vibration starts from the event rate (module docstring)
+#: where its line stands this far over its background and the sharpest plane at its
+#: frequency makes the events this much sharper than none.
+RATE_PROMINENCE = 50.0
+RATE_GAIN = 1.1
 
 NO_CORRECTION = PlaneCorrection()
 
@@ -309,6 +321,9 @@ class VibesPipeline:
         self._diverged_at = None
         self._next_recovery_ns = 0
         self._recovery_omega = None
+        #: The frequency of the filter that last lost the vibration (rad/s).
+        self._lost_omega = None
+        self._rate = EventRate(params.init.window_s)
         #: Track id -> its own scale and phase PlaneCorrection from the events around it.
         self.track_corrections = {}
         #: Track id -> (sharpest amplitude scale over the global plane's, its std) of the
@@ -405,6 +420,7 @@ class VibesPipeline:
         if first_backwards(events['t']) >= 0:
             events = events[np.argsort(events['t'], kind='stable')]
         self._now_ns = int(events['t'][-1])
+        self._rate.add(events['t'])
         housekeeping = self._now_ns >= self._next_housekeeping_ns
         compensating = self.state == ACTIVE
         if compensating:
@@ -607,6 +623,7 @@ class VibesPipeline:
     def _diverge(self, t_ns):
         """Stop compensating; a recovery start follows on the samples from ``t_ns``."""
         self.state = RECOVERING
+        self._lost_omega = self.ekf.omega
         self._diverged_at = int(t_ns)
         self._next_recovery_ns = 0
         self._recovery_omega = None
@@ -629,7 +646,32 @@ class VibesPipeline:
         seconds = min((self._now_ns - since) * 1e-9, init.window_s)
         # fewer samples per track in a shorter window; the band's lowest period must fit
         params = _shorter_window(init, seconds / init.window_s)
-        self._submit(_recovery_fits, window, params, self.orders)
+        self._submit(_recovery_fits, window, params, self.orders, self._rate_start(since))
+
+    def _rate_start(self, since_ns):
+        """Return a RateStart from the event rate since ``since_ns``, or None.
+
+        The rate's line lies at twice the vibration's frequency or at it: of the two, the one
+        nearer the frequency the filter lost (a motor step changes it by well under 2x).
+        """
+        init = self.params.init
+        if not init.refine_events or not self._recent or self._lost_omega is None:
+            return None
+        line = self._rate.line(since_ns, init.omega_min, 2.0 * init.omega_max)
+        if line is None or line.prominence < RATE_PROMINENCE:
+            return None
+        factor = min((0.5, 1.0), key=lambda f: abs(math.log(f * line.omega / self._lost_omega)))
+        omega = factor * line.omega
+        if not init.omega_min <= omega <= init.omega_max:
+            return None
+        later = self._rate.line((since_ns + self._now_ns) // 2, 0.9 * line.omega,
+                                1.1 * line.omega)
+        later_omega = (factor * later.omega
+                       if later is not None and later.prominence >= RATE_PROMINENCE else None)
+        events = self._recent_events()
+        return RateStart(omega, later_omega, line.prominence,
+                         events[::max(len(events) // init.refine_events, 1)],
+                         self.params.width, self.params.height)
 
     # -- initialisation ----------------------------------------------------------------------
 
@@ -692,7 +734,7 @@ class VibesPipeline:
             # catches the filter's amplitude falling under the floor): keep the filter
             return 0
         if not result.vibrating:
-            if self.state != RECOVERING or 'amplitude' in result.reason:
+            if self.state != RECOVERING or result.reason.startswith('amplitude'):
                 self.state = STILL
             return 0
         if self.state == RECOVERING and not any(
@@ -1075,19 +1117,64 @@ def _shorter_window(params, share):
     return dataclasses.replace(params, min_samples=max(16, int(params.min_samples * share)))
 
 
-def _recovery_fits(window, params, orders):
+@dataclasses.dataclass(frozen=True)
+class RateStart:
+    """What a recovery from the event rate needs: its frequencies and the latest events."""
+
+    omega: float                # rad/s, from the rate since the divergence
+    later_omega: float          # from the rate over the later half of that (None: no line)
+    prominence: float
+    events: np.ndarray          # the latest events, thinned to ``init.refine_events``
+    width: int
+    height: int
+
+
+def _recovery_fits(window, params, orders, rate=None):
     """Return (the InitResult of a recovery window, the frequency of its later half or None).
 
     Once a motor's speed ramp is over the two agree; a half too short to show a line gives
-    None, and the next window's fit is asked instead.
+    None, and the next window's fit is asked instead. Where the trackers show no vibration
+    and ``rate`` (a RateStart) is given, the start comes from the event rate.
     """
     result = initialise(window, params, None, orders)
     if not result.vibrating:
-        return result, None
+        if rate is None:
+            return result, None
+        started = _rate_result(window, params, orders, rate)
+        if started is not None:
+            return started, rate.later_omega
+        # the rate still shows the vibration: no reason to call the camera still
+        return dataclasses.replace(result, reason=(
+            f'the event rate has a line at {2.0 * rate.omega:.1f} rad/s but no plane sharpens '
+            f'the events yet ({result.reason})')), None
     middle = (int(window['t'].min()) + int(window['t'].max())) // 2
     later = initialise(window[window['t'] >= middle], _shorter_window(params, 0.5), None,
                        orders)
     return result, (later.omega if later.vibrating else None)
+
+
+def _rate_result(window, params, orders, rate):
+    """Return an InitResult at the event rate's frequency with the sharpest plane, or None.
+
+    Trackers in the raw frame that cannot follow a fast swing show none of it, while the
+    events moved back by the right motion still form a sharp image: the plane comes from a
+    sharpness search from no motion (estimation/refine.py), every track starts on it at the
+    mean position of its samples, and the new filter's output waits on probation as any.
+    """
+    if not len(window) or not len(rate.events):
+        return None
+    t_ref = int(rate.events['t'][-1])
+    plane, gain = sharpen_plane(rate.events, t_ref, 0.0, rate.omega,
+                                np.zeros((orders, harmonics.PLANE_COLUMNS)), rate.width,
+                                rate.height)
+    if gain < RATE_GAIN or math.sqrt((plane ** 2).sum()) < params.min_amplitude_px:
+        return None
+    ids = np.unique(window['id'])
+    rest = np.array([[window['x'][window['id'] == k].mean(), window['y'][window['id'] == k].mean()]
+                     for k in ids])
+    blocks = harmonics.join_blocks(np.repeat(plane[None], len(ids), axis=0), rest)
+    return InitResult(True, rate.omega, t_ref, rate.prominence, ids.astype(np.int64), blocks,
+                      'the event rate', orders=orders, shares=np.ones((len(ids), 2)))
 
 
 def _refinement(helper, events, stride, t_ref_ns, theta_ref, omega, plane, scales, tracks,
