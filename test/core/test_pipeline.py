@@ -51,13 +51,13 @@ def run(pipeline, events, wait_at_ns=None):
     return outputs
 
 
-def count_variance(events, t0, t1):
+def count_variance(events, t0, t1, width=WIDTH, height=HEIGHT):
     """Mean variance of 10 ms event-count images between t0 and t1."""
     values = []
     for start in range(int(t0), int(t1) - 10_000_000, 10_000_000):
         chosen = events[(events['t'] >= start) & (events['t'] < start + 10_000_000)]
-        image = np.bincount(chosen['y'].astype(np.int64) * WIDTH + chosen['x'],
-                            minlength=WIDTH * HEIGHT)
+        image = np.bincount(chosen['y'].astype(np.int64) * width + chosen['x'],
+                            minlength=width * height)
         values.append(image.var())
     return float(np.mean(values))
 
@@ -506,15 +506,17 @@ def test_at_the_end_of_a_recording_every_track_takes_the_events_depth_scale():
     assert np.median(by_side[1]) / np.median(by_side[0]) == pytest.approx(0.5, abs=0.07)
 
 
-def test_a_filter_drifting_off_the_motors_frequency_is_caught_once_the_output_blurs():
-    # the filter's omega pulled 2 Hz/s off a steady motor (a corpus case under scene motion
-    # drifted about so) where compensating sharpens little: the output blurs slowly, its
-    # running sharpness followed it down to 0.79 of the input's, and the floor under it fell
-    # too, so the blurred output ran on to the end; now caught 0.7 s after the pull began
-    recording, _ = simulate_with_truth(seconds=1.6, amplitude_px=(1.0, 0.8), scene_motion='robot')
-    params = INLINE
-    pulled_from, caught_ns = None, None
-    with VibesPipeline(params, WIDTH, HEIGHT) as pipeline:
+@pytest.fixture(scope='module')
+def slow_robot():
+    # where compensating sharpens little: a small vibration under scene motion
+    return simulate_with_truth(seconds=1.6, amplitude_px=(1.0, 0.8), scene_motion='robot')[0]
+
+
+def time_to_catch_a_drift(recording):
+    """Return (how long after its omega is pulled 2 Hz/s off the motor's the filter diverges,
+    the divergences the event rate called)."""
+    pulled_from = None
+    with VibesPipeline(INLINE, WIDTH, HEIGHT) as pipeline:
         for packet in packets(recording.events):
             t = int(packet['t'][0])
             if pulled_from is None and pipeline.state == ACTIVE and t >= 400_000_000:
@@ -523,10 +525,23 @@ def test_a_filter_drifting_off_the_motors_frequency_is_caught_once_the_output_bl
                 pipeline.ekf.x[1] = pulled_from[1] - 2 * np.pi * 2.0 * (t - pulled_from[0]) * 1e-9
             pipeline.process(packet)
             if pulled_from is not None and pipeline.state == 'recovering':
-                caught_ns = t
-                break
-    assert pulled_from is not None
-    assert caught_ns is not None and caught_ns - pulled_from[0] <= 900_000_000, caught_ns
+                return (t - pulled_from[0]) * 1e-9, pipeline.totals.rate_divergences
+    return math.inf, 0
+
+
+def test_a_filter_drifting_off_the_motors_frequency_is_caught_once_the_output_blurs(
+        slow_robot, monkeypatch):
+    # a corpus case under scene motion drifted about so: the output blurs slowly, its running
+    # sharpness followed it down to 0.79 of the input's, and the floor under it fell too, so
+    # the blurred output ran on to the end; the sharpness floor catches it 0.7 s after the
+    # pull began, the event rate's line (which stays at twice the motor's frequency) sooner
+    import vibes_ros.core.pipeline as pipeline_module
+    with_rate, called = time_to_catch_a_drift(slow_robot)
+    assert called == 1
+    monkeypatch.setattr(pipeline_module, 'WITNESS_OFF_HZ', math.inf)
+    by_sharpness, called = time_to_catch_a_drift(slow_robot)
+    assert by_sharpness <= 0.9 and called == 0
+    assert with_rate <= by_sharpness - 0.1, (with_rate, by_sharpness)
 
 
 def test_a_recovery_whose_trackers_see_no_motion_starts_from_the_event_rate():
@@ -545,7 +560,9 @@ def test_a_recovery_whose_trackers_see_no_motion_starts_from_the_event_rate():
     line = rate.line(100_000_000, PARAMS.init.omega_min, 2.0 * PARAMS.init.omega_max)
     assert line.omega / (4 * math.pi) == pytest.approx(134.0, abs=0.3)
     latest = events[events['t'] >= events['t'][-1] - 50_000_000]
-    start = RateStart(0.5 * line.omega, None, line.prominence, latest, WIDTH, HEIGHT)
+    # the line at twice the frequency, or at it where harmonics break the speed's symmetry
+    start = RateStart(line.omega, (0.5 * line.omega, line.omega), None, line.prominence, latest,
+                      WIDTH, HEIGHT)
     # four trackers that stood still at their spots over the window
     rng = np.random.default_rng(2)
     window = np.zeros(400, SAMPLE_DTYPE)
@@ -556,7 +573,8 @@ def test_a_recovery_whose_trackers_see_no_motion_starts_from_the_event_rate():
     alone, _ = _recovery_fits(window, PARAMS.init, 3)
     assert not alone.vibrating
     result, _ = _recovery_fits(window, PARAMS.init, 3, start)
-    assert result.vibrating and result.omega == start.omega
+    # of the two, the frequency whose sharpest plane sharpens the events most
+    assert result.vibrating and result.omega == 0.5 * line.omega
     assert list(result.track_ids) == [0, 1, 2, 3]
     coefficients, rest = result.plane()
     np.testing.assert_allclose(rest, [[40, 30], [120, 30], [40, 90], [120, 90]], atol=0.1)
@@ -568,3 +586,36 @@ def test_a_recovery_whose_trackers_see_no_motion_starts_from_the_event_rate():
         frequency_hz=134.0, amplitude_px=(0.0, 0.0), seconds=0.1)[0].events)
     waiting, _ = _recovery_fits(window, PARAMS.init, 3, still)
     assert not waiting.vibrating and 'event rate' in waiting.reason
+
+
+def test_a_camera_whose_trackers_never_see_its_vibration_is_compensated_from_the_event_rate(
+        monkeypatch):
+    # a clock face shaken at 100 Hz by 3.4 px: its trackers' samples show no line, so a start
+    # from them alone calls the camera still and passes the blurred stream on
+    import vibes_ros.core.pipeline as pipeline_module
+    from vibes_ros.bench.corpus import Case, config_of
+    from vibes_ros.core.params import default_config_path, load_params
+    from vibes_ros.core.simulation import simulate_with_oracle
+    case = Case(index=0, source='clock', width=240, height=180, seconds=0.6, frequency_hz=100.0,
+                amplitude_px=(1.2, 3.4), phase_rad=(0.0, 0.0), harmonics=(0.1, 0.0),
+                harmonic_phases=(0.0, 0.0), scene_motion='static', contrast=0.3, seed=12)
+    recording, oracle = simulate_with_oracle(config_of(case))
+    defaults = load_params(default_config_path())
+    params = dataclasses.replace(defaults, init=dataclasses.replace(defaults.init,
+                                                                    background=False))
+
+    def replay():
+        with VibesPipeline(params, case.width, case.height) as pipeline:
+            outputs = [pipeline.process(packet)[0] for packet in packets(recording.events)]
+            return pipeline, np.concatenate(outputs)
+
+    pipeline, compensated = replay()
+    assert pipeline.state == ACTIVE and pipeline.totals.rate_starts == 1
+    assert pipeline.estimate.frequency_hz == pytest.approx(100.0, abs=0.1)
+    sharpness = (count_variance(compensated, 0.4e9, 0.6e9, case.width, case.height)
+                 / count_variance(oracle, 0.4e9, 0.6e9, case.width, case.height))
+    raw = (count_variance(recording.events, 0.4e9, 0.6e9, case.width, case.height)
+           / count_variance(oracle, 0.4e9, 0.6e9, case.width, case.height))
+    assert sharpness > 0.95 and raw < 0.85, (sharpness, raw)
+    monkeypatch.setattr(pipeline_module, 'RATE_PROMINENCE', math.inf)
+    assert replay()[0].state == 'still'

@@ -271,6 +271,10 @@ def summary(pipeline, seconds, motor_hints):
         'events_out': totals.events_out,
         'events_dropped': totals.events_dropped,
         'motor_hints': motor_hints,
+        'divergences': totals.divergences,
+        'restarts': totals.reinitialisations,
+        'starts_from_event_rate': totals.rate_starts,
+        'divergences_from_event_rate': totals.rate_divergences,
         'seconds': seconds,
         'mev_per_s': totals.events_in / seconds / 1e6 if seconds > 0 else math.inf,
     }

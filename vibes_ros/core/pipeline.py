@@ -32,12 +32,16 @@ later half or with the last window's: a motor's speed ramps to its new value, an
 the ramp holds a frequency it has left. A window that must confirm a fit is fitted as soon as
 it holds ``RECOVERY_PERIODS`` periods of that fit (half a recovery window at least).
 ``frequency_changed(t_ns)`` (a motor node that knows its command changed) starts the same
-recovery at once. Raw-frame trackers can miss a fast swing entirely (the events of a 3.4 px
-swing at 134 Hz move 2.9 px per ms); where a recovery window's trackers show no vibration,
-the event rate (estimation/event_rate.py) still does: its line lies at twice the frequency
-or at it (of the two, the one nearer the frequency lost), and the plane that makes the latest
-events sharpest at that frequency, searched from no motion, starts the filter. Its
-confirmation and probation are a tracker start's.
+recovery at once.
+
+The event rate (estimation/event_rate.py): raw-frame trackers can miss a fast swing entirely
+(the events of a 3.4 px swing at 134 Hz move 2.9 px per ms), but the rate of events follows the
+motion's speed, whose magnitude repeats twice a period. Where a start's or a recovery's
+trackers show no vibration and the rate shows a line (at twice the frequency or at it), the
+plane that makes the latest events sharpest, searched from no motion at either frequency,
+starts the filter; its confirmation and probation are a tracker start's. While tracking, the
+rate's line near twice the filter's mean frequency witnesses it: a filter whose trackers
+report its own drifted model back is caught there.
 
 Replays (``replay=True``: ``vibes process``, ``vibes eval``, the benchmarks): a live stream
 takes a worker's result at the first packet after it finishes, so where it lands depends on
@@ -143,11 +147,22 @@ REFINE_COVER = 0.9
 RESCUE_PX = 0.3
 RESCUE_SHARE = 0.25
 
-#: A recovery whose trackers show no vibration starts from the event rate (module docstring)
-#: where its line stands this far over its background and the sharpest plane at its
-#: frequency makes the events this much sharper than none.
+#: A start or recovery whose trackers show no vibration starts from the event rate (module
+#: docstring) where its line stands this far over its background and the sharpest plane at
+#: its frequency makes the events this much sharper than none (a sparse corpus scene's true
+#: plane: 1.05; static scenes under scene motion show no line at all).
 RATE_PROMINENCE = 50.0
-RATE_GAIN = 1.1
+RATE_GAIN = 1.03
+#: While tracking, the rate's strongest line within WITNESS_SEARCH_HZ of twice the filter's
+#: frequency is looked at this often (ns of sensor time) over the last ``init.window_s``; where
+#: it stands RATE_PROMINENCE over its background and lies over WITNESS_OFF_HZ (in the
+#: vibration's frequency) off the filter, the filter drifted off the motor. On the corpus's
+#: runs this flagged none of 875 checks of sound filters.
+WITNESS_NS = 100_000_000
+#: The reason a start from the event rate gives (InitResult.reason).
+RATE_REASON = 'the event rate'
+WITNESS_SEARCH_HZ = 1.5
+WITNESS_OFF_HZ = 0.4
 
 NO_CORRECTION = PlaneCorrection()
 
@@ -260,6 +275,9 @@ class PipelineStats:
     reinitialisations: int = 0
     divergences: int = 0
     tracks_rejected: int = 0
+    #: Filter starts (first ones included) from the event rate, and the divergences it called.
+    rate_starts: int = 0
+    rate_divergences: int = 0
 
     def add(self, other):
         """Add ``other``'s counters to this one."""
@@ -321,9 +339,10 @@ class VibesPipeline:
         self._diverged_at = None
         self._next_recovery_ns = 0
         self._recovery_omega = None
-        #: The frequency of the filter that last lost the vibration (rad/s).
-        self._lost_omega = None
         self._rate = EventRate(params.init.window_s)
+        self._next_witness_ns = 0
+        #: Whether the filter's last start came from the event rate.
+        self._started_from_rate = False
         #: Track id -> its own scale and phase PlaneCorrection from the events around it.
         self.track_corrections = {}
         #: Track id -> (sharpest amplitude scale over the global plane's, its std) of the
@@ -451,13 +470,19 @@ class VibesPipeline:
                                     check_lost=housekeeping):
             self._forget_track(k)
         self._remember(samples)
-        stats.reinitialisations += self._collect_job()
+        restarted, from_rate = self._collect_job()
+        stats.reinitialisations += restarted
+        stats.rate_starts += from_rate
         if self.state == ACTIVE:
             used = self.ekf.filter(samples)
             stats.divergences += self._watch_innovations(used)
         if (self.state == ACTIVE and compensating
                 and self._now_ns - self._sharpness_since_ns >= self._period_ns()):
             stats.divergences += self._watch_sharpness()
+        if self.state == ACTIVE and housekeeping:
+            called = self._witness_rate()
+            stats.divergences += called
+            stats.rate_divergences += called
         if self.state == ACTIVE and housekeeping:
             self._start_new_tracks()
             if self._now_ns >= self._next_quality_ns:
@@ -593,6 +618,31 @@ class VibesPipeline:
             return 1
         return 0
 
+    def _witness_rate(self):
+        """Return 1 when the event rate says the filter's frequency is off the motor's.
+
+        Trackers that follow the compensated frame report a wrong model back, and its output
+        blurs slowly where compensating sharpens little: the rate sees neither. The rate's
+        line holds the window's mean frequency, so it is held against the filter's mean over
+        the same window (its phase's advance), not its latest (a motor's ramp).
+        """
+        window_ns = int(self.params.init.window_s * 1e9)
+        trace = self._phase_trace
+        if (self._now_ns < self._next_witness_ns or not trace
+                or trace[-1][0] - trace[0][0] < window_ns):
+            return 0
+        self._next_witness_ns = self._now_ns + WITNESS_NS
+        t_last, theta_last = trace[-1]
+        t_first, theta_first = next(entry for entry in trace if entry[0] >= t_last - window_ns)
+        mean_omega = (theta_last - theta_first) / ((t_last - t_first) * 1e-9)
+        search = 2.0 * math.pi * WITNESS_SEARCH_HZ
+        line = self._rate.line(t_first, 2.0 * mean_omega - search, 2.0 * mean_omega + search)
+        if (line is None or line.prominence < RATE_PROMINENCE
+                or abs(0.5 * line.omega - mean_omega) <= 2.0 * math.pi * WITNESS_OFF_HZ):
+            return 0
+        self._diverge(self._now_ns)
+        return 1
+
     def _period_ns(self):
         """Return how much output a sharpness check takes: one vibration period, 10 ms or more.
 
@@ -623,7 +673,6 @@ class VibesPipeline:
     def _diverge(self, t_ns):
         """Stop compensating; a recovery start follows on the samples from ``t_ns``."""
         self.state = RECOVERING
-        self._lost_omega = self.ekf.omega
         self._diverged_at = int(t_ns)
         self._next_recovery_ns = 0
         self._recovery_omega = None
@@ -649,27 +698,23 @@ class VibesPipeline:
         self._submit(_recovery_fits, window, params, self.orders, self._rate_start(since))
 
     def _rate_start(self, since_ns):
-        """Return a RateStart from the event rate since ``since_ns``, or None.
-
-        The rate's line lies at twice the vibration's frequency or at it: of the two, the one
-        nearer the frequency the filter lost (a motor step changes it by well under 2x).
-        """
+        """Return a RateStart from the event rate since ``since_ns``, or None (no line)."""
         init = self.params.init
-        if not init.refine_events or not self._recent or self._lost_omega is None:
+        if not init.refine_events or not self._recent:
             return None
         line = self._rate.line(since_ns, init.omega_min, 2.0 * init.omega_max)
         if line is None or line.prominence < RATE_PROMINENCE:
             return None
-        factor = min((0.5, 1.0), key=lambda f: abs(math.log(f * line.omega / self._lost_omega)))
-        omega = factor * line.omega
-        if not init.omega_min <= omega <= init.omega_max:
+        # the line lies at twice the vibration's frequency (the speed's magnitude) or at it
+        omegas = tuple(omega for omega in (0.5 * line.omega, line.omega)
+                       if init.omega_min <= omega <= init.omega_max)
+        if not omegas:
             return None
         later = self._rate.line((since_ns + self._now_ns) // 2, 0.9 * line.omega,
                                 1.1 * line.omega)
-        later_omega = (factor * later.omega
-                       if later is not None and later.prominence >= RATE_PROMINENCE else None)
         events = self._recent_events()
-        return RateStart(omega, later_omega, line.prominence,
+        return RateStart(line.omega, omegas, later.omega if later is not None
+                         and later.prominence >= RATE_PROMINENCE else None, line.prominence,
                          events[::max(len(events) // init.refine_events, 1)],
                          self.params.width, self.params.height)
 
@@ -712,12 +757,18 @@ class VibesPipeline:
         if not self._history or (self._now_ns - int(self._history[0]['t'][0])
                                  < 0.9 * init.window_s * 1e9):
             return
-        reference = self.ekf.omega if self.state == ACTIVE else None
-        self._submit(initialise, self._window(init.window_s), init, reference, self.orders)
+        if self.state == ACTIVE:
+            self._submit(initialise, self._window(init.window_s), init, self.ekf.omega,
+                         self.orders)
+            return
+        self._submit(_start_fits, self._window(init.window_s), init, self.orders,
+                     self._rate_start(self._now_ns - int(init.window_s * 1e9)))
 
     def _collect_job(self):
+        """Take a finished start or re-check; return (1 for a restart, 1 for a start from the
+        event rate)."""
         if self._job is None or not self._ready(self._job, self._job_due_ns):
-            return 0
+            return 0, 0
         result = self._job.result()
         self._job = None
         init = self.params.init
@@ -725,18 +776,18 @@ class VibesPipeline:
         if self._job_recovers:
             result, later_omega = result
         if self.state == RECOVERING and not self._job_recovers:
-            return 0        # its window began before the filter lost the vibration
+            return 0, 0        # its window began before the filter lost the vibration
         if self.state == ACTIVE and (result.reference_prominence >= init.peak_ratio
                                      or abs(result.omega - self.ekf.omega) <= init.jump_rad_s
                                      or result.peak_ratio < init.peak_ratio):
             # the filter's line is still in the spectrum, or no other line stands out (scene
             # motion swamping a window is no evidence that the motor stopped; the health check
             # catches the filter's amplitude falling under the floor): keep the filter
-            return 0
+            return 0, 0
         if not result.vibrating:
             if self.state != RECOVERING or result.reason.startswith('amplitude'):
                 self.state = STILL
-            return 0
+            return 0, 0
         if self.state == RECOVERING and not any(
                 omega is not None and abs(result.omega - omega) <= init.jump_rad_s
                 for omega in (self._recovery_omega, later_omega)):
@@ -745,10 +796,10 @@ class VibesPipeline:
             first = max(self._diverged_at, self._last_check_ns - int(init.window_s * 1e9))
             self._diverged_at = (first + self._last_check_ns) // 2
             self._next_recovery_ns = 0      # the next fit waits for its periods alone
-            return 0
+            return 0, 0
         restarted = int(self.state in (ACTIVE, RECOVERING))
         self._start_filter(result)
-        return restarted
+        return restarted, int(self._started_from_rate)
 
     def _start_filter(self, result):
         self._grid_cache = None
@@ -763,6 +814,7 @@ class VibesPipeline:
         self.track_depths = {}
         self.sharpened_gain = 1.0
         self.ekf.start(result.omega, result.t_ref_ns, result.track_ids, result.coefficients)
+        self._started_from_rate = result.reason == RATE_REASON
         self._phase_trace.clear()
         # the start's own fit judges the tracks until the filter has run for a window
         self.quality[:] = 0.0
@@ -1119,14 +1171,38 @@ def _shorter_window(params, share):
 
 @dataclasses.dataclass(frozen=True)
 class RateStart:
-    """What a recovery from the event rate needs: its frequencies and the latest events."""
+    """What a start from the event rate needs: its line, candidates and the latest events."""
 
-    omega: float                # rad/s, from the rate since the divergence
-    later_omega: float          # from the rate over the later half of that (None: no line)
+    line_omega: float           # rad/s of the rate's line over the window
+    omegas: tuple               # the vibration's candidate frequencies: half the line's, and it
+    later_line_omega: float     # the line over the window's later half (None: none stands out)
     prominence: float
     events: np.ndarray          # the latest events, thinned to ``init.refine_events``
     width: int
     height: int
+
+
+def _start_fits(window, params, orders, rate=None):
+    """Return the InitResult of a start window, from the event rate where the trackers show no
+    vibration and ``rate`` (a RateStart) is given."""
+    return _or_from_rate(initialise(window, params, None, orders), window, params, orders,
+                         rate)[0]
+
+
+def _or_from_rate(result, window, params, orders, rate):
+    """Return (``result``, None) where it is vibrating or no ``rate`` is given, else (the start
+    from the event rate, the frequency of the rate's later half or None) or, where no plane
+    sharpens the events, (``result`` saying so, None)."""
+    if result.vibrating or rate is None:
+        return result, None
+    started = _rate_result(window, params, orders, rate)
+    if started is not None:
+        later = rate.later_line_omega
+        return started, None if later is None else later * started.omega / rate.line_omega
+    # the rate still shows the vibration: no reason to call the camera still
+    return dataclasses.replace(result, reason=(
+        f'the event rate has a line at {rate.line_omega:.1f} rad/s but no plane sharpens the '
+        f'events yet ({result.reason})')), None
 
 
 def _recovery_fits(window, params, orders, rate=None):
@@ -1138,15 +1214,7 @@ def _recovery_fits(window, params, orders, rate=None):
     """
     result = initialise(window, params, None, orders)
     if not result.vibrating:
-        if rate is None:
-            return result, None
-        started = _rate_result(window, params, orders, rate)
-        if started is not None:
-            return started, rate.later_omega
-        # the rate still shows the vibration: no reason to call the camera still
-        return dataclasses.replace(result, reason=(
-            f'the event rate has a line at {2.0 * rate.omega:.1f} rad/s but no plane sharpens '
-            f'the events yet ({result.reason})')), None
+        return _or_from_rate(result, window, params, orders, rate)
     middle = (int(window['t'].min()) + int(window['t'].max())) // 2
     later = initialise(window[window['t'] >= middle], _shorter_window(params, 0.5), None,
                        orders)
@@ -1154,7 +1222,7 @@ def _recovery_fits(window, params, orders, rate=None):
 
 
 def _rate_result(window, params, orders, rate):
-    """Return an InitResult at the event rate's frequency with the sharpest plane, or None.
+    """Return an InitResult at an event rate's frequency with the sharpest plane, or None.
 
     Trackers in the raw frame that cannot follow a fast swing show none of it, while the
     events moved back by the right motion still form a sharp image: the plane comes from a
@@ -1164,17 +1232,20 @@ def _rate_result(window, params, orders, rate):
     if not len(window) or not len(rate.events):
         return None
     t_ref = int(rate.events['t'][-1])
-    plane, gain = sharpen_plane(rate.events, t_ref, 0.0, rate.omega,
-                                np.zeros((orders, harmonics.PLANE_COLUMNS)), rate.width,
-                                rate.height)
+    # of the candidates, the frequency whose sharpest plane sharpens the events most
+    gain, omega, plane = max(
+        (gain, omega, plane) for omega in rate.omegas
+        for plane, gain in [sharpen_plane(rate.events, t_ref, 0.0, omega,
+                                          np.zeros((orders, harmonics.PLANE_COLUMNS)),
+                                          rate.width, rate.height)])
     if gain < RATE_GAIN or math.sqrt((plane ** 2).sum()) < params.min_amplitude_px:
         return None
     ids = np.unique(window['id'])
     rest = np.array([[window['x'][window['id'] == k].mean(), window['y'][window['id'] == k].mean()]
                      for k in ids])
     blocks = harmonics.join_blocks(np.repeat(plane[None], len(ids), axis=0), rest)
-    return InitResult(True, rate.omega, t_ref, rate.prominence, ids.astype(np.int64), blocks,
-                      'the event rate', orders=orders, shares=np.ones((len(ids), 2)))
+    return InitResult(True, omega, t_ref, rate.prominence, ids.astype(np.int64), blocks,
+                      RATE_REASON, orders=orders, shares=np.ones((len(ids), 2)))
 
 
 def _refinement(helper, events, stride, t_ref_ns, theta_ref, omega, plane, scales, tracks,

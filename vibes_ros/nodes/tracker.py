@@ -286,9 +286,13 @@ class TrackerNode(Node):
         else:
             estimate = self.pipeline.estimate
             message = self.pipeline.state
+            totals = self.pipeline.totals
             values.update(latency_s=self._latency_s, nis=float(self.pipeline.ekf.last_nis),
                           rejected=int(self.pipeline.ekf.rejected),
-                          tracks=len(self.pipeline.tracks))
+                          tracks=len(self.pipeline.tracks), divergences=totals.divergences,
+                          filter_restarts=totals.reinitialisations,
+                          starts_from_event_rate=totals.rate_starts,
+                          divergences_from_event_rate=totals.rate_divergences)
             if estimate is not None:
                 values.update(frequency_hz=float(estimate.frequency_hz),
                               amplitude_x_px=float(estimate.amplitude_px[0]),

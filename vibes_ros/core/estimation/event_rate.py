@@ -108,7 +108,13 @@ def strongest_line(counts, omega_min, omega_max):
     background = power[(distance >= near) & (distance <= near + BACKGROUND_HZ[1])]
     t_s = (np.arange(len(counts)) + 0.5) * BIN_NS * 1e-9
     zoom = np.linspace(hz[peak] - hz[1], hz[peak] + hz[1], ZOOM_POINTS)
-    zoomed = np.abs(np.exp(-2j * math.pi * np.outer(zoom, t_s)) @ weighted) ** 2
+    # the transform at each zoomed frequency: one complex exponential per bin and step
+    term = weighted * np.exp(-2j * math.pi * zoom[0] * t_s)
+    step = np.exp(-2j * math.pi * (zoom[1] - zoom[0]) * t_s)
+    zoomed = np.empty(ZOOM_POINTS)
+    for k in range(ZOOM_POINTS):
+        zoomed[k] = abs(term.sum()) ** 2
+        term *= step
     best = int(np.argmax(zoomed))
     prominence = float(zoomed[best] / max(np.median(background), 1e-300)) if len(
         background) else 0.0
