@@ -42,6 +42,7 @@ vibes_tracker:
       refine_window_s: 0.05
       refine_interval_s: 0.5
       recovery_window_s: 0.1
+      event_rate: true
       replay_delay_s: 0.0
     ekf:
       p0_theta: 0.01

@@ -512,11 +512,13 @@ def slow_robot():
     return simulate_with_truth(seconds=1.6, amplitude_px=(1.0, 0.8), scene_motion='robot')[0]
 
 
-def time_to_catch_a_drift(recording):
+def time_to_catch_a_drift(recording, event_rate=True):
     """Return (how long after its omega is pulled 2 Hz/s off the motor's the filter diverges,
     the divergences the event rate called)."""
     pulled_from = None
-    with VibesPipeline(INLINE, WIDTH, HEIGHT) as pipeline:
+    params = dataclasses.replace(INLINE, init=dataclasses.replace(INLINE.init,
+                                                                  event_rate=event_rate))
+    with VibesPipeline(params, WIDTH, HEIGHT) as pipeline:
         for packet in packets(recording.events):
             t = int(packet['t'][0])
             if pulled_from is None and pipeline.state == ACTIVE and t >= 400_000_000:
@@ -530,16 +532,14 @@ def time_to_catch_a_drift(recording):
 
 
 def test_a_filter_drifting_off_the_motors_frequency_is_caught_once_the_output_blurs(
-        slow_robot, monkeypatch):
+        slow_robot):
     # a corpus case under scene motion drifted about so: the output blurs slowly, its running
     # sharpness followed it down to 0.79 of the input's, and the floor under it fell too, so
     # the blurred output ran on to the end; the sharpness floor catches it 0.7 s after the
     # pull began, the event rate's line (which stays at twice the motor's frequency) sooner
-    import vibes_ros.core.pipeline as pipeline_module
     with_rate, called = time_to_catch_a_drift(slow_robot)
     assert called == 1
-    monkeypatch.setattr(pipeline_module, 'WITNESS_OFF_HZ', math.inf)
-    by_sharpness, called = time_to_catch_a_drift(slow_robot)
+    by_sharpness, called = time_to_catch_a_drift(slow_robot, event_rate=False)
     assert by_sharpness <= 0.9 and called == 0
     assert with_rate <= by_sharpness - 0.1, (with_rate, by_sharpness)
 
@@ -588,11 +588,9 @@ def test_a_recovery_whose_trackers_see_no_motion_starts_from_the_event_rate():
     assert not waiting.vibrating and 'event rate' in waiting.reason
 
 
-def test_a_camera_whose_trackers_never_see_its_vibration_is_compensated_from_the_event_rate(
-        monkeypatch):
+def test_a_camera_whose_trackers_never_see_its_vibration_is_compensated_from_the_event_rate():
     # a clock face shaken at 100 Hz by 3.4 px: its trackers' samples show no line, so a start
     # from them alone calls the camera still and passes the blurred stream on
-    import vibes_ros.core.pipeline as pipeline_module
     from vibes_ros.bench.corpus import Case, config_of
     from vibes_ros.core.params import default_config_path, load_params
     from vibes_ros.core.simulation import simulate_with_oracle
@@ -604,12 +602,12 @@ def test_a_camera_whose_trackers_never_see_its_vibration_is_compensated_from_the
     params = dataclasses.replace(defaults, init=dataclasses.replace(defaults.init,
                                                                     background=False))
 
-    def replay():
+    def replay(params):
         with VibesPipeline(params, case.width, case.height) as pipeline:
             outputs = [pipeline.process(packet)[0] for packet in packets(recording.events)]
             return pipeline, np.concatenate(outputs)
 
-    pipeline, compensated = replay()
+    pipeline, compensated = replay(params)
     assert pipeline.state == ACTIVE and pipeline.totals.rate_starts == 1
     assert pipeline.estimate.frequency_hz == pytest.approx(100.0, abs=0.1)
     sharpness = (count_variance(compensated, 0.4e9, 0.6e9, case.width, case.height)
@@ -617,5 +615,5 @@ def test_a_camera_whose_trackers_never_see_its_vibration_is_compensated_from_the
     raw = (count_variance(recording.events, 0.4e9, 0.6e9, case.width, case.height)
            / count_variance(oracle, 0.4e9, 0.6e9, case.width, case.height))
     assert sharpness > 0.95 and raw < 0.85, (sharpness, raw)
-    monkeypatch.setattr(pipeline_module, 'RATE_PROMINENCE', math.inf)
-    assert replay()[0].state == 'still'
+    without = dataclasses.replace(params, init=dataclasses.replace(params.init, event_rate=False))
+    assert replay(without)[0].state == 'still'

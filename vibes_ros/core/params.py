@@ -99,6 +99,9 @@ class InitParams:
     refine_window_s: float = 0.05     # the latest this many seconds of events are used
     refine_interval_s: float = 0.5    # seconds between refinements
     recovery_window_s: float = 0.1    # samples gathered after a lost vibration before a start
+    # the event rate starts where trackers see no vibration and witnesses the filter's
+    # frequency (false where lights flicker at about twice the motor's frequency)
+    event_rate: bool = True
     # offline (a replay): sensor seconds from handing a worker its job to taking its result
     replay_delay_s: float = 0.0
 

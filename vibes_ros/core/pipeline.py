@@ -439,7 +439,8 @@ class VibesPipeline:
         if first_backwards(events['t']) >= 0:
             events = events[np.argsort(events['t'], kind='stable')]
         self._now_ns = int(events['t'][-1])
-        self._rate.add(events['t'])
+        if self.params.init.event_rate:
+            self._rate.add(events['t'])
         housekeeping = self._now_ns >= self._next_housekeeping_ns
         compensating = self.state == ACTIVE
         if compensating:
@@ -628,7 +629,7 @@ class VibesPipeline:
         """
         window_ns = int(self.params.init.window_s * 1e9)
         trace = self._phase_trace
-        if (self._now_ns < self._next_witness_ns or not trace
+        if (not self.params.init.event_rate or self._now_ns < self._next_witness_ns or not trace
                 or trace[-1][0] - trace[0][0] < window_ns):
             return 0
         self._next_witness_ns = self._now_ns + WITNESS_NS
@@ -700,7 +701,7 @@ class VibesPipeline:
     def _rate_start(self, since_ns):
         """Return a RateStart from the event rate since ``since_ns``, or None (no line)."""
         init = self.params.init
-        if not init.refine_events or not self._recent:
+        if not init.event_rate or not init.refine_events or not self._recent:
             return None
         line = self._rate.line(since_ns, init.omega_min, 2.0 * init.omega_max)
         if line is None or line.prominence < RATE_PROMINENCE:
