@@ -617,3 +617,13 @@ def test_a_camera_whose_trackers_never_see_its_vibration_is_compensated_from_the
     assert sharpness > 0.95 and raw < 0.85, (sharpness, raw)
     without = dataclasses.replace(params, init=dataclasses.replace(params.init, event_rate=False))
     assert replay(without)[0].state == 'still'
+    # trackers blind to the motion hardly steer the filter's phase: a filter pulled 0.2 Hz off
+    # the motor (under the witness's 0.4 Hz) reports the rate's frequency for the recording
+    with VibesPipeline(params, case.width, case.height) as pipeline:
+        for packet in packets(recording.events):
+            if pipeline.state == ACTIVE:
+                pipeline.ekf.x[1] = 2 * np.pi * 100.2
+            pipeline.process(packet)
+        trace = np.array(pipeline._phase_trace)
+        assert np.polyfit(trace[:, 0] * 1e-9, trace[:, 1], 1)[0] / (2 * np.pi) > 100.05
+        assert pipeline.recording_estimate.frequency_hz == pytest.approx(100.0, abs=0.02)

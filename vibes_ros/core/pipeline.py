@@ -41,7 +41,9 @@ trackers show no vibration and the rate shows a line (at twice the frequency or 
 plane that makes the latest events sharpest, searched from no motion at either frequency,
 starts the filter; its confirmation and probation are a tracker start's. While tracking, the
 rate's line near twice the filter's mean frequency witnesses it: a filter whose trackers
-report its own drifted model back is caught there.
+report its own drifted model back is caught there. A filter started from the rate reports the
+rate's frequency for the recording (``recording_estimate``): its trackers hardly steer its
+phase.
 
 Replays (``replay=True``: ``vibes process``, ``vibes eval``, the benchmarks): a live stream
 takes a worker's result at the first packet after it finishes, so where it lands depends on
@@ -339,7 +341,11 @@ class VibesPipeline:
         self._diverged_at = None
         self._next_recovery_ns = 0
         self._recovery_omega = None
-        self._rate = EventRate(params.init.window_s)
+        self._rate = EventRate(max(params.init.window_s, RECORDING_SPAN_NS * 1e-9))
+        #: The rate's line of the last start from the event rate handed to a worker, and the
+        #: running filter's frequency over that line's (None: it started from its trackers).
+        self._rate_line_omega = None
+        self._rate_factor = None
         self._next_witness_ns = 0
         #: Whether the filter's last start came from the event rate.
         self._started_from_rate = False
@@ -696,7 +702,8 @@ class VibesPipeline:
         seconds = min((self._now_ns - since) * 1e-9, init.window_s)
         # fewer samples per track in a shorter window; the band's lowest period must fit
         params = _shorter_window(init, seconds / init.window_s)
-        self._submit(_recovery_fits, window, params, self.orders, self._rate_start(since))
+        self._submit(_recovery_fits, window, params, self.orders, self._rate_start(
+            max(since, self._now_ns - int(init.window_s * 1e9))))
 
     def _rate_start(self, since_ns):
         """Return a RateStart from the event rate since ``since_ns``, or None (no line)."""
@@ -714,6 +721,7 @@ class VibesPipeline:
         later = self._rate.line((since_ns + self._now_ns) // 2, 0.9 * line.omega,
                                 1.1 * line.omega)
         events = self._recent_events()
+        self._rate_line_omega = line.omega
         return RateStart(line.omega, omegas, later.omega if later is not None
                          and later.prominence >= RATE_PROMINENCE else None, line.prominence,
                          events[::max(len(events) // init.refine_events, 1)],
@@ -816,6 +824,8 @@ class VibesPipeline:
         self.sharpened_gain = 1.0
         self.ekf.start(result.omega, result.t_ref_ns, result.track_ids, result.coefficients)
         self._started_from_rate = result.reason == RATE_REASON
+        self._rate_factor = (round(self._rate_line_omega / result.omega)
+                             if self._started_from_rate else None)
         self._phase_trace.clear()
         # the start's own fit judges the tracks until the filter has run for a window
         self.quality[:] = 0.0
@@ -1041,8 +1051,16 @@ class VibesPipeline:
             return estimate
         t_ns = np.array([t for t, _ in self._phase_trace], np.int64)
         theta = np.array([theta for _, theta in self._phase_trace])
-        slope = np.polyfit((t_ns - t_ns[-1]) * 1e-9, theta - theta[-1], 1)[0]
-        return dataclasses.replace(estimate, omega=float(slope))
+        slope = float(np.polyfit((t_ns - t_ns[-1]) * 1e-9, theta - theta[-1], 1)[0])
+        if self._rate_factor is not None:
+            # trackers blind to the motion hardly steer the filter's phase: the rate's line
+            # over the same span tells the frequency instead
+            search = 2.0 * math.pi * WITNESS_SEARCH_HZ
+            line = self._rate.line(int(t_ns[0]), self._rate_factor * slope - search,
+                                   self._rate_factor * slope + search)
+            if line is not None and line.prominence >= RATE_PROMINENCE:
+                slope = line.omega / self._rate_factor
+        return dataclasses.replace(estimate, omega=slope)
 
     @property
     def tracks(self):
