@@ -560,9 +560,9 @@ def test_a_recovery_whose_trackers_see_no_motion_starts_from_the_event_rate():
     line = rate.line(100_000_000, PARAMS.init.omega_min, 2.0 * PARAMS.init.omega_max)
     assert line.omega / (4 * math.pi) == pytest.approx(134.0, abs=0.3)
     latest = events[events['t'] >= events['t'][-1] - 50_000_000]
-    # the line at twice the frequency, or at it where harmonics break the speed's symmetry
-    start = RateStart(line.omega, (0.5 * line.omega, line.omega), None, line.prominence, latest,
-                      WIDTH, HEIGHT)
+    # the line at a multiple of the frequency: twice it here (the speed's magnitude)
+    start = RateStart(line.omega, tuple(line.omega / k for k in range(1, 5)), None,
+                      line.prominence, latest, WIDTH, HEIGHT)
     # four trackers that stood still at their spots over the window
     rng = np.random.default_rng(2)
     window = np.zeros(400, SAMPLE_DTYPE)
@@ -573,7 +573,7 @@ def test_a_recovery_whose_trackers_see_no_motion_starts_from_the_event_rate():
     alone, _ = _recovery_fits(window, PARAMS.init, 3)
     assert not alone.vibrating
     result, _ = _recovery_fits(window, PARAMS.init, 3, start)
-    # of the two, the frequency whose sharpest plane sharpens the events most
+    # not its quarter either, whose second harmonic could hold the same motion
     assert result.vibrating and result.omega == 0.5 * line.omega
     assert list(result.track_ids) == [0, 1, 2, 3]
     coefficients, rest = result.plane()

@@ -37,13 +37,13 @@ recovery at once.
 The event rate (estimation/event_rate.py): raw-frame trackers can miss a fast swing entirely
 (the events of a 3.4 px swing at 134 Hz move 2.9 px per ms), but the rate of events follows the
 motion's speed, whose magnitude repeats twice a period. Where a start's or a recovery's
-trackers show no vibration and the rate shows a line (at twice the frequency or at it), the
-plane that makes the latest events sharpest, searched from no motion at either frequency,
-starts the filter; its confirmation and probation are a tracker start's. While tracking, the
-rate's line near twice the filter's mean frequency witnesses it: a filter whose trackers
-report its own drifted model back is caught there. A filter started from the rate reports the
-rate's frequency for the recording (``recording_estimate``): its trackers hardly steer its
-phase.
+trackers show no vibration and the rate shows a line (at a multiple of the frequency: twice
+it, at it, or higher), the plane that makes the latest events sharpest, searched from no
+motion at each candidate frequency, starts the filter; its confirmation and probation are a
+tracker start's. While tracking, the rate's line near twice the filter's mean frequency
+witnesses it: a filter whose trackers report its own drifted model back is caught there. A
+filter started from the rate reports the rate's frequency for the recording
+(``recording_estimate``): its trackers hardly steer its phase.
 
 Replays (``replay=True``: ``vibes process``, ``vibes eval``, the benchmarks): a live stream
 takes a worker's result at the first packet after it finishes, so where it lands depends on
@@ -155,6 +155,8 @@ RESCUE_SHARE = 0.25
 #: plane: 1.05; static scenes under scene motion show no line at all).
 RATE_PROMINENCE = 50.0
 RATE_GAIN = 1.03
+#: A lower candidate frequency is taken only where its plane sharpens the events this much more.
+RATE_SUBHARMONIC = 1.02
 #: While tracking, the rate's strongest line within WITNESS_SEARCH_HZ of twice the filter's
 #: frequency is looked at this often (ns of sensor time) over the last ``init.window_s``; where
 #: it stands RATE_PROMINENCE over its background and lies over WITNESS_OFF_HZ (in the
@@ -713,9 +715,10 @@ class VibesPipeline:
         line = self._rate.line(since_ns, init.omega_min, 2.0 * init.omega_max)
         if line is None or line.prominence < RATE_PROMINENCE:
             return None
-        # the line lies at twice the vibration's frequency (the speed's magnitude) or at it
-        omegas = tuple(omega for omega in (0.5 * line.omega, line.omega)
-                       if init.omega_min <= omega <= init.omega_max)
+        # the line lies at a multiple of the vibration's frequency: twice it (the speed's
+        # magnitude), at it (harmonics break the symmetry) or higher (strong harmonics)
+        omegas = tuple(line.omega / k for k in range(1, init.search_harmonics + 1)
+                       if init.omega_min <= line.omega / k <= init.omega_max)
         if not omegas:
             return None
         later = self._rate.line((since_ns + self._now_ns) // 2, 0.9 * line.omega,
@@ -1193,7 +1196,7 @@ class RateStart:
     """What a start from the event rate needs: its line, candidates and the latest events."""
 
     line_omega: float           # rad/s of the rate's line over the window
-    omegas: tuple               # the vibration's candidate frequencies: half the line's, and it
+    omegas: tuple               # the vibration's candidate frequencies: the line's over 1, 2, ...
     later_line_omega: float     # the line over the window's later half (None: none stands out)
     prominence: float
     events: np.ndarray          # the latest events, thinned to ``init.refine_events``
@@ -1251,12 +1254,14 @@ def _rate_result(window, params, orders, rate):
     if not len(window) or not len(rate.events):
         return None
     t_ref = int(rate.events['t'][-1])
-    # of the candidates, the frequency whose sharpest plane sharpens the events most
-    gain, omega, plane = max(
-        (gain, omega, plane) for omega in rate.omegas
-        for plane, gain in [sharpen_plane(rate.events, t_ref, 0.0, omega,
-                                          np.zeros((orders, harmonics.PLANE_COLUMNS)),
-                                          rate.width, rate.height)])
+    searched = [(omega, *sharpen_plane(rate.events, t_ref, 0.0, omega,
+                                       np.zeros((orders, harmonics.PLANE_COLUMNS)),
+                                       rate.width, rate.height)) for omega in rate.omegas]
+    # the highest frequency whose plane sharpens the events about as much as the best: the
+    # harmonics of a frequency's half hold its motion too, so the half is never sharper by much
+    best = max(gain for _, _, gain in searched)
+    omega, plane, gain = max((entry for entry in searched if entry[2] * RATE_SUBHARMONIC >= best),
+                             key=lambda entry: entry[0])
     if gain < RATE_GAIN or math.sqrt((plane ** 2).sum()) < params.min_amplitude_px:
         return None
     ids = np.unique(window['id'])
