@@ -482,10 +482,12 @@ def test_every_tracker_lost_to_a_new_scene_the_estimate_goes_on(ros, vibrating_s
 
     tracker, states = _track_segments(ros, [vibrating_stream[0][:100], dark_where_tracked])
     trackers = tracker.pipeline.trackers
-    # every tracker of the first scene was released: none tracks where it did
+    # every tracker of the first scene was released: none tracks where it did (a tracker left
+    # there stays within its vibration of the spot; a new one seeded on the dark square's edge,
+    # 24 px off, can move a few pixels into it: one read 22 px off)
     for k, (x, y) in before.items():
         assert trackers.status[k] == FREE or max(abs(int(trackers.cx[k]) - x),
-                                                 abs(int(trackers.cy[k]) - y)) > 24, k
+                                                 abs(int(trackers.cy[k]) - y)) > 12, k
     assert np.count_nonzero(trackers.status != FREE) >= 4
     assert states == ['tracking', 'tracking'], states
     assert tracker.pipeline.estimate.t_ns > 2_000_000_000
