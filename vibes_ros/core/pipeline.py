@@ -163,10 +163,10 @@ RATE_SUBHARMONIC = 1.02
 #: vibration's frequency) off the filter, the filter drifted off the motor. On the corpus's
 #: runs this flagged none of 875 checks of sound filters.
 WITNESS_NS = 100_000_000
-#: The reason a start from the event rate gives (InitResult.reason).
-RATE_REASON = 'the event rate'
 WITNESS_SEARCH_HZ = 1.5
 WITNESS_OFF_HZ = 0.4
+#: The reason a start from the event rate gives (InitResult.reason).
+RATE_REASON = 'the event rate'
 
 NO_CORRECTION = PlaneCorrection()
 
@@ -344,13 +344,10 @@ class VibesPipeline:
         self._next_recovery_ns = 0
         self._recovery_omega = None
         self._rate = EventRate(max(params.init.window_s, RECORDING_SPAN_NS * 1e-9))
-        #: The rate's line of the last start from the event rate handed to a worker, and the
-        #: running filter's frequency over that line's (None: it started from its trackers).
-        self._rate_line_omega = None
+        #: The rate's line over the running filter's frequency (None: it started from its
+        #: trackers).
         self._rate_factor = None
         self._next_witness_ns = 0
-        #: Whether the filter's last start came from the event rate.
-        self._started_from_rate = False
         #: Track id -> its own scale and phase PlaneCorrection from the events around it.
         self.track_corrections = {}
         #: Track id -> (sharpest amplitude scale over the global plane's, its std) of the
@@ -644,13 +641,18 @@ class VibesPipeline:
         t_last, theta_last = trace[-1]
         t_first, theta_first = next(entry for entry in trace if entry[0] >= t_last - window_ns)
         mean_omega = (theta_last - theta_first) / ((t_last - t_first) * 1e-9)
-        search = 2.0 * math.pi * WITNESS_SEARCH_HZ
-        line = self._rate.line(t_first, 2.0 * mean_omega - search, 2.0 * mean_omega + search)
-        if (line is None or line.prominence < RATE_PROMINENCE
-                or abs(0.5 * line.omega - mean_omega) <= 2.0 * math.pi * WITNESS_OFF_HZ):
+        line = self._prominent_line(t_first, 2.0 * mean_omega)
+        if line is None or abs(0.5 * line.omega - mean_omega) <= 2.0 * math.pi * WITNESS_OFF_HZ:
             return 0
         self._diverge(self._now_ns)
         return 1
+
+    def _prominent_line(self, since_ns, omega):
+        """Return the rate's strongest line since ``since_ns`` within WITNESS_SEARCH_HZ of
+        ``omega`` (rad/s) where it stands RATE_PROMINENCE over its background, else None."""
+        search = 2.0 * math.pi * WITNESS_SEARCH_HZ
+        line = self._rate.line(since_ns, omega - search, omega + search)
+        return line if line is not None and line.prominence >= RATE_PROMINENCE else None
 
     def _period_ns(self):
         """Return how much output a sharpness check takes: one vibration period, 10 ms or more.
@@ -724,7 +726,6 @@ class VibesPipeline:
         later = self._rate.line((since_ns + self._now_ns) // 2, 0.9 * line.omega,
                                 1.1 * line.omega)
         events = self._recent_events()
-        self._rate_line_omega = line.omega
         return RateStart(line.omega, omegas, later.omega if later is not None
                          and later.prominence >= RATE_PROMINENCE else None, line.prominence,
                          events[::max(len(events) // init.refine_events, 1)],
@@ -811,7 +812,7 @@ class VibesPipeline:
             return 0, 0
         restarted = int(self.state in (ACTIVE, RECOVERING))
         self._start_filter(result)
-        return restarted, int(self._started_from_rate)
+        return restarted, int(result.rate_multiple > 0)
 
     def _start_filter(self, result):
         self._grid_cache = None
@@ -826,9 +827,7 @@ class VibesPipeline:
         self.track_depths = {}
         self.sharpened_gain = 1.0
         self.ekf.start(result.omega, result.t_ref_ns, result.track_ids, result.coefficients)
-        self._started_from_rate = result.reason == RATE_REASON
-        self._rate_factor = (round(self._rate_line_omega / result.omega)
-                             if self._started_from_rate else None)
+        self._rate_factor = result.rate_multiple or None
         self._phase_trace.clear()
         # the start's own fit judges the tracks until the filter has run for a window
         self.quality[:] = 0.0
@@ -1058,10 +1057,8 @@ class VibesPipeline:
         if self._rate_factor is not None:
             # trackers blind to the motion hardly steer the filter's phase: the rate's line
             # over the same span tells the frequency instead
-            search = 2.0 * math.pi * WITNESS_SEARCH_HZ
-            line = self._rate.line(int(t_ns[0]), self._rate_factor * slope - search,
-                                   self._rate_factor * slope + search)
-            if line is not None and line.prominence >= RATE_PROMINENCE:
+            line = self._prominent_line(int(t_ns[0]), self._rate_factor * slope)
+            if line is not None:
                 slope = line.omega / self._rate_factor
         return dataclasses.replace(estimate, omega=slope)
 
@@ -1269,7 +1266,8 @@ def _rate_result(window, params, orders, rate):
                      for k in ids])
     blocks = harmonics.join_blocks(np.repeat(plane[None], len(ids), axis=0), rest)
     return InitResult(True, omega, t_ref, rate.prominence, ids.astype(np.int64), blocks,
-                      RATE_REASON, orders=orders, shares=np.ones((len(ids), 2)))
+                      RATE_REASON, orders=orders, shares=np.ones((len(ids), 2)),
+                      rate_multiple=round(rate.line_omega / omega))
 
 
 def _refinement(helper, events, stride, t_ref_ns, theta_ref, omega, plane, scales, tracks,

@@ -60,6 +60,8 @@ class InitResult:
     harmonic_score: float = 0.0    # the subharmonic sum of the chosen fundamental
     #: (N, 2) per track and axis: the share of its motion (beside slow drift) the fit explains
     shares: np.ndarray = None
+    #: For a start from the event rate (pipeline.py): the rate's line over omega; 0 otherwise
+    rate_multiple: int = 0
 
     def plane(self):
         """Return the (N, K, 4) coefficients and (N, 2) rest positions of the tracks."""
