@@ -63,6 +63,9 @@ vibes_tracker:
       amplitude_mode: global
       grid_cell: 16
       undistort: false
+      checked: true           # recordings (vibes process, eval, benchmarks): each 10 ms of output
+                              # goes out compensated only where sharper than its input, else as it
+                              # came (10 ms + one batch later); the live graph does not check
       fx: 1047.56
       fy: 1047.56
       cx: 641.74

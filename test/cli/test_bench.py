@@ -1,5 +1,6 @@
 """``vibes bench``: every benchmark reachable from the run of all, figures as a table or JSON."""
 
+import dataclasses
 import json
 
 import numpy as np
@@ -77,12 +78,14 @@ def test_a_stagger_row_gives_the_papers_ratio_and_the_tracks_relative_depth():
 
 
 def test_a_step_case_told_of_the_step_blurs_the_stream_less_than_one_left_to_find_it():
-    from vibes_ros.core.params import HasteParams, InitParams, SeedingParams, VibesParams
-    params = VibesParams(
+    from vibes_ros.core.params import (
+        CompensationParams, HasteParams, InitParams, SeedingParams, VibesParams)
+    checked = VibesParams(
         haste=HasteParams(rotation_deg=0.0),
         seeding=SeedingParams(num_trackers=4, seed_events=30000, min_separation=30, border=16),
         init=InitParams(window_s=0.2, omega_min=40.0, min_samples=100, recheck_s=0.2,
                         background=False))
+    params = dataclasses.replace(checked, compensation=CompensationParams(checked=False))
     case = corpus.Case(index=0, source='scene:checkerboard', width=160, height=120,
                        seconds=1.3, frequency_hz=40.0, amplitude_px=(2.0, 1.5),
                        phase_rad=(0.4, 1.3), harmonics=(0.0, 0.0), harmonic_phases=(0.0, 0.0),
@@ -99,6 +102,8 @@ def test_a_step_case_told_of_the_step_blurs_the_stream_less_than_one_left_to_fin
     assert judged['hinted_worst_to_raw'][0] == [row['motor_hint']['worst_to_raw_during_step']]
     assert judged['step_worst_to_raw'][0] == [row['worst_to_raw_during_step']]
     assert judged['hinted_settled_ratio'][1] == judged['step_settled_ratio'][1] == 0
+    # the checked output (the default) sends the blurred windows out as they came
+    assert accuracy.evaluate_case(simulated, checked)['worst_to_raw_during_step'] >= 0.999
 
 
 def test_accuracy_at_other_replay_delays_counts_failures_per_delay(tmp_path, capsys):

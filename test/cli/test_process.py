@@ -105,12 +105,14 @@ def test_process_writes_compensated_packets_motion_and_tracks(simulated, tmp_pat
     summary = json.loads(capsys.readouterr().out)
     assert set(summary) == {'frequency_hz', 'omega_rad_s', 'amplitude_px', 'phase_rad',
                             'harmonics', 'state', 'tracks', 'events_in', 'events_out',
-                            'events_dropped', 'motor_hints', 'divergences', 'restarts',
-                            'starts_from_event_rate', 'divergences_from_event_rate',
+                            'events_dropped', 'events_held_back', 'motor_hints', 'divergences',
+                            'restarts', 'starts_from_event_rate', 'divergences_from_event_rate',
                             'seconds', 'mev_per_s'}
     assert summary['motor_hints'] == 0      # the simulated bag holds no motor states
     # a steady motor the trackers follow: one start, never lost
     assert summary['divergences'] == summary['restarts'] == 0
+    # every checked stretch was sharper compensated: none went out unchanged
+    assert summary['events_held_back'] == 0
     assert summary['starts_from_event_rate'] == summary['divergences_from_event_rate'] == 0
     # the default model holds three orders: the second and third harmonics are reported
     assert [h['order'] for h in summary['harmonics']] == [2, 3]

@@ -132,6 +132,7 @@ def evaluate_case(simulated, params, motor_hint=False):
     With ``motor_hint`` the pipeline is told of the case's frequency step when it happens.
     """
     from vibes_ros.bench.corpus import WINDOW_NS
+    from vibes_ros.core.checked_output import pipeline_output
     from vibes_ros.core.estimation import harmonics
     from vibes_ros.core.pipeline import VibesPipeline
 
@@ -141,14 +142,17 @@ def evaluate_case(simulated, params, motor_hint=False):
     first_active = None
     hint_ns = int(round(case.step[0] * 1e9)) if motor_hint and case.step else None
     with VibesPipeline(params, case.width, case.height, replay=True) as pipeline:
+        stream = pipeline_output(pipeline, params)
         for packet in _packets(simulated.events):
             if hint_ns is not None and int(packet['t'][0]) >= hint_ns:
                 pipeline.frequency_changed(hint_ns)
                 hint_ns = None
-            out, _ = pipeline.process(packet)
+            for released in stream.process(packet):
+                output.add(released.events)
             if pipeline.compensating and first_active is None:
                 first_active = int(packet['t'][0])
-            output.add(out)
+        for released in stream.flush():
+            output.add(released.events)
         estimate = pipeline.recording_estimate
         totals = pipeline.totals
     row = {'index': case.index, 'case': case.label, 'source': case.source,

@@ -44,20 +44,26 @@ def simulated_packets(scene, seconds, width, height, threads):
 def time_pipeline(params, width, height, packets, replay=True):
     """Return (seconds, totals, state, init seconds) of the pipeline over ``packets``.
 
-    A warm-up run over the first packets compiles the kernels first; one output buffer serves
-    every packet, as ``vibes process`` runs it. ``replay=False`` takes the workers' results as
-    they finish, as the tracker node does.
+    A warm-up run over the first packets compiles the kernels first. A replay's output goes
+    through the sharpness check (``compensation.checked``), as ``vibes process`` runs it;
+    ``replay=False`` takes the workers' results as they finish, as the tracker node does.
     """
-    from vibes_ros.core.events import event_buffer
+    from vibes_ros.core.checked_output import UncheckedOutput, pipeline_output
     from vibes_ros.core.pipeline import VibesPipeline
-    buffer = event_buffer(max(len(packet) for packet in packets))
+
+    def output(pipeline):
+        return pipeline_output(pipeline, params) if replay else UncheckedOutput(pipeline)
+
     with VibesPipeline(params, width, height, replay=replay) as warm:
+        stream = output(warm)
         for packet in packets[:50]:
-            warm.process(packet, buffer)
+            stream.process(packet)
     with VibesPipeline(params, width, height, replay=replay) as pipeline:
+        stream = output(pipeline)
         start = time.perf_counter()
         for packet in packets:
-            pipeline.process(packet, buffer)
+            stream.process(packet)
+        stream.flush()
         seconds = time.perf_counter() - start
     return seconds, pipeline.totals, pipeline.state, pipeline.init_seconds
 

@@ -245,8 +245,12 @@ def _number(value):
     return float(value) if math.isfinite(value) else None
 
 
-def summary(pipeline, seconds, motor_hints):
-    """Return the --json summary of a finished pipeline run (``motor_hints`` it was given)."""
+def summary(pipeline, seconds, motor_hints, events_held_back):
+    """Return the --json summary of a finished pipeline run.
+
+    ``motor_hints``: the speed changes it was told of; ``events_held_back``: the compensated
+    events that went out unchanged, their stretch blurred (checked_output).
+    """
     estimate = pipeline.recording_estimate
     totals = pipeline.totals
     harmonics = []
@@ -270,6 +274,7 @@ def summary(pipeline, seconds, motor_hints):
         'events_in': totals.events_in,
         'events_out': totals.events_out,
         'events_dropped': totals.events_dropped,
+        'events_held_back': events_held_back,
         'motor_hints': motor_hints,
         'divergences': totals.divergences,
         'restarts': totals.reinitialisations,
@@ -402,16 +407,16 @@ def process(input_path, output_path, params, packets, total, progress=True,
     from msg_adapters.pointcloud import camera_info
     from msg_adapters.typestore import CAMERA_INFO, EVENT_PACKET, get_typestore, make_header
     from vibes_ros.cli.progress import progress_bar
+    from vibes_ros.core.checked_output import pipeline_output
     from vibes_ros.core.compensation_evt3 import Evt3Shifter
     from vibes_ros.core.estimation.depth_map import DepthMapper
-    from vibes_ros.core.events import event_buffer, join_events
     from vibes_ros.core.motor_model import SpeedChangeWatch
     from vibes_ros.core.pipeline import VibesPipeline
     from vibes_ros.nodes import graph
     from vibes_ros.nodes.graph import COMPENSATED, DEPTH, HARMONICS, IMU, MOTION, TRACKS
 
     types = get_typestore().types
-    pipeline = writer = input_writer = shifter = buffer = mapper = None
+    pipeline = stream = writer = input_writer = shifter = mapper = None
     next_tracks = None
     elapsed = 0.0
     speed_watch, motor_hints = SpeedChangeWatch(), 0
@@ -434,17 +439,20 @@ def process(input_path, output_path, params, packets, total, progress=True,
             packet = input_writer.wrap(payload[0], stamp_ns, payload[1], record=True)
         bag.write(graph.EVENTS, t_ns, packet)
 
-    def write(bag, t_ns, stamp_ns, events, payload, shift, records, imu_samples):
+    def write_records(bag, t_ns, records, imu_samples):
         write_imu(bag, imu_samples)
-        if shift is None:
-            packet = writer.pack(events, stamp_ns, record=True)
-        else:
-            # The input's words rewritten: the events the pipeline put out, never encoded.
-            packet = writer.wrap(shifter.shift(payload[0], payload[1], *shift), stamp_ns,
-                                 payload[1], record=True)
-        bag.write(COMPENSATED, t_ns, packet)
         for topic, record in records:
             bag.write(topic, t_ns, record)
+
+    def write_output(bag, released):
+        t_ns, stamp_ns, payload = released.tag
+        if payload is None or released.shift is None:
+            packet = writer.pack(released.events, stamp_ns, record=True)
+        else:
+            # The input's words rewritten: the events the pipeline put out, never encoded.
+            packet = writer.wrap(shifter.shift(payload[0], payload[1], *released.shift),
+                                 stamp_ns, payload[1], record=True)
+        bag.write(COMPENSATED, t_ns, packet)
 
     try:
         with BagWriter(output_path) as bag:
@@ -465,6 +473,7 @@ def process(input_path, output_path, params, packets, total, progress=True,
                         batches(packets, int(batch_s * 1e9))):
                     if pipeline is None:
                         pipeline = VibesPipeline(params, width, height, replay=True)
+                        stream = pipeline_output(pipeline, params)
                         mapper = (DepthMapper(params.depth, width, height, background=False)
                                   if depth_path is not None else None)
                         writer = PacketWriter(width, height, 'evt3', FRAME_ID)
@@ -481,8 +490,7 @@ def process(input_path, output_path, params, packets, total, progress=True,
                         next_state = next(motor_states, None)
                     writes.submit(write_input, bag, t_ns, stamp_ns, events, payload)
                     started = time.perf_counter()
-                    buffer = event_buffer(len(events), buffer)
-                    out, _ = pipeline.process(events, buffer)
+                    released = stream.process(events, (t_ns, stamp_ns, payload))
                     elapsed += time.perf_counter() - started
                     if mapper is not None:
                         mapper.add(events)
@@ -499,13 +507,13 @@ def process(input_path, output_path, params, packets, total, progress=True,
                         # the IMU samples up to this batch, in time order before it
                         end = int(imu['t'].searchsorted(t_ns, 'right'))
                         imu_samples, next_imu = imu[next_imu:end], end
-                    shift = pipeline.emitted_shift if payload is not None else None
-                    # ``out`` lies in the reused buffer: the encoder gets its own copy
-                    writes.submit(write, bag, t_ns, stamp_ns,
-                                  join_events([out]) if shift is None else None, payload, shift,
-                                  records, imu_samples)
+                    writes.submit(write_records, bag, t_ns, records, imu_samples)
+                    for packet in released:
+                        writes.submit(write_output, bag, packet)
                     last = (t_ns, stamp_ns)
                     bar.update(messages)
+                for packet in stream.flush() if pipeline is not None else ():
+                    writes.submit(write_output, bag, packet)
                 if imu is not None and next_imu < len(imu):
                     writes.submit(write_imu, bag, imu[next_imu:])
                 while next_state is not None:
@@ -530,7 +538,7 @@ def process(input_path, output_path, params, packets, total, progress=True,
     if pipeline is None or pipeline.totals.events_in == 0:
         shutil.rmtree(output_path, ignore_errors=True)
         raise CommandError(f'{input_path} holds no events')
-    result = summary(pipeline, elapsed, motor_hints)
+    result = summary(pipeline, elapsed, motor_hints, stream.events_held_back)
     if mapper is not None:
         result['depth_map'] = write_depth_map(depth, mapper.width, mapper.height, depth_path)
     return result

@@ -46,6 +46,11 @@ _POLARITY_BIT = words.ADDRESS_LIMIT
 _OFF_ROW = words.ADDRESS_LIMIT - 1
 
 
+def unshifted():
+    """Return the shift (t_ref ns, theta_ref, omega, (1, 4) plane) that moves no event."""
+    return 0, 0.0, 0.0, np.zeros((1, 4))
+
+
 @kernel
 def _word(code, value):
     """Return the EVT 3.0 word of type ``code`` carrying ``value``."""

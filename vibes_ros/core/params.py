@@ -170,6 +170,7 @@ class CompensationParams:
     amplitude_mode: str = 'global'    # 'global' plane, 'nearest' tracker, 'interpolated' (IDW)
     grid_cell: int = 16               # pixels per amplitude-grid cell for the per-tracker modes
     undistort: bool = False           # apply the radtan lookup table before compensating
+    checked: bool = True              # recordings: output compensated only where checked sharp
     fx: float = 1047.56
     fy: float = 1047.56
     cx: float = 641.74

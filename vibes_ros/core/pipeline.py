@@ -95,6 +95,7 @@ import numpy as np
 
 from vibes_ros.core.compensation import (
     amplitude_grid, compensate, global_grid, interleaved_lut)
+from vibes_ros.core.compensation_evt3 import unshifted
 from vibes_ros.core.estimation import harmonics
 from vibes_ros.core.estimation.depth import relative_to_plane
 from vibes_ros.core.estimation.depth_map import track_scales
@@ -1020,7 +1021,7 @@ class VibesPipeline:
         if self._lut is not None or self.params.compensation.amplitude_mode != 'global':
             return None
         if self._emitted_with is None:
-            return 0, 0.0, 0.0, np.zeros((1, 4))
+            return unshifted()
         t_ref, theta_ref, omega, grid, _ = self._emitted_with
         return t_ref, theta_ref, omega, grid[0, 0]
 

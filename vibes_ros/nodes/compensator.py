@@ -45,7 +45,7 @@ from msg_adapters.event_packet import (
 from msg_adapters.pointcloud import events_to_cdr
 from msg_adapters.typestore import EVENT_PACKET, rclpy_type
 from vibes_ros.core.compensation import compensate, global_grid
-from vibes_ros.core.compensation_evt3 import Evt3Shifter
+from vibes_ros.core.compensation_evt3 import Evt3Shifter, unshifted
 from vibes_ros.core.events import EVENT_DTYPE, empty_events, event_buffer, join_events
 from vibes_ros.core.latency import LatencyHistogram
 from vibes_ros.core.metrics.accumulation import EventsOutsideSensorError, accumulate_counts
@@ -260,7 +260,7 @@ class CompensatorNode(Node):
     def _plane(self):
         """Return (t_ref_ns, theta, omega, (K, 4) plane) to compensate with (zero: none)."""
         if not self.params.config['enable'] or self.motion is None:
-            return 0, 0.0, 0.0, np.zeros((1, 4))
+            return unshifted()
         t_ref_ns, omega, theta, coefficients = self.motion
         plane = [coefficients]
         if self.harmonics is not None and self.harmonics[0] == t_ref_ns:

@@ -94,6 +94,7 @@ def compare_scene(scene, run, params, config=MetricsConfig(), progress=None):
 
     ``progress`` (optional) is called once per simulated chunk.
     """
+    from vibes_ros.core.checked_output import pipeline_output
     from vibes_ros.core.pipeline import VibesPipeline
     evaluators = {method: StreamEvaluator(run.width, run.height, config) for method in METHODS}
     for chunk in _simulator(run, scene=scene, recording='sev', seed=run.seed).chunks():
@@ -101,12 +102,15 @@ def compare_scene(scene, run, params, config=MetricsConfig(), progress=None):
         if progress:
             progress()
     with VibesPipeline(params, run.width, run.height, replay=True) as pipeline:
+        stream = pipeline_output(pipeline, params)
         for chunk in _simulator(run, scene=scene, recording='vev', seed=run.seed).chunks():
             evaluators['V-EV'].add(chunk)
-            compensated, _ = pipeline.process(chunk)
-            evaluators['VibES'].add(compensated)
+            for released in stream.process(chunk):
+                evaluators['VibES'].add(released.events)
             if progress:
                 progress()
+        for released in stream.flush():
+            evaluators['VibES'].add(released.events)
     return {method: evaluator.series().summary() for method, evaluator in evaluators.items()}
 
 

@@ -1,0 +1,114 @@
+"""Compensated output that goes out only where it is at least as sharp as its input.
+
+Where the motor changes speed unannounced, the filter compensates with the old frequency until
+a sharpness check or its innovations catch it (20-45 ms of sensor time): that output is
+blurrier than the vibrating stream itself. ``CheckedOutput`` holds the pipeline's output for
+each ``CHECK_NS`` of sensor time and compares its count variance with the input's over that
+stretch: the stretch goes out compensated where it is at least ``floor`` times as sharp, else
+every packet of it goes out as it came. So the stream is never compensated with a motion that
+blurs it, at the cost of one stretch and one packet of latency: for recordings
+(``vibes process``, the benchmarks), not for a robot's live stream, whose motor node says when
+the speed changes.
+"""
+
+import collections
+
+import numpy as np
+
+from vibes_ros.core.compensation_evt3 import unshifted
+from vibes_ros.core.events import first_backwards
+from vibes_ros.core.metrics.accumulation import RunningCountVariance
+
+#: Sensor time over which output and input are compared: the stretches end on its multiples.
+CHECK_NS = 10_000_000
+
+#: A packet as it goes out: the caller's tag, its events, whether they are compensated, and the
+#: pipeline's emitted_shift for them (unshifted() where they went out unchanged).
+Released = collections.namedtuple('Released', 'tag events compensated shift')
+
+
+class CheckedOutput:
+    """Wrap a VibesPipeline: ``process(events, tag)`` -> the packets released, in order."""
+
+    def __init__(self, pipeline, floor=1.0):
+        """Check ``pipeline``'s output; a stretch passes at ``floor`` x the input's variance."""
+        self.pipeline = pipeline
+        self.floor = floor
+        width, height = pipeline.params.width, pipeline.params.height
+        self._input = RunningCountVariance(width, height)
+        self._output = RunningCountVariance(width, height)
+        #: (input events, events dropped, Released) of the packets of this stretch.
+        self._held = []
+        self._end_ns = None
+        #: Events the pipeline compensated that went out unchanged, their stretch blurred.
+        self.events_held_back = 0
+
+    def process(self, events, tag=None):
+        """Feed the pipeline one packet; return the list of Released that it let go."""
+        if len(events) and first_backwards(events['t']) >= 0:
+            # the pipeline orders a packet in time; what goes out unchanged must be so too
+            events = events[np.argsort(events['t'], kind='stable')]
+        released = []
+        if self._end_ns is not None and len(events) and int(events['t'][0]) >= self._end_ns:
+            released = self._release()
+        out, stats = self.pipeline.process(events)
+        compensated = len(events) > 0 and not stats.events_passed_through
+        self._held.append((events, stats.events_dropped,
+                           Released(tag, out, compensated, self.pipeline.emitted_shift)))
+        if self._end_ns is None and len(events):
+            self._end_ns = (int(events['t'][0]) // CHECK_NS + 1) * CHECK_NS
+        return released
+
+    def flush(self):
+        """Return what is still held, judged on the stretch so far (the recording ended)."""
+        return self._release()
+
+    def _release(self):
+        """Return the stretch's packets, compensated where it passed; start the next one."""
+        passed = True
+        if any(held.compensated for _, _, held in self._held):
+            # the whole stretch, raw packets included: a frame that mixes the two blurs
+            for events, _, held in self._held:
+                self._input.add(events)
+                self._output.add(held.events)
+            before, after = self._input.take(), self._output.take()
+            passed = after >= self.floor * before
+        totals = self.pipeline.totals
+        released = []
+        for events, dropped, held in self._held:
+            if passed or not held.compensated:
+                released.append(held)
+                continue
+            released.append(Released(held.tag, events, False,
+                                     None if held.shift is None else unshifted()))
+            self.events_held_back += len(events)
+            totals.events_out += len(events) - len(held.events)
+            totals.events_dropped -= dropped
+            totals.events_passed_through += len(events)
+        self._held = []
+        self._end_ns = None
+        return released
+
+
+class UncheckedOutput:
+    """The same interface as CheckedOutput, every packet released as the pipeline put it out."""
+
+    def __init__(self, pipeline):
+        """Pass ``pipeline``'s output on."""
+        self.pipeline = pipeline
+        self.events_held_back = 0
+
+    def process(self, events, tag=None):
+        """Feed the pipeline one packet; return [Released] of it."""
+        out, stats = self.pipeline.process(events)
+        return [Released(tag, out, len(events) > 0 and not stats.events_passed_through,
+                         self.pipeline.emitted_shift)]
+
+    def flush(self):
+        """Return nothing: nothing is held."""
+        return []
+
+
+def pipeline_output(pipeline, params):
+    """Return the output stream of ``pipeline`` that ``params.compensation.checked`` asks for."""
+    return CheckedOutput(pipeline) if params.compensation.checked else UncheckedOutput(pipeline)
