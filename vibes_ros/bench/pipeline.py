@@ -2,13 +2,15 @@
 
 Tracking, seeding, EKF and compensation together (decoding excluded), packet by packet in 1 ms
 packets as a driver sends them, timed after a warm-up, as a replay (``vibes process``: the
-stream waits for its workers' results where they are due) and live (the tracker node: it takes
-them as they finish); in the same run the compensation kernel
+stream waits for its workers' results where they are due; with its output checked as
+``compensation.checked`` says, and the other way for comparison) and live (the tracker node: it
+takes them as they finish); in the same run the compensation kernel
 alone on the same events and a plain copy into the same output buffer give the floor of the
 cost. The NUFFT initialisation's own latency (it runs on a worker thread, beside the stream) is
 printed beside the paper's.
 """
 
+import dataclasses
 import time
 
 HELP = 'whole offline pipeline speed (Mev/s) on a simulated vibrating recording'
@@ -41,10 +43,11 @@ def simulated_packets(scene, seconds, width, height, threads):
     return recording, [events[a:b] for a, b in zip(edges[:-1], edges[1:]) if b > a]
 
 
-def time_pipeline(params, width, height, packets, replay=True):
+def time_pipeline(params, width, height, packets, replay=True, warm_up=50):
     """Return (seconds, totals, state, init seconds) of the pipeline over ``packets``.
 
-    A warm-up run over the first packets compiles the kernels first. A replay's output goes
+    A warm-up run over the first ``warm_up`` packets compiles the kernels first (the start's
+    and the refinement's run only once the estimate starts). A replay's output goes
     through the sharpness check (``compensation.checked``), as ``vibes process`` runs it;
     ``replay=False`` takes the workers' results as they finish, as the tracker node does.
     """
@@ -56,7 +59,7 @@ def time_pipeline(params, width, height, packets, replay=True):
 
     with VibesPipeline(params, width, height, replay=replay) as warm:
         stream = output(warm)
-        for packet in packets[:50]:
+        for packet in packets[:warm_up]:
             stream.process(packet)
     with VibesPipeline(params, width, height, replay=replay) as pipeline:
         stream = output(pipeline)
@@ -83,7 +86,12 @@ def run(args):
                                            args.threads)
     events = recording.events
     params = load_params(args.params or default_config_path())
-    seconds, totals, state, init_seconds = time_pipeline(params, width, height, packets)
+    # the first timing after a whole warm-up run: every kernel compiled for every timing
+    seconds, totals, state, init_seconds = time_pipeline(params, width, height, packets,
+                                                         warm_up=len(packets))
+    other = dataclasses.replace(params, compensation=dataclasses.replace(
+        params.compensation, checked=not params.compensation.checked))
+    other_seconds = time_pipeline(other, width, height, packets)[0]
     live = time_pipeline(params, width, height, packets, replay=False)[0]
     buffer = event_buffer(max(len(packet) for packet in packets))
     grid = global_grid(1.0, 0.5, -0.5, 1.0)
@@ -101,10 +109,13 @@ def run(args):
           f'({rate:.1f} Mev/s of sensor time) in {len(packets)} packets; final state {state}, '
           f'{totals.events_passed_through / len(events):.0%} passed through before the '
           f'estimate started:')
-    for label, value in (('whole pipeline (replay)', seconds),
+    checked = 'checked' if params.compensation.checked else 'unchecked'
+    unchecked = 'unchecked' if params.compensation.checked else 'checked'
+    for label, value in ((f'whole pipeline (replay, {checked})', seconds),
+                         (f'whole pipeline (replay, {unchecked})', other_seconds),
                          ('whole pipeline (live)', live),
                          ('compensation kernel alone', kernel), ('copying the packets', copy)):
-        print(f'  {label:<28} {len(events) / value / 1e6:8.1f} Mev/s   '
+        print(f'  {label:<34} {len(events) / value / 1e6:8.1f} Mev/s   '
               f'x{value / seconds:5.2f} the pipeline time')
     figures = {f'pipeline_{width}x{height}_1ms': Figure(
         len(events) / seconds / 1e6, 'Mev/s', 'compensation kernel alone',

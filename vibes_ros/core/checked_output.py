@@ -40,21 +40,28 @@ class CheckedOutput:
         #: (input events, events dropped, Released) of the packets of this stretch.
         self._held = []
         self._end_ns = None
+        #: Whether this stretch holds a compensated packet: its packets are being counted.
+        self._counting = False
         #: Events the pipeline compensated that went out unchanged, their stretch blurred.
         self.events_held_back = 0
 
     def process(self, events, tag=None):
         """Feed the pipeline one packet; return the list of Released that it let go."""
-        if len(events) and first_backwards(events['t']) >= 0:
-            # the pipeline orders a packet in time; what goes out unchanged must be so too
-            events = events[np.argsort(events['t'], kind='stable')]
         released = []
         if self._end_ns is not None and len(events) and int(events['t'][0]) >= self._end_ns:
             released = self._release()
         out, stats = self.pipeline.process(events)
         compensated = len(events) > 0 and not stats.events_passed_through
+        if compensated and not self._counting:
+            # the whole stretch, raw packets included: a frame that mixes the two blurs
+            self._counting = True
+            for before, _, held in self._held:
+                self._count(before, held.events)
         self._held.append((events, stats.events_dropped,
                            Released(tag, out, compensated, self.pipeline.emitted_shift)))
+        if self._counting:
+            # counted while the packet is still in cache, not when the stretch ends
+            self._count(events, out)
         if self._end_ns is None and len(events):
             self._end_ns = (int(events['t'][0]) // CHECK_NS + 1) * CHECK_NS
         return released
@@ -66,11 +73,7 @@ class CheckedOutput:
     def _release(self):
         """Return the stretch's packets, compensated where it passed; start the next one."""
         passed = True
-        if any(held.compensated for _, _, held in self._held):
-            # the whole stretch, raw packets included: a frame that mixes the two blurs
-            for events, _, held in self._held:
-                self._input.add(events)
-                self._output.add(held.events)
+        if self._counting:
             before, after = self._input.take(), self._output.take()
             passed = after >= self.floor * before
         totals = self.pipeline.totals
@@ -79,6 +82,9 @@ class CheckedOutput:
             if passed or not held.compensated:
                 released.append(held)
                 continue
+            if first_backwards(events['t']) >= 0:
+                # the pipeline ordered the packet in time; what goes out unchanged must be too
+                events = events[np.argsort(events['t'], kind='stable')]
             released.append(Released(held.tag, events, False,
                                      None if held.shift is None else unshifted()))
             self.events_held_back += len(events)
@@ -87,7 +93,12 @@ class CheckedOutput:
             totals.events_passed_through += len(events)
         self._held = []
         self._end_ns = None
+        self._counting = False
         return released
+
+    def _count(self, events, out):
+        self._input.add(events)
+        self._output.add(out)
 
 
 class UncheckedOutput:

@@ -85,3 +85,26 @@ def test_running_count_variance_is_the_variance_of_each_frame():
         frame = np.zeros((30, 40))
         np.add.at(frame, (inside['y'].astype(int), inside['x'].astype(int)), 1)
         assert running.take() == pytest.approx(frame.var(), abs=1e-12)
+
+
+def test_running_count_variance_survives_its_generations_and_caps_a_pixels_count():
+    from vibes_ros.core.metrics.accumulation import (
+        _GENERATIONS, COUNT_LIMIT, RunningCountVariance)
+    rng = np.random.default_rng(5)
+    running = RunningCountVariance(8, 6)
+    events = make_events(rng.integers(0, 8, 200), rng.integers(0, 6, 200), np.zeros(200),
+                         np.zeros(200))
+    frame = np.zeros((6, 8))
+    np.add.at(frame, (events['y'].astype(int), events['x'].astype(int)), 1)
+    # the frame is cleared as its stamps run out: every generation reads only its own events
+    for _ in range(_GENERATIONS + 3):
+        running.add(events)
+        assert running.take() == pytest.approx(frame.var(), abs=1e-12)
+    assert running.take() == 0.0
+    # more events than a pixel counts: it holds COUNT_LIMIT until the next take
+    flood = make_events(np.zeros(COUNT_LIMIT + 10), np.zeros(COUNT_LIMIT + 10),
+                        np.zeros(COUNT_LIMIT + 10), np.zeros(COUNT_LIMIT + 10))
+    running.add(flood)
+    capped = np.zeros(48)
+    capped[0] = COUNT_LIMIT
+    assert running.take() == pytest.approx(capped.var(), rel=1e-12)

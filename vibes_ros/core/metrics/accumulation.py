@@ -123,8 +123,12 @@ def count_frames(events, width, height, window_ns, t_start_ns=None):
     return np.array([start for start, _ in completed], dtype=np.int64), frames
 
 
-#: A running frame's pixel holds its generation from this bit on and its count below it.
-_GENERATION_SHIFT = 32
+#: A running frame's pixel (int32) holds its generation from this bit on and its count below it.
+_GENERATION_SHIFT = 20
+#: A pixel's count stops there until the next take (a sensor's pixel fires far less often).
+COUNT_LIMIT = (1 << _GENERATION_SHIFT) - 1
+#: Generations before the stamps would leave int32: the frame is cleared and they start again.
+_GENERATIONS = 1 << (31 - _GENERATION_SHIFT)
 
 
 @kernel
@@ -132,7 +136,8 @@ def _running_counts_kernel(x, y, width, height, generation, cells, totals):
     """Add events to counts of the current generation; keep (events, sum of squared counts).
 
     A pixel last touched in an older generation holds less than this one's stamp and starts
-    from zero, so nothing is ever cleared; one word per pixel is one memory access per event.
+    from zero, so the frame is cleared only once in ``_GENERATIONS`` takes; one 4-byte word per
+    pixel is one memory access per event, and half the cache of 8-byte words.
     """
     stamp = np.int64(generation) << _GENERATION_SHIFT
     # Totals in locals: stores to the frame cannot force their reloads.
@@ -143,7 +148,9 @@ def _running_counts_kernel(x, y, width, height, generation, cells, totals):
         if column >= width or row >= height:
             continue
         pixel = row * width + column
-        count = max(cells[pixel] - stamp, 0)
+        count = max(np.int64(cells[pixel]) - stamp, 0)
+        if count == COUNT_LIMIT:
+            continue
         squares += 2 * count + 1          # (c + 1)^2 - c^2
         cells[pixel] = stamp + count + 1
         events += 1
@@ -156,13 +163,14 @@ class RunningCountVariance:
 
     ``add(events)`` counts events inside the sensor; ``take()`` returns the variance of the
     counts since the last ``take()`` over all ``width`` x ``height`` pixels and starts anew.
-    The cost is one pass over the events: the frame is never cleared nor scanned.
+    The cost is one pass over the events: the frame is not scanned, and cleared once in
+    ``_GENERATIONS`` takes. A pixel counts at most ``COUNT_LIMIT`` events between takes.
     """
 
     def __init__(self, width, height):
         """Prepare a frame of ``width`` x ``height`` pixels."""
         self.width, self.height = int(width), int(height)
-        self._cells = np.zeros(self.width * self.height, np.int64)
+        self._cells = np.zeros(self.width * self.height, np.int32)
         self._totals = np.zeros(2, np.int64)
         self._generation = 1
 
@@ -177,4 +185,7 @@ class RunningCountVariance:
         events, squares = (float(value) for value in self._totals)
         self._totals[:] = 0
         self._generation += 1
+        if self._generation == _GENERATIONS:
+            self._cells[:] = 0
+            self._generation = 1
         return squares / pixels - (events / pixels) ** 2
