@@ -46,7 +46,10 @@ class CheckedOutput:
         self.events_held_back = 0
 
     def process(self, events, tag=None):
-        """Feed the pipeline one packet; return the list of Released that it let go."""
+        """Feed the pipeline one packet; return the list of Released that it let go.
+
+        ``events`` is held until its stretch ends: the caller must not reuse its memory.
+        """
         released = []
         if self._end_ns is not None and len(events) and int(events['t'][0]) >= self._end_ns:
             released = self._release()
