@@ -109,10 +109,11 @@ def run(args):
           f'({rate:.1f} Mev/s of sensor time) in {len(packets)} packets; final state {state}, '
           f'{totals.events_passed_through / len(events):.0%} passed through before the '
           f'estimate started:')
-    checked = 'checked' if params.compensation.checked else 'unchecked'
-    unchecked = 'unchecked' if params.compensation.checked else 'checked'
-    for label, value in ((f'whole pipeline (replay, {checked})', seconds),
-                         (f'whole pipeline (replay, {unchecked})', other_seconds),
+    checked = {True: 'checked', False: 'unchecked'}
+    for label, value in ((f'whole pipeline (replay, {checked[params.compensation.checked]})',
+                          seconds),
+                         (f'whole pipeline (replay, {checked[other.compensation.checked]})',
+                          other_seconds),
                          ('whole pipeline (live)', live),
                          ('compensation kernel alone', kernel), ('copying the packets', copy)):
         print(f'  {label:<34} {len(events) / value / 1e6:8.1f} Mev/s   '

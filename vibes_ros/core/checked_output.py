@@ -13,10 +13,8 @@ the speed changes.
 
 import collections
 
-import numpy as np
-
 from vibes_ros.core.compensation_evt3 import unshifted
-from vibes_ros.core.events import first_backwards
+from vibes_ros.core.events import time_ordered
 from vibes_ros.core.metrics.accumulation import RunningCountVariance
 
 #: Sensor time over which output and input are compared: the stretches end on its multiples.
@@ -54,7 +52,7 @@ class CheckedOutput:
         if self._end_ns is not None and len(events) and int(events['t'][0]) >= self._end_ns:
             released = self._release()
         out, stats = self.pipeline.process(events)
-        compensated = len(events) > 0 and not stats.events_passed_through
+        compensated = _compensated(events, stats)
         if compensated and not self._counting:
             # the whole stretch, raw packets included: a frame that mixes the two blurs
             self._counting = True
@@ -85,9 +83,8 @@ class CheckedOutput:
             if passed or not held.compensated:
                 released.append(held)
                 continue
-            if first_backwards(events['t']) >= 0:
-                # the pipeline ordered the packet in time; what goes out unchanged must be too
-                events = events[np.argsort(events['t'], kind='stable')]
+            # the pipeline ordered the packet in time; what goes out unchanged must be too
+            events = time_ordered(events)
             released.append(Released(held.tag, events, False,
                                      None if held.shift is None else unshifted()))
             self.events_held_back += len(events)
@@ -115,12 +112,16 @@ class UncheckedOutput:
     def process(self, events, tag=None):
         """Feed the pipeline one packet; return [Released] of it."""
         out, stats = self.pipeline.process(events)
-        return [Released(tag, out, len(events) > 0 and not stats.events_passed_through,
-                         self.pipeline.emitted_shift)]
+        return [Released(tag, out, _compensated(events, stats), self.pipeline.emitted_shift)]
 
     def flush(self):
         """Return nothing: nothing is held."""
         return []
+
+
+def _compensated(events, stats):
+    """Return whether the pipeline put ``events`` out compensated (PipelineStats ``stats``)."""
+    return len(events) > 0 and not stats.events_passed_through
 
 
 def pipeline_output(pipeline, params):

@@ -142,3 +142,10 @@ def first_backwards(t):
         if t[i] < t[i - 1]:
             return i
     return -1
+
+
+def time_ordered(events):
+    """Return ``events`` in time order (a stable sort), the same array where they already are."""
+    if first_backwards(events['t']) >= 0:
+        return events[np.argsort(events['t'], kind='stable')]
+    return events

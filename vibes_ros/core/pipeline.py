@@ -105,7 +105,7 @@ from vibes_ros.core.estimation.fusion import fuse, fusion_weights
 from vibes_ros.core.estimation.nufft_init import InitResult, fit_coefficients, initialise
 from vibes_ros.core.estimation.refine import (
     PlaneCorrection, refine_tracks, sharpen_plane, SHARPEN_SCALES)
-from vibes_ros.core.events import event_buffer, first_backwards
+from vibes_ros.core.events import event_buffer, time_ordered
 from vibes_ros.core.metrics.accumulation import RunningCountVariance
 from vibes_ros.core.tracking.haste import FREE, SAMPLE_DTYPE, TRACKING, HasteTrackers
 from vibes_ros.core.tracking.seeding import SeedKeeper
@@ -442,8 +442,7 @@ class VibesPipeline:
         stats = PipelineStats(events_in=len(events))
         if len(events) == 0:
             return events, stats
-        if first_backwards(events['t']) >= 0:
-            events = events[np.argsort(events['t'], kind='stable')]
+        events = time_ordered(events)
         self._now_ns = int(events['t'][-1])
         if self.params.init.event_rate:
             self._rate.add(events['t'])
@@ -642,18 +641,22 @@ class VibesPipeline:
         t_last, theta_last = trace[-1]
         t_first, theta_first = next(entry for entry in trace if entry[0] >= t_last - window_ns)
         mean_omega = (theta_last - theta_first) / ((t_last - t_first) * 1e-9)
-        line = self._prominent_line(t_first, 2.0 * mean_omega)
+        line = self._line_near(t_first, 2.0 * mean_omega)
         if line is None or abs(0.5 * line.omega - mean_omega) <= 2.0 * math.pi * WITNESS_OFF_HZ:
             return 0
         self._diverge(self._now_ns)
         return 1
 
-    def _prominent_line(self, since_ns, omega):
-        """Return the rate's strongest line since ``since_ns`` within WITNESS_SEARCH_HZ of
-        ``omega`` (rad/s) where it stands RATE_PROMINENCE over its background, else None."""
-        search = 2.0 * math.pi * WITNESS_SEARCH_HZ
-        line = self._rate.line(since_ns, omega - search, omega + search)
+    def _prominent_line(self, since_ns, omega_low, omega_high):
+        """Return the rate's strongest line since ``since_ns`` between the two rad/s where it
+        stands RATE_PROMINENCE over its background, else None."""
+        line = self._rate.line(since_ns, omega_low, omega_high)
         return line if line is not None and line.prominence >= RATE_PROMINENCE else None
+
+    def _line_near(self, since_ns, omega):
+        """Return the prominent line since ``since_ns`` within WITNESS_SEARCH_HZ of ``omega``."""
+        search = 2.0 * math.pi * WITNESS_SEARCH_HZ
+        return self._prominent_line(since_ns, omega - search, omega + search)
 
     def _period_ns(self):
         """Return how much output a sharpness check takes: one vibration period, 10 ms or more.
@@ -715,8 +718,8 @@ class VibesPipeline:
         init = self.params.init
         if not init.event_rate or not init.refine_events or not self._recent:
             return None
-        line = self._rate.line(since_ns, init.omega_min, 2.0 * init.omega_max)
-        if line is None or line.prominence < RATE_PROMINENCE:
+        line = self._prominent_line(since_ns, init.omega_min, 2.0 * init.omega_max)
+        if line is None:
             return None
         # the line lies at a multiple of the vibration's frequency: twice it (the speed's
         # magnitude), at it (harmonics break the symmetry) or higher (strong harmonics)
@@ -724,11 +727,11 @@ class VibesPipeline:
                        if init.omega_min <= line.omega / k <= init.omega_max)
         if not omegas:
             return None
-        later = self._rate.line((since_ns + self._now_ns) // 2, 0.9 * line.omega,
-                                1.1 * line.omega)
+        later = self._prominent_line((since_ns + self._now_ns) // 2, 0.9 * line.omega,
+                                     1.1 * line.omega)
         events = self._recent_events()
-        return RateStart(line.omega, omegas, later.omega if later is not None
-                         and later.prominence >= RATE_PROMINENCE else None, line.prominence,
+        return RateStart(line.omega, omegas, later.omega if later is not None else None,
+                         line.prominence,
                          events[::max(len(events) // init.refine_events, 1)],
                          self.params.width, self.params.height)
 
@@ -1058,7 +1061,7 @@ class VibesPipeline:
         if self._rate_factor is not None:
             # trackers blind to the motion hardly steer the filter's phase: the rate's line
             # over the same span tells the frequency instead
-            line = self._prominent_line(int(t_ns[0]), self._rate_factor * slope)
+            line = self._line_near(int(t_ns[0]), self._rate_factor * slope)
             if line is not None:
                 slope = line.omega / self._rate_factor
         return dataclasses.replace(estimate, omega=slope)

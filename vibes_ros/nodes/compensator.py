@@ -371,7 +371,7 @@ def _load_kernels():
     packet = PacketWriter(1, 1, 'evt3').pack(events, 0, record=True)
     PacketReceiver().receive(packet_to_cdr(packet))
     # received payloads are read-only buffers, a type of their own to the compiled kernel
-    Evt3Shifter(1, 1).shift(bytes(packet.events), 0, 0, 0.0, 0.0, np.zeros((1, 4)))
+    Evt3Shifter(1, 1).shift(bytes(packet.events), 0, *unshifted())
 
 
 #: Time bins of the y-t slice.

@@ -12,7 +12,7 @@ import math
 
 import numpy as np
 
-from vibes_ros.core.events import first_backwards
+from vibes_ros.core.events import time_ordered
 from vibes_ros.core.metrics.accumulation import WindowAccumulator, checked_events
 from vibes_ros.core.metrics.edges import (EDGE_BLUR_SIGMA, EDGE_THRESHOLD,
                                           count_frame_edge_statistics)
@@ -136,9 +136,10 @@ class StreamEvaluator:
         events = checked_events(events)
         if events.size == 0:
             return
-        if first_backwards(events['t']) >= 0:
+        ordered = time_ordered(events)
+        if ordered is not events:
             self.unsorted_chunks += 1
-            events = events[np.argsort(events['t'], kind='stable')]
+            events = ordered
         if self._t0_ns is None:
             self._t0_ns = int(events['t'][0])
             self._next_snapshot_ns = self._t0_ns + self._period_ns
