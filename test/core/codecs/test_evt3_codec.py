@@ -408,6 +408,42 @@ def test_the_encodable_check_matches_the_oracle_whatever_the_padding(fault):
     assert (expected[0] < 0) == (fault == 'none')
 
 
+@pytest.mark.parametrize('fault', ['x', 'y', 'p', 'negative', 'backwards', 'far_ahead'])
+def test_the_encoder_refuses_the_event_the_oracle_names_and_keeps_its_stream(fault):
+    # faults anywhere in a stream of vector runs: heads, run members, the last event
+    rng = np.random.default_rng(7 + len(fault))
+    prefix = burst_events(rng, 50, 2_000)
+    events = burst_events(rng, 400, 50_000)
+    events['t'] += 3_000_000
+    encoder = Evt3Encoder(WIDTH, HEIGHT)
+    expected_prefix, state = naive_evt3_encode(prefix)
+    np.testing.assert_array_equal(encoder.encode(prefix), expected_prefix)
+    for at in (1, *rng.integers(1, events.size - 1, 12).tolist(), events.size - 1):
+        bad = events.copy()
+        if fault == 'x':
+            bad['x'][at] = WIDTH + int(rng.integers(0, 3))
+        elif fault == 'y':
+            bad['y'][at] = HEIGHT
+        elif fault == 'p':
+            bad['p'][at] = 2
+        elif fault == 'negative':
+            at = 0
+            bad['t'][0] = -1
+        elif fault == 'backwards':
+            bad['t'][at] = bad['t'][at - 1] - 1
+        else:
+            # far ahead of the events after it (the last event may lie anywhere ahead)
+            at = min(at, events.size - 2)
+            bad['t'][at] = 10**15
+        index, _ = naive_first_unencodable(bad, WIDTH, HEIGHT)
+        assert index >= 0
+        with pytest.raises(ValueError, match=f'event {index}[ :]|>= 0'):
+            encoder.encode(bad)
+    # every refused call left the stream where the prefix ended
+    expected, _ = naive_evt3_encode(events, state)
+    np.testing.assert_array_equal(encoder.encode(events), expected)
+
+
 def test_the_encoder_ignores_what_the_padding_bytes_hold():
     events = vibrating_scene_events(20_000, np.random.default_rng(8))
     dirty = events.copy()

@@ -156,6 +156,22 @@ def packed_events(events):
 
 
 @kernel
+def unencodable_reason(head, t, previous_t, index, width, height):
+    """Return why event ``index`` (``head``, ``t``) cannot follow one at ``previous_t``.
+
+    ENCODABLE where it can; ``previous_t`` is 0 for the first event of a call.
+    """
+    if (head & FIELD_MASK_16) >= width or ((head >> HEAD_Y_SHIFT) & FIELD_MASK_16) >= height:
+        return OUTSIDE_SENSOR
+    # int8 polarities other than 0 and 1 read as bytes above 1.
+    if ((head >> HEAD_P_SHIFT) & FIELD_MASK_8) > 1:
+        return BAD_POLARITY
+    if t < previous_t:
+        return NEGATIVE_TIME if index == 0 else BACKWARDS_IN_TIME
+    return ENCODABLE
+
+
+@kernel
 def first_unencodable(packed, width, height):
     """Return (index, reason) of the first event that cannot be encoded, or (-1, ENCODABLE).
 
@@ -163,15 +179,12 @@ def first_unencodable(packed, width, height):
     """
     previous_t = 0
     for index in range(packed.size // 2):
-        head = packed[2 * index]
-        t = packed[2 * index + 1]
-        if (head & FIELD_MASK_16) >= width or ((head >> HEAD_Y_SHIFT) & FIELD_MASK_16) >= height:
-            return index, OUTSIDE_SENSOR
-        # int8 polarities other than 0 and 1 read as bytes above 1.
-        if ((head >> HEAD_P_SHIFT) & FIELD_MASK_8) > 1:
-            return index, BAD_POLARITY
-        if t < previous_t:
-            return index, NEGATIVE_TIME if index == 0 else BACKWARDS_IN_TIME
+        # Unsigned indices spare Numba's negative-index fix-up on every access.
+        t = packed[np.uint64(2 * index + 1)]
+        reason = unencodable_reason(packed[np.uint64(2 * index)], t, previous_t, index, width,
+                                    height)
+        if reason != ENCODABLE:
+            return index, reason
         previous_t = t
     return -1, ENCODABLE
 
@@ -181,12 +194,24 @@ def check_encodable(events, width, height):
 
     Raises ValueError naming the first event that cannot be encoded and why.
     """
+    events = event_vector(events)
+    index, reason = first_unencodable(packed_events(events), width, height)
+    if index >= 0:
+        raise_unencodable(events, index, reason, width, height)
+    return events
+
+
+def event_vector(events):
+    """Return ``events`` as a 1-D EVENT_DTYPE array; raise ValueError for other shapes."""
     events = as_events(events)
     if events.ndim != 1:
         raise ValueError(f'events must be a 1-D array, got shape {events.shape}')
-    index, reason = first_unencodable(packed_events(events), width, height)
-    if index < 0:
-        return events
+    return events
+
+
+def raise_unencodable(events, index, reason, width, height):
+    """Raise the ValueError that says why event ``index`` of ``events`` cannot be encoded
+    for a ``width`` x ``height`` sensor."""
     event = events[index]
     if reason == OUTSIDE_SENSOR:
         message = (f'event {index} at x={event["x"]}, y={event["y"]} is outside the '

@@ -23,8 +23,9 @@ import numpy as np
 
 from vibes_ros.core.codecs import evt3_words as words
 from vibes_ros.core.codecs.base import (
-    check_encodable, check_geometry, DecodeResult, FIELD_MASK_16, FIELD_MASK_8, HEAD_P_SHIFT,
-    HEAD_Y_SHIFT, new_stat_counters, packed_events, StreamDecoder, stat_index, as_payload)
+    check_geometry, DecodeResult, ENCODABLE, event_vector, FIELD_MASK_16, FIELD_MASK_8,
+    first_unencodable, HEAD_P_SHIFT, HEAD_Y_SHIFT, new_stat_counters, packed_events,
+    raise_unencodable, StreamDecoder, stat_index, as_payload, unencodable_reason)
 from vibes_ros.core.events import EVENT_DTYPE, NS_PER_US, TRIGGER_DTYPE
 from vibes_ros.core.numba_config import kernel
 
@@ -159,18 +160,31 @@ def _decode_evt3_kernel(data, position, state, counters, width, height, time_bas
                 status = _EVENTS_FULL
                 break
             last_t = t_now
-            x = value & _ADDRESS_MASK
-            slot = np.uint64(2 * n_events)
-            out_events[slot] = row_bits | ((value >> _POLARITY_SHIFT) << _P_SHIFT) | x
-            out_events[slot + np.uint64(1)] = t_out
-            # Drops and back-steps are rare: branches on them are predicted and cost least.
-            if x >= x_limit:
-                out_of_range += 1
+            # Rows of single events (ADDR_Y, ADDR_X, ...) share one time: with the checks above
+            # made once, decode them in a tight loop. Each word gives at most one event.
+            run_end = min(n_words, position + events_capacity + 1 - n_events)
+            while position < run_end:
+                word = np.int64(data[np.uint64(position)])
+                code = word >> words.CODE_SHIFT
+                value = word & words.TIME_WORD_MASK
+                if code == words.ADDR_X:
+                    x = value & _ADDRESS_MASK
+                    slot = np.uint64(2 * n_events)
+                    out_events[slot] = row_bits | ((value >> _POLARITY_SHIFT) << _P_SHIFT) | x
+                    out_events[slot + np.uint64(1)] = t_out
+                    if x >= x_limit:
+                        out_of_range += 1
+                    else:
+                        n_events += 1
+                        backsteps += stepped_back
+                elif code == words.ADDR_Y:
+                    row = value & _ADDRESS_MASK
+                    row_bits = row << _Y_SHIFT
+                    x_limit = width if row < height else 0
+                else:
+                    break
                 position += 1
-                continue
-            n_events += 1
-            if stepped_back:
-                backsteps += 1
+            continue
         elif code == words.VECT_12 or code == words.VECT_8:
             span = words.VECT_12_WIDTH if code == words.VECT_12 else words.VECT_8_WIDTH
             if (flags & _VECTOR_READY) != _VECTOR_READY:
@@ -607,27 +621,40 @@ _RUN_KEY_MASK = (FIELD_MASK_16 << HEAD_Y_SHIFT) | (FIELD_MASK_8 << HEAD_P_SHIFT)
 
 
 @kernel
-def _encode_evt3_kernel(packed, state, out):
-    """Write the EVT 3.0 words of checked, time-ordered events into ``out``; return their count.
+def _encode_evt3_kernel(packed, state, out, width, height):
+    """Write the EVT 3.0 words of events into ``out``; return (count, -1, ENCODABLE).
 
-    ``packed`` is :func:`~vibes_ros.core.codecs.base.packed_events`' view of events that
-    :func:`~vibes_ros.core.codecs.base.check_encodable` passed.
+    ``packed`` is :func:`~vibes_ros.core.codecs.base.packed_events`' view. Each event is
+    checked as it is read (one pass over memory); at the first that cannot be encoded, return
+    (count so far, its index, the reason): ``out`` and ``state`` then hold a partial stream.
+    ``out`` has room for four words per event and the TIME_HIGH walk up to the last event.
     """
     high = state[_ENC_HIGH]
     low = state[_ENC_LOW]
     row = state[_ENC_ROW]
     n_words = 0
     n = packed.size // 2
+    last_high = (packed[2 * n - 1] // NS_PER_US) >> words.TIME_WORD_BITS if n else 0
+    previous_t = 0
     i = 0
     while i < n:
-        head = packed[2 * i]
-        t_ns = packed[2 * i + 1]
+        head = packed[np.uint64(2 * i)]
+        t_ns = packed[np.uint64(2 * i + 1)]
         x = head & FIELD_MASK_16
         y = (head >> HEAD_Y_SHIFT) & FIELD_MASK_16
+        # One branch for the four checks: it is never taken on a valid stream.
+        if (x >= width) | (y >= height) | (((head >> HEAD_P_SHIFT) & FIELD_MASK_8) > 1) | (
+                t_ns < previous_t):
+            return n_words, i, unencodable_reason(head, t_ns, previous_t, i, width, height)
+        previous_t = t_ns
         # Unsigned division by a constant is a multiply (times are >= 0 once checked).
         t = np.int64(np.uint64(t_ns) // np.uint64(NS_PER_US))
         target_high = t >> words.TIME_WORD_BITS
         if target_high != high:
+            if target_high > last_high:
+                # A later event lies earlier: ``out`` has no room to walk here.
+                index, reason = first_unencodable(packed, width, height)
+                return n_words, index, reason
             # A decoder starts from TIME_HIGH 0: walk up in strides so every wrap is visible.
             current = max(high, 0)
             while target_high - current > HIGH_STRIDE:
@@ -639,10 +666,10 @@ def _encode_evt3_kernel(packed, state, out):
             high = target_high
         # TIME_LOW and ADDR_Y change about as often as not: write them always, keep them if new.
         target_low = t & words.TIME_WORD_MASK
-        out[n_words] = _word(words.TIME_LOW, target_low)
+        out[np.uint64(n_words)] = _word(words.TIME_LOW, target_low)
         n_words += target_low != low
         low = target_low
-        out[n_words] = _word(words.ADDR_Y, y)
+        out[np.uint64(n_words)] = _word(words.ADDR_Y, y)
         n_words += y != row
         row = y
         # Find the run of same-time, same-row, same-polarity events in rising, unbroken windows.
@@ -653,12 +680,12 @@ def _encode_evt3_kernel(packed, state, out):
         # three windows, so a third lies before x + 36: a branch-free test most events fail.
         may_run = False
         if i + 2 < n:
-            third = packed[2 * i + 4]
+            third = packed[np.uint64(2 * i + 4)]
             column = third & FIELD_MASK_16
-            may_run = ((((third & _RUN_KEY_MASK) == key) & (packed[2 * i + 5] < end_ns))
+            may_run = ((((third & _RUN_KEY_MASK) == key) & (packed[np.uint64(2 * i + 5)] < end_ns))
                        & ((column > x) & (column < x + 3 * words.VECT_12_WIDTH)))
         if not may_run:
-            out[n_words] = _word(words.ADDR_X, polarity_bits | x)
+            out[np.uint64(n_words)] = _word(words.ADDR_X, polarity_bits | x)
             n_words += 1
             i += 1
             continue
@@ -666,14 +693,17 @@ def _encode_evt3_kernel(packed, state, out):
         window_end = x + words.VECT_12_WIDTH
         windows = 1
         last_x = x
+        run_t = t_ns
         j = i + 1
         while j < n:
-            other = packed[2 * j]
-            other_t = packed[2 * j + 1]
+            other = packed[np.uint64(2 * j)]
+            other_t = packed[np.uint64(2 * j + 1)]
             column = other & FIELD_MASK_16
+            # Events the checks would refuse end the run, to be refused as the next head.
             if ((other & _RUN_KEY_MASK) != key or other_t >= end_ns or column <= last_x
-                    or column >= column_limit):
+                    or column >= column_limit or column >= width or other_t < run_t):
                 break
+            run_t = other_t
             if column >= window_end:
                 windows += 1
                 window_end += words.VECT_12_WIDTH
@@ -681,29 +711,30 @@ def _encode_evt3_kernel(packed, state, out):
             last_x = column
             j += 1
         if j - i <= windows + 1:
-            out[n_words] = _word(words.ADDR_X, polarity_bits | x)
+            out[np.uint64(n_words)] = _word(words.ADDR_X, polarity_bits | x)
             n_words += 1
             i += 1
             continue
-        out[n_words] = _word(words.VECT_BASE_X, polarity_bits | x)
+        previous_t = run_t
+        out[np.uint64(n_words)] = _word(words.VECT_BASE_X, polarity_bits | x)
         n_words += 1
         vector_base = x
         while i < j:
             mask = 0
-            while i < j and (packed[2 * i] & FIELD_MASK_16) < vector_base + \
+            while i < j and (packed[np.uint64(2 * i)] & FIELD_MASK_16) < vector_base + \
                     words.VECT_12_WIDTH:
-                mask |= 1 << ((packed[2 * i] & FIELD_MASK_16) - vector_base)
+                mask |= 1 << ((packed[np.uint64(2 * i)] & FIELD_MASK_16) - vector_base)
                 i += 1
             if i == j and mask < (1 << words.VECT_8_WIDTH):
-                out[n_words] = _word(words.VECT_8, mask)
+                out[np.uint64(n_words)] = _word(words.VECT_8, mask)
             else:
-                out[n_words] = _word(words.VECT_12, mask)
+                out[np.uint64(n_words)] = _word(words.VECT_12, mask)
             n_words += 1
             vector_base += words.VECT_12_WIDTH
     state[_ENC_HIGH] = high
     state[_ENC_LOW] = low
     state[_ENC_ROW] = row
-    return n_words
+    return n_words, -1, ENCODABLE
 
 
 class Evt3Encoder:
@@ -729,18 +760,25 @@ class Evt3Encoder:
         Sensor time starts at 0; a decoder that has seen the whole stream recovers every time,
         however many 24-bit wraps lie between events.
         """
-        events = check_encodable(events, self.width, self.height)
+        events = event_vector(events)
         if events.size == 0:
             return np.zeros(0, dtype=np.uint8)
-        first_us, end_us = int(events['t'][0]) // NS_PER_US, int(events['t'][-1]) // NS_PER_US
+        first_ns = int(events['t'][0])
+        first_us, end_us = first_ns // NS_PER_US, int(events['t'][-1]) // NS_PER_US
         last_us = int(self._state[_ENC_LAST_US])
-        if first_us < last_us:
-            message = (f'events must continue the stream in time order: t={events["t"][0]} ns '
+        # A negative first time is the kernel's to name.
+        if first_ns >= 0 and first_us < last_us:
+            message = (f'events must continue the stream in time order: t={first_ns} ns '
                        f'precedes the last encoded microsecond {last_us}')
             raise ValueError(message)
         # Room for four words per event plus the TIME_HIGH walk up to the last event's time.
-        walked = (end_us >> words.TIME_WORD_BITS) - max(int(self._state[_ENC_HIGH]), 0)
+        walked = max((end_us >> words.TIME_WORD_BITS) - max(int(self._state[_ENC_HIGH]), 0), 0)
         out = np.empty(4 * events.size + walked // HIGH_STRIDE + 2, dtype='<u2')
-        n_words = _encode_evt3_kernel(packed_events(events), self._state, out)
+        entry = self._state.copy()
+        n_words, index, reason = _encode_evt3_kernel(packed_events(events), self._state, out,
+                                                     self.width, self.height)
+        if index >= 0:
+            self._state[:] = entry
+            raise_unencodable(events, index, reason, self.width, self.height)
         self._state[_ENC_LAST_US] = end_us
         return out[:n_words].view(np.uint8)
