@@ -205,13 +205,13 @@ def test_chunks_close_as_soon_as_they_hold_chunk_bytes(sample):
 
 
 def test_default_chunk_size_is_the_raw_file_default(sample, tmp_path):
-    # three copies of the recording's packets: 335,862 events, 5.4 MB, over one 4 MiB chunk
+    # three copies of the recording's packets: 335,862 events, 5.4 MB, over two 2 MiB chunks
     path = _rebuild(sample, tmp_path / 'three.aedat4', copies=3)
     packet_sizes = _event_packet_sizes(path)
-    assert sum(packet_sizes) == 3 * EVENTS and DEFAULT_CHUNK_BYTES == 1 << 22
+    assert sum(packet_sizes) == 3 * EVENTS and DEFAULT_CHUNK_BYTES == 1 << 21
     sizes = [chunk.events.size for chunk in AedatFile(path).iter_chunks()]
     assert sizes == _expected_chunk_sizes(packet_sizes, DEFAULT_CHUNK_BYTES)
-    assert len(sizes) == 2 and sizes[0] * EVENT_DTYPE.itemsize >= 1 << 22
+    assert len(sizes) == 3 and sizes[0] * EVENT_DTYPE.itemsize >= DEFAULT_CHUNK_BYTES
 
 
 def _imu_at(times_ns):

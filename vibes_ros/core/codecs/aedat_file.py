@@ -13,6 +13,7 @@ import pathlib
 import numpy as np
 
 from vibes_ros.core.codecs.base import DecodeResult, DecoderStats, EventGate, check_geometry
+from vibes_ros.core.codecs.raw_file import DEFAULT_CHUNK_BYTES
 from vibes_ros.core.events import EVENT_DTYPE, NS_PER_US, empty_triggers
 
 #: Standard gravity: AEDAT stores acceleration in g.
@@ -101,7 +102,7 @@ class AedatFile:
                 raise AedatFileError(f'{self.path}: {error}') from error
             yield packet
 
-    def iter_chunks(self, chunk_bytes=1 << 22):
+    def iter_chunks(self, chunk_bytes=DEFAULT_CHUNK_BYTES):
         """Yield a DecodeResult per ``chunk_bytes`` (at least) of events, in file order."""
         self.stats = DecoderStats()
         gate = EventGate(self.width, self.height, self.stats)

@@ -29,8 +29,9 @@ from vibes_ros.core.codecs.evt3 import Evt3Decoder
 from vibes_ros.core.codecs.evt3_words import ADDRESS_LIMIT
 
 #: Bytes read and decoded per chunk unless the caller asks otherwise: enough for the decoder
-#: to split each chunk over its threads.
-DEFAULT_CHUNK_BYTES = 1 << 22
+#: to split each chunk over its threads, and few enough that a chunk's events (about 5 bytes
+#: to 16) are written while still in cache: 2 MiB decoded faster than 4 on one thread and two.
+DEFAULT_CHUNK_BYTES = 1 << 21
 
 _GEOMETRY = re.compile(r'^\s*(\d+)\s*x\s*(\d+)\s*$')
 
