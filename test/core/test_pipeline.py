@@ -627,3 +627,14 @@ def test_a_camera_whose_trackers_never_see_its_vibration_is_compensated_from_the
         trace = np.array(pipeline._phase_trace)
         assert np.polyfit(trace[:, 0] * 1e-9, trace[:, 1], 1)[0] / (2 * np.pi) > 100.05
         assert pipeline.recording_estimate.frequency_hz == pytest.approx(100.0, abs=0.02)
+
+
+def test_the_witness_skips_a_window_whose_phase_trace_has_a_gap():
+    # compensating paused for longer than the rate's window: one phase entry lies inside it
+    with VibesPipeline(INLINE, WIDTH, HEIGHT) as pipeline:
+        window_ns = int(INLINE.init.window_s * 1e9)
+        pipeline._phase_trace.extend([(0, 0.0), (10_000_000, 2.5), (3 * window_ns, 60.0)])
+        pipeline._now_ns = 3 * window_ns
+        pipeline._next_witness_ns = 0
+        assert pipeline._witness_rate() == 0
+        assert pipeline.totals.divergences == 0

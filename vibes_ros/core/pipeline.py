@@ -640,6 +640,10 @@ class VibesPipeline:
         self._next_witness_ns = self._now_ns + WITNESS_NS
         t_last, theta_last = trace[-1]
         t_first, theta_first = next(entry for entry in trace if entry[0] >= t_last - window_ns)
+        # A pause in compensating leaves a gap in the trace: the phase then holds no mean
+        # frequency over the window to set against the rate's.
+        if t_last - t_first < window_ns // 2:
+            return 0
         mean_omega = (theta_last - theta_first) / ((t_last - t_first) * 1e-9)
         line = self._line_near(t_first, 2.0 * mean_omega)
         if line is None or abs(0.5 * line.omega - mean_omega) <= 2.0 * math.pi * WITNESS_OFF_HZ:
